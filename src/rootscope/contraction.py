@@ -1,0 +1,329 @@
+"""W-LBC: direction- and density-aware weighted Laplacian contraction (paper eqs 1-6).
+
+Lengths in the settings are in units of ``h``, the median distance from a point to its
+nearest neighbour in the input cloud, so the defaults hold for mm and cm alike.
+
+Decisions where the paper is loose (see DESIGN.md):
+
+- Eq. (5) is an explicit step. By default each iteration instead minimises the energy
+  of eq. (6), ``||S - X||^2 + a1 tr(S^T L S) + a2 tr(S^T L^T L S)``, exactly: the
+  normal equations ``(I + a1 L + a2 L^T L) S = X`` (as Cao et al. 2010 do for plain LBC)
+  are stable with large steps. ``solver="explicit"`` runs eq. (5) as written; a test
+  checks that the two agree for small steps.
+- The system is symmetric positive definite, so it is solved matrix-free by a
+  Jacobi-preconditioned conjugate gradient with x, y and z as three columns of one
+  block iteration (no factorisation at all, warm-started from X).
+- Direction awareness also enters the update itself: with ``project_tangent`` the
+  displacement of point i is restricted to the plane normal to t_i, so roots contract
+  onto their axis without retracting along it (plain LBC shortens every tip).
+- The kNN connectivity is fixed from the input cloud (Cao's "one ring"), so two roots
+  that touch after contraction are not merged; weights are recomputed every iteration
+  from the current positions, and t_i is re-estimated from them (on the raw surface a
+  small neighbourhood is a plane patch whose principal axis is arbitrary).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_linearity, pca_tangents
+from .types import Contraction
+
+
+@dataclass
+class WLBCConfig:
+    """Settings of the contraction.
+
+    Parameters
+    ----------
+    k : int, default 12
+        Neighbours per point in the fixed connectivity graph N(i).
+    sigma_a : float, default 2.0
+        Attraction kernel width of eq. (3), in units of h.
+    sigma_c : float, default 4.0
+        Contraction kernel width of eq. (4), in units of h.
+    kappa : float, default 2.0
+        Sensitivity to directional alignment exp(kappa |t_i^T t_j|) in eq. (3).
+    mu : float, default 0.5
+        Weight of the contraction Laplacian in eq. (1).
+    alpha1 : float, default 1.0
+        Weight of tr(S^T L S) in eq. (6) at the first iteration.
+    alpha2 : float, default 1.0
+        Weight of tr(S^T L^T L S) in eq. (6) at the first iteration.
+    growth : float, default 2.0
+        Factor applied to alpha1 and alpha2 after every iteration (Cao's s_L), so thick
+        roots collapse in a few iterations while thin ones settle early.
+    alpha_max : float, default 64.0
+        Cap on alpha1 and alpha2: beyond it one step averages over so many neighbours
+        that roots are pulled along their axis into their neighbours.
+    eta, nu : float, default 0.2, 0.1
+        Step sizes of the explicit update of eq. (5) (``solver="explicit"``).
+    epsilon : float, default 1e-3
+        Stop when the change of total energy, per point and in units of h^2, is below this.
+    max_iter : int, default 12
+        Iteration cap.
+    weights : {"wlbc", "uniform"}, default "wlbc"
+        "uniform" gives plain Laplacian contraction (Cao et al. 2010) for the ablation.
+    project_tangent : bool, default True
+        Restrict each update to the plane normal to t_i (see module docstring).
+    solver : {"implicit", "explicit"}, default "implicit"
+    beta1, beta2 : float, default 0.1, 0.1
+        Weights of the smoothness and connectivity terms in the total energy.
+    """
+
+    k: int = 12
+    sigma_a: float = 2.0
+    sigma_c: float = 4.0
+    kappa: float = 2.0
+    mu: float = 0.5
+    alpha1: float = 1.0
+    alpha2: float = 1.0
+    growth: float = 2.0
+    alpha_max: float = 64.0
+    eta: float = 0.2
+    nu: float = 0.1
+    epsilon: float = 1e-3
+    max_iter: int = 12
+    weights: str = "wlbc"
+    project_tangent: bool = True
+    solver: str = "implicit"
+    beta1: float = 0.1
+    beta2: float = 0.1
+    cg_tol: float = 1e-2
+    cg_maxiter: int = 200
+
+    @classmethod
+    def lbc(cls, **kw) -> "WLBCConfig":
+        """Plain Laplacian-based contraction (Cao et al. 2010): uniform weights, no direction."""
+        base = dict(weights="uniform", project_tangent=False, kappa=0.0, alpha1=0.0, alpha2=1.0,
+                    growth=2.0)
+        base.update(kw)
+        return cls(**base)
+
+
+# --------------------------------------------------------------------------- Laplacians
+
+
+def _pairs(neighbors: np.ndarray):
+    n, k = neighbors.shape
+    i = np.repeat(np.arange(n), k)
+    j = neighbors.ravel()
+    # symmetric pattern: keep each unordered pair once
+    a, b = np.minimum(i, j), np.maximum(i, j)
+    key = np.unique(a.astype(np.int64) * n + b)
+    return (key // n).astype(np.int64), (key % n).astype(np.int64)
+
+
+class LaplacianPattern:
+    """The fixed sparsity pattern of L for pairs (i, j); refills its values in O(nnz).
+
+    The connectivity never changes between iterations, only the weights do, so the
+    CSR structure (with the diagonal) is built once and reused.
+    """
+
+    def __init__(self, n: int, i: np.ndarray, j: np.ndarray):
+        m = len(i)
+        rows = np.concatenate([i, j, np.arange(n)])
+        cols = np.concatenate([j, i, np.arange(n)])
+        slot = np.arange(2 * m + n)
+        M = sp.csr_matrix((slot.astype(np.float64) + 1, (rows, cols)), shape=(n, n))
+        M.sort_indices()
+        order = M.data.astype(np.int64) - 1  # position k of the CSR data holds entry order[k]
+        self.n, self.m = n, m
+        self.indptr, self.indices = M.indptr, M.indices
+        self.src = order  # which (pair or diagonal) entry each CSR slot holds
+        self.i, self.j = i, j
+
+    def laplacian(self, w: np.ndarray) -> sp.csr_matrix:
+        """Return D - W for symmetric weights w on the pairs, eq. (2)."""
+        deg = np.bincount(self.i, w, self.n) + np.bincount(self.j, w, self.n)
+        vals = np.concatenate([-w, -w, deg])[self.src]
+        return sp.csr_matrix((vals, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+def laplacians(x, pattern: LaplacianPattern, t, rho, h, cfg: WLBCConfig):
+    """Return (L_a, L_c) = (D_a - W_a, D_c - W_c) of eqs. (2)-(4), with one shared scale.
+
+    The scale makes L = L_a + mu L_c (eq. 1) have unit mean degree, so alpha means
+    "steps of neighbour averaging" at any sampling density.
+    """
+    i, j = pattern.i, pattern.j
+    if cfg.weights == "uniform":
+        wa = np.ones(len(i))
+        wc = np.zeros(len(i))
+    else:
+        d2 = ((x[i] - x[j]) ** 2).sum(1)
+        dens = 0.5 * (rho[i] + rho[j])
+        wa = np.exp(-d2 / (cfg.sigma_a * h) ** 2) * dens * np.exp(cfg.kappa * np.abs((t[i] * t[j]).sum(1)))  # eq. (3)
+        wc = np.exp(-d2 / (cfg.sigma_c * h) ** 2) * dens  # eq. (4)
+    scale = pattern.n / max(2.0 * (wa + cfg.mu * wc).sum(), 1e-30)
+    return pattern.laplacian(wa * scale), pattern.laplacian(wc * scale)
+
+
+def weighted_laplacian(x, pattern: LaplacianPattern, t, rho, h, cfg: WLBCConfig) -> sp.csr_matrix:
+    """Return L = D_a - W_a + mu (D_c - W_c) of eq. (1), scaled to unit mean degree."""
+    i, j = pattern.i, pattern.j
+    if cfg.weights == "uniform":
+        w = np.ones(len(i))
+    else:
+        d2 = ((x[i] - x[j]) ** 2).sum(1)
+        dens = 0.5 * (rho[i] + rho[j])
+        wa = np.exp(-d2 / (cfg.sigma_a * h) ** 2) * dens * np.exp(cfg.kappa * np.abs((t[i] * t[j]).sum(1)))  # eq. (3)
+        wc = np.exp(-d2 / (cfg.sigma_c * h) ** 2) * dens  # eq. (4)
+        w = wa + cfg.mu * wc  # eq. (1): both Laplacians share the pattern, so add weights
+    w = w * (pattern.n / max(2.0 * w.sum(), 1e-30))
+    return pattern.laplacian(w)
+
+
+# --------------------------------------------------------------------------- solvers
+
+
+def _block_cg(matvec, diag, b, x0, tol, maxiter):
+    """Solve A X = B for SPD A, all columns of B at once, Jacobi-preconditioned."""
+    x = x0.copy()
+    r = b - matvec(x)
+    minv = (1.0 / diag)[:, None]
+    z = minv * r
+    p = z.copy()
+    rz = np.einsum("ij,ij->j", r, z)
+    stop = (tol * np.maximum(np.linalg.norm(b, axis=0), 1e-30)) ** 2
+    for _ in range(maxiter):
+        if np.all(np.einsum("ij,ij->j", r, r) <= stop):
+            break
+        ap = matvec(p)
+        alpha = rz / np.maximum(np.einsum("ij,ij->j", p, ap), 1e-300)
+        x += alpha * p
+        r -= alpha * ap
+        z = minv * r
+        rz_new = np.einsum("ij,ij->j", r, z)
+        p = z + (rz_new / np.maximum(rz, 1e-300)) * p
+        rz = rz_new
+    return x
+
+
+def implicit_step(x, L, a1, a2, tol=1e-2, maxiter=200):
+    """Return S minimising ||S - X||^2 + a1 tr(S^T L S) + a2 tr(S^T L^T L S) (eq. 6).
+
+    Solved for the displacement D = S - X from (I + a1 L + a2 L^2) D = -(a1 L + a2 L^2) X,
+    so the CG tolerance is relative to the size of this iteration's move, not to the
+    coordinates. L is symmetric, so L^T L v = L (L v).
+    """
+    def apply_l(v):
+        lv = L @ v
+        out = a1 * lv
+        if a2:
+            out += a2 * (L @ lv)
+        return out
+
+    diag = 1.0 + a1 * L.diagonal() + a2 * np.asarray(L.multiply(L).sum(axis=1)).ravel()
+    b = -apply_l(x)
+    d = _block_cg(lambda v: v + apply_l(v), diag, b, np.zeros_like(x), tol, maxiter)
+    return x + d
+
+
+def explicit_step(x, La, Lc, eta, nu):
+    """Return eq. (5): x - eta sum W_a (x_i - x_j) + nu sum W_c (x_j - x_i)."""
+    return x - eta * (La @ x) - nu * (Lc @ x)
+
+
+# --------------------------------------------------------------------------- energies
+
+
+def wlbc_energy(s, x, L, a1, a2) -> float:
+    """Return eq. (6) for the solution S of this iteration started from X."""
+    ls = L @ s
+    return float(((s - x) ** 2).sum() + a1 * (s * ls).sum() + a2 * (ls * ls).sum())
+
+
+def smoothness_loss(t, neighbors) -> float:
+    """Return eq. (8): mean squared deviation of t_i from its neighbours' mean (sign-aligned)."""
+    tn = t[neighbors]
+    sign = np.sign((tn * t[:, None, :]).sum(-1, keepdims=True))
+    sign[sign == 0] = 1
+    return float((np.linalg.norm(t - (tn * sign).mean(1), axis=1) ** 2).mean())
+
+
+def connectivity_loss(x, rho, i, j, sigma) -> float:
+    """Return eq. (9): sum over neighbour pairs of |rho_i - rho_j| exp(-d^2 / sigma^2)."""
+    d2 = ((x[i] - x[j]) ** 2).sum(1)
+    return float((np.abs(rho[i] - rho[j]) * np.exp(-d2 / sigma ** 2)).sum())
+
+
+def geometric_loss(s, original, inside_radius) -> float:
+    """Return the mean squared distance by which contracted points leave the input shape.
+
+    A contracted point is inside the shape when it is within ``inside_radius`` (per
+    point, the local half-thickness) of its own original position's neighbourhood.
+    """
+    d = np.linalg.norm(s - original, axis=1)
+    return float((np.maximum(d - inside_radius, 0.0) ** 2).mean())
+
+
+def linearity_loss(s, neighbors) -> float:
+    """Return mean (1 - linearity) of contracted neighbourhoods: 0 when all are 1-D."""
+    return float((1.0 - pca_linearity(s, neighbors)).mean())
+
+
+DAMPING_POWER = 0.0
+
+
+def _normal_part(d, t):
+    """Return the part of displacements d normal to t_i, damped where d is mostly along t_i.
+
+    Where the Laplacian pulls a point along its own axis (at a tip, at a junction) the
+    normal remainder is mostly the error of t_i and would curl the tip sideways, so it
+    is scaled by (|d_normal| / |d|)^2: 1 where the move is across the root, ~0 along it.
+    """
+    dn = d - (d * t).sum(1, keepdims=True) * t
+    nn = (dn * dn).sum(1, keepdims=True)
+    dd = np.maximum((d * d).sum(1, keepdims=True), 1e-300)
+    return dn * np.sqrt(nn / dd) ** DAMPING_POWER
+
+
+# --------------------------------------------------------------------------- driver
+
+
+def contract(points: np.ndarray, config: WLBCConfig | None = None,
+             provider: DirectionDensityProvider | None = None) -> Contraction:
+    """Return the W-LBC contraction of ``points`` (N, 3)."""
+    cfg = config or WLBCConfig()
+    provider = provider or GeometricProvider()
+    x0 = np.asarray(points, dtype=np.float64)
+    n = len(x0)
+    dist, nbrs = knn(x0, cfg.k)
+    h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
+    i, j = _pairs(nbrs)
+    pattern = LaplacianPattern(n, i, j)
+    t, rho = provider.estimate(x0, nbrs)
+    x = x0.copy()
+    a1, a2 = cfg.alpha1, cfg.alpha2
+    energy: list = []
+    converged = False
+    it = 0
+    scale = 1.0 / (n * h * h)
+    for it in range(1, cfg.max_iter + 1):
+        L = weighted_laplacian(x, pattern, t, rho, h, cfg)
+        if cfg.solver == "explicit":
+            La, Lc = laplacians(x, pattern, t, rho, h, cfg)
+            s = explicit_step(x, La, Lc, cfg.eta, cfg.nu)
+        else:
+            s = implicit_step(x, L, a1, a2, cfg.cg_tol, cfg.cg_maxiter)
+        if cfg.project_tangent:
+            s = x + _normal_part(s - x, t)
+        e = scale * (wlbc_energy(s, x, L, a1, a2)
+                     + cfg.beta1 * n * smoothness_loss(t, nbrs)
+                     + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h)
+        energy.append(e)
+        x = s
+        if cfg.weights != "uniform" or cfg.project_tangent:
+            t = pca_tangents(x, nbrs)
+        if len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon:
+            converged = True
+            break
+        a1 = min(a1 * cfg.growth, cfg.alpha_max)
+        a2 = min(a2 * cfg.growth, cfg.alpha_max)
+    return Contraction(points=x, original=x0, tangents=t, density=rho, iterations=it,
+                       energy=energy, converged=converged, pairs=(i, j), spacing=h)

@@ -1,0 +1,91 @@
+"""Per-point direction t_i and density index rho_i (paper Sec. III-A), behind one interface.
+
+A provider is any object with ``estimate(points, neighbors) -> (tangents, density)``.
+The W-LBC solver only sees that call, so the learned provider (a Point-Transformer-style
+network with two MLP heads) plugs in without touching the solver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+class DirectionDensityProvider(Protocol):
+    """Gives unit tangents t_i (N, 3) and a density index rho_i (N,) with mean 1."""
+
+    name: str
+
+    def estimate(self, points: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ...
+
+
+def knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return (distances, indices) of the k nearest other points of every point."""
+    k = min(k, len(points) - 1)
+    d, i = cKDTree(points).query(points, k=k + 1, workers=-1)
+    return d[:, 1:], i[:, 1:]
+
+
+def _covariances(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+    """Return the (N, 3, 3) covariance of each point's neighbourhood (itself plus neighbors)."""
+    q = np.concatenate([points[:, None, :], points[neighbors]], axis=1)  # (N, k+1, 3)
+    q -= q.mean(axis=1, keepdims=True)
+    c = np.empty((len(points), 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            c[:, a, b] = c[:, b, a] = np.einsum("nk,nk->n", q[:, :, a], q[:, :, b])
+    return c
+
+
+def pca_tangents(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+    """Return the principal axis of each point's neighbourhood (itself plus neighbors)."""
+    _, vec = np.linalg.eigh(_covariances(points, neighbors))  # ascending eigenvalues
+    return vec[:, :, 2]
+
+
+def pca_linearity(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+    """Return (l1 - l2) / l1 per neighbourhood: 1 for a line, 0 for a blob or a plane."""
+    w = np.linalg.eigvalsh(_covariances(points, neighbors))
+    return (w[:, 2] - w[:, 1]) / np.maximum(w[:, 2], 1e-30)
+
+
+@dataclass
+class GeometricProvider:
+    """Local-PCA tangent and kNN density, normalised to mean 1.
+
+    Parameters
+    ----------
+    k_density : int, default 8
+        Neighbours for the density estimate rho_i ~ 1 / (mean distance to the k
+        nearest)^2 (surface samples: points per area), normalised to mean 1.
+    """
+
+    k_density: int = 8
+    name: str = "geometric"
+
+    def estimate(self, points: np.ndarray, neighbors: np.ndarray):
+        t = pca_tangents(points, neighbors)
+        kd = min(self.k_density, neighbors.shape[1])
+        d = np.linalg.norm(points[neighbors[:, :kd]] - points[:, None, :], axis=2).mean(1)
+        rho = 1.0 / np.maximum(d, 1e-12) ** 2
+        rho = np.clip(rho / rho.mean(), 0.05, 20.0)
+        return t, rho / rho.mean()
+
+
+PROVIDERS = {"geometric": GeometricProvider}
+
+
+def get_provider(name_or_obj) -> DirectionDensityProvider:
+    """Return a provider by name ("geometric") or pass an object through."""
+    if isinstance(name_or_obj, str):
+        from .errors import RootscopeError
+
+        if name_or_obj not in PROVIDERS:
+            raise RootscopeError(f"unknown direction provider {name_or_obj!r}; "
+                                 f"valid: {', '.join(PROVIDERS)}")
+        return PROVIDERS[name_or_obj]()
+    return name_or_obj

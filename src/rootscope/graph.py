@@ -1,0 +1,441 @@
+"""Skeleton graph from contracted points (paper Sec. III-C), as a loop-free tree at the base.
+
+Stages, each callable alone:
+
+1. ``cluster_nodes``: contracted points are grouped into skeleton nodes on a grid of
+   ``node_spacing`` (so node count follows root length, not point count).
+2. ``candidate_edges``: nodes are joined when any of their points were neighbours in the
+   *input* cloud (the kNN graph G_0, built before contraction so that roots which touch
+   only after contraction are not merged); edges longer than tau_d are dropped.
+3. ``minimum_spanning_forest`` then ``reconnect_gaps``: the MST of G_0, and the paper's
+   refined edges (distance < tau_c, |t_i^T t_j| > tau_t) used only to join *separate*
+   pieces, so the result stays a tree (roots do not re-converge).
+4. ``root_tree_graph``: keep the piece holding the base, orient it, smooth it, estimate
+   radii from the input points, extend tips to the end of their points, and prune spurs
+   by the visibility rule (a tip branch shorter than 3 x its parent's radius is a bump).
+
+Lengths in the config are in units of ``h`` (median nearest-neighbour spacing of the input).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from .errors import RootscopeError
+from .traits import VISIBILITY_PARENT_RADII, VISIBILITY_RESOLUTIONS
+from .types import SkeletonGraph
+
+
+# a root's unbranched apical zone, in multiples of the visibility limit (see _is_tip_fork)
+APICAL_ZONE = 2.0
+
+
+@dataclass
+class GraphConfig:
+    """Settings of graph construction and pruning.
+
+    Parameters
+    ----------
+    node_spacing : float, default 2.5
+        Grid size for grouping contracted points into nodes, in units of h.
+    tau_d : float, default 3.0
+        Edges of G_0 longer than tau_d x node_spacing are removed.
+    tau_c : float, default 8.0
+        Gap reconnection: largest gap bridged, in units of node_spacing.
+    tau_t : float, default 0.7
+        Gap reconnection: least |t_i^T t_j| between the two ends' directions.
+    smooth_iterations : int, default 3
+        Laplacian smoothing passes over chain nodes (junctions and tips stay fixed).
+    min_root_length : float, default 0.0
+        Absolute floor on a root's length (cloud units), on top of the visibility rule.
+    resolution : float or None, default None
+        Scanner resolution (cloud units); None takes the input's voxel size.
+    tip_quantile : float, default 0.98
+        Tips are extended to this quantile of their points' projection on the tip axis.
+    """
+
+    node_spacing: float = 2.5
+    tau_d: float = 3.0
+    tau_c: float = 8.0
+    tau_t: float = 0.7
+    smooth_iterations: int = 3
+    min_root_length: float = 0.0
+    resolution: Optional[float] = None
+    tip_quantile: float = 0.98
+
+
+# --------------------------------------------------------------------------- 1-3
+
+
+def cluster_nodes(contracted: np.ndarray, spacing: float):
+    """Return (node positions (K, 3), label of each point (N,))."""
+    key = np.floor((contracted - contracted.min(0)) / spacing).astype(np.int64)
+    dims = key.max(0) + 1
+    flat = (key[:, 0] * dims[1] + key[:, 1]) * dims[2] + key[:, 2]
+    _, labels = np.unique(flat, return_inverse=True)
+    labels = labels.ravel()
+    k = labels.max() + 1
+    cnt = np.bincount(labels, minlength=k).astype(np.float64)
+    nodes = np.stack([np.bincount(labels, contracted[:, a], k) for a in range(3)], 1) / cnt[:, None]
+    return nodes, labels
+
+
+def candidate_edges(nodes, labels, pi, pj, max_len):
+    """Return unique node pairs (E, 2) joined by an input-neighbour pair, no longer than max_len."""
+    a, b = labels[pi], labels[pj]
+    m = a != b
+    a, b = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
+    k = len(nodes)
+    key = np.unique(a.astype(np.int64) * k + b)
+    e = np.stack([key // k, key % k], 1)
+    ln = np.linalg.norm(nodes[e[:, 0]] - nodes[e[:, 1]], axis=1)
+    return e[ln <= max_len], ln[ln <= max_len]
+
+
+def minimum_spanning_forest(k, edges, lengths):
+    """Return the MST edges (per connected piece) of the weighted node graph."""
+    if len(edges) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    w = np.maximum(lengths, 1e-12)
+    G = sp.coo_matrix((w, (edges[:, 0], edges[:, 1])), shape=(k, k)).tocsr()
+    T = minimum_spanning_tree(G).tocoo()
+    return np.stack([T.row, T.col], 1).astype(np.int64)
+
+
+def _adjacency(k, edges):
+    adj = [[] for _ in range(k)]
+    for u, v in edges:
+        adj[u].append(v)
+        adj[v].append(u)
+    return adj
+
+
+def node_tangents(nodes, edges):
+    """Return a unit direction per node from its tree neighbours (PCA of node + neighbours)."""
+    k = len(nodes)
+    t = np.zeros((k, 3))
+    adj = _adjacency(k, edges)
+    for u in range(k):
+        nb = adj[u]
+        if not nb:
+            continue
+        if len(nb) == 1:
+            d = nodes[u] - nodes[nb[0]]
+        else:
+            q = nodes[[u] + nb] - nodes[[u] + nb].mean(0)
+            d = np.linalg.svd(q, full_matrices=False)[2][0]
+        n = np.linalg.norm(d)
+        if n > 0:
+            t[u] = d / n
+    return t
+
+
+def reconnect_gaps(nodes, edges, tangents, tau_c, tau_t):
+    """Return edges plus refined edges that join separate pieces (never closing a loop).
+
+    Candidates are pairs closer than tau_c with |t_i^T t_j| > tau_t (the paper's rule),
+    where one end is a tip (degree <= 1) whose direction also points at the other node.
+    Shortest candidates are taken first, union-find keeps the result a forest.
+    """
+    k = len(nodes)
+    ncomp, comp = connected_components(
+        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
+    if ncomp <= 1:
+        return edges
+    deg = np.bincount(edges.ravel(), minlength=k)
+    tips = np.flatnonzero(deg <= 1)
+    tree = cKDTree(nodes)
+    cand = []
+    for u in tips:
+        for v in tree.query_ball_point(nodes[u], tau_c):
+            if comp[v] == comp[u]:
+                continue
+            g = nodes[v] - nodes[u]
+            d = np.linalg.norm(g)
+            if d == 0:
+                cand.append((0.0, u, v))
+                continue
+            ok_t = abs(tangents[u] @ tangents[v]) > tau_t or not tangents[v].any()
+            ok_gap = abs(tangents[u] @ g) / d > tau_t or not tangents[u].any()
+            if ok_t and ok_gap:
+                cand.append((d, u, v))
+    parent = np.arange(ncomp)
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    extra = []
+    for d, u, v in sorted(cand):
+        a, b = find(comp[u]), find(comp[v])
+        if a != b:
+            parent[a] = b
+            extra.append((u, v))
+    if not extra:
+        return edges
+    return np.vstack([edges, np.array(extra, dtype=np.int64)])
+
+
+# --------------------------------------------------------------------------- 4
+
+
+class _Tree:
+    """A rooted tree over node indices with parent pointers and child lists."""
+
+    def __init__(self, k, edges, base):
+        self.adj = _adjacency(k, edges)
+        self.parent = np.full(k, -2, dtype=np.int64)
+        self.parent[base] = -1
+        order = [base]
+        stack = [base]
+        while stack:
+            u = stack.pop()
+            for v in self.adj[u]:
+                if self.parent[v] == -2:
+                    self.parent[v] = u
+                    order.append(v)
+                    stack.append(v)
+        self.order = order  # parents before children
+        self.alive = self.parent != -2
+        self.children = [[] for _ in range(k)]
+        for v in order[1:]:
+            self.children[self.parent[v]].append(v)
+        self.base = base
+
+    def degree(self, u):
+        return len(self.children[u]) + (self.parent[u] >= 0)
+
+    def edges(self):
+        return np.array([(self.parent[v], v) for v in self.order if self.parent[v] >= 0],
+                        dtype=np.int64).reshape(-1, 2)
+
+
+def _choose_base(nodes, comp_nodes, up, base_point):
+    if base_point is not None:
+        return comp_nodes[np.argmin(np.linalg.norm(nodes[comp_nodes] - base_point, axis=1))]
+    return comp_nodes[np.argmax(nodes[comp_nodes] @ up)]
+
+
+def estimate_radii(nodes, tangents, labels, original):
+    """Return per-node median distance of its input points to the node's axis line."""
+    d = original - nodes[labels]
+    t = tangents[labels]
+    perp = d - (d * t).sum(1, keepdims=True) * t
+    r = np.linalg.norm(perp, axis=1)
+    k = len(nodes)
+    out = np.zeros(k)
+    order = np.argsort(labels, kind="stable")
+    ls = labels[order]
+    starts = np.searchsorted(ls, np.arange(k))
+    ends = np.searchsorted(ls, np.arange(k), side="right")
+    rs = r[order]
+    for u in range(k):
+        if ends[u] > starts[u]:
+            out[u] = np.median(rs[starts[u]:ends[u]])
+    return out
+
+
+def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacing: float,
+                    resolution: float, base_point=None) -> SkeletonGraph:
+    """Return the pruned, tip-extended skeleton tree of the piece that holds the base."""
+    k = len(nodes)
+    _, comp = connected_components(
+        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
+    # the root system is the piece with most input points; stray pieces are noise
+    npts = np.bincount(comp[labels], minlength=comp.max() + 1)
+    main = np.argmax(npts)
+    keep_nodes = np.flatnonzero(comp == main)
+    base = _choose_base(nodes, keep_nodes, up, base_point)
+    T = _Tree(k, edges, base)
+    nodes = nodes.copy()
+    _smooth(T, nodes, cfg.smooth_iterations)
+    tang = node_tangents(nodes, T.edges())
+    radii = estimate_radii(nodes, tang, labels, original)
+    members = _members(labels, k)
+    _prune_spurs(T, nodes, radii, members, original,
+                 max(VISIBILITY_RESOLUTIONS * resolution, cfg.min_root_length))
+    for u in [u for u in T.order if T.alive[u] and T.degree(u) == 1]:
+        axis, ext = _tip_extension(T, nodes, members, original, u)
+        nodes[u] = nodes[u] + ext * axis
+    # a junction's own points mix parent and child: give it the parent's radius
+    junctions = [u for u in T.order if T.alive[u] and T.degree(u) >= 3]
+    radii[junctions] = [_upstream_radius(T, radii, u) for u in junctions]
+    # compact: renumber living nodes
+    alive = [u for u in T.order if T.alive[u]]
+    remap = -np.ones(k, dtype=np.int64)
+    remap[alive] = np.arange(len(alive))
+    e = np.array([(remap[T.parent[v]], remap[v]) for v in alive if T.parent[v] >= 0],
+                 dtype=np.int64).reshape(-1, 2)
+    return SkeletonGraph(nodes=nodes[alive], edges=e, radii=radii[alive], base=int(remap[base]))
+
+
+def _members(labels, k):
+    """Return, per node, the indices of the input points grouped into it."""
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(k + 1))
+    return [order[bounds[u]:bounds[u + 1]] for u in range(k)]
+
+
+def _smooth(T: _Tree, nodes, iterations):
+    """Average each chain node (degree 2) with its two neighbours; tips and junctions stay."""
+    chain = [u for u in T.order if T.degree(u) == 2 and T.parent[u] >= 0]
+    if not chain:
+        return
+    chain = np.array(chain)
+    par = T.parent[chain]
+    child = np.array([T.children[u][0] for u in chain])
+    for _ in range(iterations):
+        nodes[chain] = 0.5 * nodes[chain] + 0.25 * (nodes[par] + nodes[child])
+
+
+def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3):
+    """Return (unit axis, distance) that moves end node u to the end of its points.
+
+    Contraction pulls the end of a tube inwards by about a radius, so the end node is
+    pushed out along the local axis to the farthest input point of the last few nodes
+    (that lies within the tube around the axis, so a neighbour root's points don't count).
+    """
+    chain = [u]
+    v = u
+    for _ in range(n_back):
+        nxt = T.parent[v] if T.parent[v] >= 0 and T.parent[v] not in chain else (
+            T.children[v][0] if T.children[v] and T.children[v][0] not in chain else -1)
+        if nxt < 0:
+            break
+        chain.append(nxt)
+        v = nxt
+    if len(chain) < 2:
+        return np.zeros(3), 0.0
+    axis = nodes[u] - nodes[chain[-1]]
+    n = np.linalg.norm(axis)
+    if n == 0:
+        return np.zeros(3), 0.0
+    axis /= n
+    idx = np.concatenate([members[w] for w in chain])
+    if len(idx) == 0:
+        return axis, 0.0
+    d = original[idx] - nodes[u]
+    proj = d @ axis
+    perp = np.linalg.norm(d - np.outer(proj, axis), axis=1)
+    near = perp <= 2.0 * max(np.median(perp), 1e-12)
+    ext = float(proj[near].max()) if near.any() else 0.0
+    return axis, max(ext, 0.0)
+
+
+def _branch_from_tip(T: _Tree, tip):
+    """Return the nodes from a tip up to (excluding) the first junction, and that junction."""
+    path = [tip]
+    u = T.parent[tip]
+    while u >= 0 and T.degree(u) == 2 and u != T.base:
+        path.append(u)
+        u = T.parent[u]
+    return path, u
+
+
+def _upstream_radius(T: _Tree, radii, junction, n=3):
+    vals = []
+    u = junction
+    for _ in range(n):
+        u = T.parent[u]
+        if u < 0:
+            break
+        vals.append(radii[u])
+    vals.append(radii[junction])
+    return float(np.median(vals))
+
+
+def _branch_length(T, nodes, members, original, path, j):
+    pts = nodes[path + [j]]
+    return (float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            + _tip_extension(T, nodes, members, original, path[0])[1])
+
+
+def _is_tip_fork(T, nodes, members, original, path, j, length, limit):
+    """True when the branch and a sibling both end close to the junction: a split tip.
+
+    The end of a contracted tube is a small blob that the MST may split in two; both
+    halves can pass the visibility length, but roots do not branch inside their apical
+    zone, so of two short terminal siblings (each under APICAL_ZONE x limit) the
+    shorter is a spur.
+    """
+    for c in T.children[j]:
+        if c == path[-1]:
+            continue
+        sib = [c]
+        while len(T.children[sib[-1]]) == 1:
+            sib.append(T.children[sib[-1]][0])
+        if T.children[sib[-1]]:
+            continue  # the sibling branches again: not a terminal branch
+        sib_len = _branch_length(T, nodes, members, original, sib[::-1], j)
+        if sib_len < APICAL_ZONE * limit and length <= sib_len:
+            return True
+    return False
+
+
+def _prune_spurs(T: _Tree, nodes, radii, members, original, floor):
+    """Remove tip branches that are not visible roots, shortest first, until none is left.
+
+    A branch from a tip to its junction counts from the junction node (on the parent's
+    axis), like a true lateral's length, plus the tip's extension to the end of its
+    points; it must reach VISIBILITY_PARENT_RADII x the parent's radius there (taken
+    upstream of the junction, where only the parent's points are) and ``floor``.
+    A removed branch's points join the junction, so the parent's tip can still reach them.
+    """
+    changed = True
+    while changed:
+        changed = False
+        tips = [u for u in T.order if T.alive[u] and u != T.base and not T.children[u]]
+        spurs = []
+        for tip in tips:
+            path, j = _branch_from_tip(T, tip)
+            at_base_fork = j == T.base and T.degree(j) >= 2
+            if j < 0 or (T.degree(j) < 3 and not at_base_fork):
+                continue  # the base's own chain: nothing to compare with
+            length = _branch_length(T, nodes, members, original, path, j)
+            limit = max(VISIBILITY_PARENT_RADII * _upstream_radius(T, radii, j), floor)
+            if length < limit or _is_tip_fork(T, nodes, members, original, path, j, length, limit):
+                spurs.append((length, path, j))
+        seen_junctions = set()
+        for length, path, j in sorted(spurs, key=lambda s: s[0]):
+            if j in seen_junctions:
+                continue  # re-evaluate the others once this junction has changed
+            seen_junctions.add(j)
+            for u in path:
+                T.alive[u] = False
+            members[j] = np.concatenate([members[j]] + [members[u] for u in path])
+            T.children[j].remove(path[-1])
+            changed = True
+
+
+# --------------------------------------------------------------------------- driver
+
+
+def build_skeleton_graph(contracted, original, pairs, h, up, cfg: GraphConfig | None = None,
+                         base_point=None, resolution=None, tangents=None, debug=None) -> SkeletonGraph:
+    """Return the root skeleton tree (SkeletonGraph) from contracted points.
+
+    ``pairs`` are the input kNN pairs (i, j) that define which points were neighbours
+    before contraction. ``debug`` (a dict) receives the unpruned MST graph.
+    """
+    cfg = cfg or GraphConfig()
+    spacing = cfg.node_spacing * h
+    nodes, labels = cluster_nodes(contracted, spacing)
+    if len(nodes) < 2:
+        raise RootscopeError("the contracted cloud collapsed to a single node; "
+                             "the scan is too small or too uniform for a skeleton")
+    e, ln = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
+    mst = minimum_spanning_forest(len(nodes), e, ln)
+    tang = node_tangents(nodes, mst)
+    mst = reconnect_gaps(nodes, mst, tang, cfg.tau_c * spacing, cfg.tau_t)
+    if debug is not None:
+        debug["mst"] = SkeletonGraph(nodes=nodes, edges=mst, radii=np.zeros(len(nodes)))
+    res = cfg.resolution if cfg.resolution is not None else (resolution if resolution is not None else 0.0)
+    return root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
