@@ -34,6 +34,11 @@ from .types import SkeletonGraph
 
 # a root's unbranched apical zone, in multiples of the visibility limit (see _is_tip_fork)
 APICAL_ZONE = 2.0
+FORK_SPREAD_RADII = 2.5
+# while judging spurs a tip may reach 1.5 radii further (a junction blob must not grow
+# into a root); a surviving tip goes to the end of its own points, up to 4 radii
+TIP_EXTENSION_RADII = 1.5
+FINAL_EXTENSION_RADII = 4.0
 
 
 @dataclass
@@ -56,8 +61,8 @@ class GraphConfig:
         Absolute floor on a root's length (cloud units), on top of the visibility rule.
     resolution : float or None, default None
         Scanner resolution (cloud units); None takes the input's voxel size.
-    tip_quantile : float, default 0.98
-        Tips are extended to this quantile of their points' projection on the tip axis.
+    spur_margin : float, default 1.0
+        Extra length, in node spacings, a tip branch needs beyond the visibility rule.
     """
 
     node_spacing: float = 2.5
@@ -67,7 +72,7 @@ class GraphConfig:
     smooth_iterations: int = 3
     min_root_length: float = 0.0
     resolution: Optional[float] = None
-    tip_quantile: float = 0.98
+    spur_margin: float = 1.0
 
 
 # --------------------------------------------------------------------------- 1-3
@@ -261,9 +266,10 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
     radii = estimate_radii(nodes, tang, labels, original)
     members = _members(labels, k)
     _prune_spurs(T, nodes, radii, members, original,
-                 max(VISIBILITY_RESOLUTIONS * resolution, cfg.min_root_length))
+                 max(VISIBILITY_RESOLUTIONS * resolution, cfg.min_root_length),
+                 margin=cfg.spur_margin * spacing)
     for u in [u for u in T.order if T.alive[u] and T.degree(u) == 1]:
-        axis, ext = _tip_extension(T, nodes, members, original, u)
+        axis, ext = _tip_extension(T, nodes, members, original, u, n_back=8, cap=FINAL_EXTENSION_RADII)
         nodes[u] = nodes[u] + ext * axis
     # a junction's own points mix parent and child: give it the parent's radius
     junctions = [u for u in T.order if T.alive[u] and T.degree(u) >= 3]
@@ -296,7 +302,7 @@ def _smooth(T: _Tree, nodes, iterations):
         nodes[chain] = 0.5 * nodes[chain] + 0.25 * (nodes[par] + nodes[child])
 
 
-def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3):
+def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3, cap=None):
     """Return (unit axis, distance) that moves end node u to the end of its points.
 
     Contraction pulls the end of a tube inwards by about a radius, so the end node is
@@ -325,9 +331,11 @@ def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3):
     d = original[idx] - nodes[u]
     proj = d @ axis
     perp = np.linalg.norm(d - np.outer(proj, axis), axis=1)
-    near = perp <= 2.0 * max(np.median(perp), 1e-12)
+    r = max(np.median(perp), 1e-12)
+    near = perp <= 2.0 * r
     ext = float(proj[near].max()) if near.any() else 0.0
-    return axis, max(ext, 0.0)
+    # contraction retracts an end by about its radius; more would be another root's points
+    return axis, float(np.clip(ext, 0.0, (TIP_EXTENSION_RADII if cap is None else cap) * r))
 
 
 def _branch_from_tip(T: _Tree, tip):
@@ -358,13 +366,14 @@ def _branch_length(T, nodes, members, original, path, j):
             + _tip_extension(T, nodes, members, original, path[0])[1])
 
 
-def _is_tip_fork(T, nodes, members, original, path, j, length, limit):
+def _is_tip_fork(T, nodes, members, original, path, j, length, limit, radius):
     """True when the branch and a sibling both end close to the junction: a split tip.
 
     The end of a contracted tube is a small blob that the MST may split in two; both
     halves can pass the visibility length, but roots do not branch inside their apical
-    zone, so of two short terminal siblings (each under APICAL_ZONE x limit) the
-    shorter is a spur.
+    zone, so of two short terminal siblings (each under APICAL_ZONE x limit) whose tips
+    lie within the end of one tube (FORK_SPREAD_RADII x the parent radius) the shorter
+    is a spur.
     """
     for c in T.children[j]:
         if c == path[-1]:
@@ -375,12 +384,13 @@ def _is_tip_fork(T, nodes, members, original, path, j, length, limit):
         if T.children[sib[-1]]:
             continue  # the sibling branches again: not a terminal branch
         sib_len = _branch_length(T, nodes, members, original, sib[::-1], j)
-        if sib_len < APICAL_ZONE * limit and length <= sib_len:
+        close = np.linalg.norm(nodes[sib[-1]] - nodes[path[0]]) < FORK_SPREAD_RADII * radius
+        if close and sib_len < APICAL_ZONE * limit and length <= sib_len:
             return True
     return False
 
 
-def _prune_spurs(T: _Tree, nodes, radii, members, original, floor):
+def _prune_spurs(T: _Tree, nodes, radii, members, original, floor, margin=0.0):
     """Remove tip branches that are not visible roots, shortest first, until none is left.
 
     A branch from a tip to its junction counts from the junction node (on the parent's
@@ -388,6 +398,8 @@ def _prune_spurs(T: _Tree, nodes, radii, members, original, floor):
     points; it must reach VISIBILITY_PARENT_RADII x the parent's radius there (taken
     upstream of the junction, where only the parent's points are) and ``floor``.
     A removed branch's points join the junction, so the parent's tip can still reach them.
+    ``margin`` (one node spacing: the resolution of a skeleton length) is added to the
+    radius rule, since a junction blob measures up to that much longer than it is.
     """
     changed = True
     while changed:
@@ -400,8 +412,9 @@ def _prune_spurs(T: _Tree, nodes, radii, members, original, floor):
             if j < 0 or (T.degree(j) < 3 and not at_base_fork):
                 continue  # the base's own chain: nothing to compare with
             length = _branch_length(T, nodes, members, original, path, j)
-            limit = max(VISIBILITY_PARENT_RADII * _upstream_radius(T, radii, j), floor)
-            if length < limit or _is_tip_fork(T, nodes, members, original, path, j, length, limit):
+            pr = _upstream_radius(T, radii, j)
+            limit = max(VISIBILITY_PARENT_RADII * pr + margin, floor)
+            if length < limit or _is_tip_fork(T, nodes, members, original, path, j, length, limit, pr):
                 spurs.append((length, path, j))
         seen_junctions = set()
         for length, path, j in sorted(spurs, key=lambda s: s[0]):

@@ -13,7 +13,7 @@ from .contraction import WLBCConfig, contract
 from .directions import get_provider
 from .errors import RootscopeError
 from .graph import GraphConfig, build_skeleton_graph
-from .roots import decompose
+from .roots import decompose, refine_junctions
 from .traits import Traits, compute_traits
 from .types import Contraction, PointCloud, RootTree, SkeletonGraph
 
@@ -93,7 +93,7 @@ def skeletonize(cloud: PointCloud, config: SkeletonConfig | None = None, *, debu
                                  base_point=cfg.base_point, resolution=cr.voxel_size, debug=dbg)
     secs["graph"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    tree = decompose(graph, units=cloud.units, up=up)
+    tree = refine_junctions(decompose(graph, units=cloud.units, up=up))
     tree.source = cloud.source
     traits = compute_traits(tree)
     secs["traits"] = time.perf_counter() - t0

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .traits import ANGLE_ARC_RADII
 from .types import Root, RootTree, SkeletonGraph
 
 # children whose turn is within this many degrees of the straightest one compete on length
 STRAIGHTNESS_SLACK_DEG = 20.0
+# directions at a branching node are read over this many radii of the root so far (its
+# median radius over the last nodes: the junction's own estimate mixes in the child),
+# and over at least DECOMPOSE_ARC_EDGES node spacings, to look past the junction blob
+DECOMPOSE_ARC_RADII = 6.0
+DECOMPOSE_ARC_EDGES = 6.0
 
 
 def _rooted(graph: SkeletonGraph):
@@ -46,14 +50,15 @@ def _walk(nodes, start, first, children, arc):
 def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1)) -> RootTree:
     """Return the RootTree of a skeleton: each root continues along its straightest child.
 
-    At a branching node, the children whose direction (over an arc of ANGLE_ARC_RADII x
-    the node's radius) turns least from the incoming direction, within
+    At a branching node, the children whose direction (over an arc of DECOMPOSE_ARC_RADII
+    x the root's radius) turns least from the incoming direction, within
     STRAIGHTNESS_SLACK_DEG of the straightest, compete; the one with the longest path
     downstream continues the root, the others start laterals of the next order.
     Roots leaving the base itself are all first-order roots.
     """
     nodes, radii = graph.nodes, graph.radii
     parent, children, order = _rooted(graph)
+    spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
     k = len(nodes)
     down = np.zeros(k)  # longest path length below each node
     for u in reversed(order):
@@ -75,13 +80,16 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1)) -> Roo
             if len(kids) == 1:
                 path.append(kids[0])
                 continue
-            arc = max(ANGLE_ARC_RADII * radii[u], 1e-12)
-            din = nodes[u] - _walk_back(nodes, parent, u, arc)
+            arc = max(DECOMPOSE_ARC_RADII * np.median(radii[path[-10:]]), DECOMPOSE_ARC_EDGES * spacing)
+            # each direction is read between arc and 2 arc from the node, past the blob
+            din = _walk_back(nodes, parent, u, arc) - _walk_back(nodes, parent, u, 2 * arc)
             n = np.linalg.norm(din)
             din = din / n if n > 0 else down_dir
             turns = []
             for v in kids:
-                dv = _walk(nodes, u, v, children, arc) - nodes[u]
+                dv = _walk(nodes, u, v, children, 2 * arc) - _walk(nodes, u, v, children, arc)
+                if np.linalg.norm(dv) < 1e-9:  # a short child: from the node to its end
+                    dv = _walk(nodes, u, v, children, 2 * arc) - nodes[u]
                 dv /= max(np.linalg.norm(dv), 1e-12)
                 turns.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
             turns = np.array(turns)
@@ -106,3 +114,79 @@ def _walk_back(nodes, parent, u, arc):
         s += np.linalg.norm(nodes[v] - nodes[parent[v]])
         v = parent[v]
     return nodes[v]
+
+
+def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float = 4.0,
+                     window: int = 30) -> RootTree:
+    """Return the tree with each lateral re-attached where its own axis meets the parent.
+
+    Near a branching node the contracted points of parent and child merge into a blob,
+    and the MST joins the child to the parent wherever the blob is nearest, typically
+    a little down the parent and at a kink. The child's axis is read past the blob
+    (from ``blob_radii`` to ``blob_radii + fit_radii`` parent radii along the child),
+    extended backwards, and the parent node closest to that line becomes the branching
+    node; the child's blob nodes are dropped. Lengths and branching angles then follow
+    the straight emergence of a real lateral.
+    """
+    by_id = tree.by_id()
+    shift: dict = {}  # root id -> (old start index kept, new index offset)
+    for r in tree.roots:
+        if r.parent < 0 or r.parent not in by_id:
+            continue
+        p = by_id[r.parent]
+        node = r.parent_node
+        if r.parent in shift:
+            node = _remap(node, *shift[r.parent])
+        pr = float(np.median(p.radii[max(node - 5, 0):node + 1])) if len(p.radii) else 0.0
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(r.points, axis=0), axis=1))])
+        a, b = blob_radii * pr, (blob_radii + fit_radii) * pr
+        if pr <= 0 or s[-1] < b or len(r.points) < 4:
+            r.parent_node = node
+            continue
+        ia = int(np.searchsorted(s, a))
+        qa = np.array([np.interp(a, s, r.points[:, k]) for k in range(3)])
+        qb = np.array([np.interp(b, s, r.points[:, k]) for k in range(3)])
+        d = qb - qa
+        d /= max(np.linalg.norm(d), 1e-12)
+        lo, hi = max(node - window, 0), min(node + window + 1, len(p.points))
+        cand = p.points[lo:hi] - qa
+        t = np.minimum(cand @ d, 0.0)  # only behind the child's start counts
+        dist = np.linalg.norm(cand - t[:, None] * d, axis=1)
+        k = lo + int(np.argmin(dist))
+        _straighten_parent(p, k, qa, d, blob_radii * pr, (blob_radii + fit_radii) * pr)
+        r.points = np.vstack([p.points[k], r.points[ia:]])
+        r.radii = np.concatenate([[r.radii[ia]], r.radii[ia:]])
+        r.parent_node = k
+        shift[r.id] = (ia, 1 - ia)
+    return tree
+
+
+def _straighten_parent(p: Root, k: int, qa, d, inner: float, outer: float) -> None:
+    """Put the parent's blob nodes around k back on its own axis, k where the child's meets it.
+
+    The parent's axis is fitted through its nodes between ``inner`` and ``outer`` arc
+    length on either side of k (outside the blob); nodes within ``inner`` are projected
+    onto it, and node k goes to the point of that axis closest to the child's line.
+    """
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p.points, axis=0), axis=1))])
+    off = s - s[k]
+    ring = (np.abs(off) >= inner) & (np.abs(off) <= outer)
+    if ring.sum() < 3 or not (off[ring] < 0).any() or not (off[ring] > 0).any():
+        return  # near an end of the parent: no axis on both sides to trust
+    q = p.points[ring]
+    c = q.mean(0)
+    e = np.linalg.svd(q - c, full_matrices=False)[2][0]
+    blob = np.abs(off) < inner
+    p.points[blob] = c + np.outer((p.points[blob] - c) @ e, e)
+    # closest point on the parent axis (c, e) to the child's line (qa, d)
+    w = c - qa
+    b = e @ d
+    den = 1.0 - b * b
+    if den > 1e-6:
+        t = (b * (w @ d) - (w @ e)) / den
+        p.points[k] = c + t * e
+
+
+def _remap(index: int, first_kept: int, offset: int) -> int:
+    """Map an index in a root's old polyline to its refined one (blob nodes -> the start)."""
+    return max(index + offset, 0) if index >= first_kept else 0

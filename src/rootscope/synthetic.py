@@ -22,7 +22,7 @@ def _orthonormal(d: np.ndarray):
 
 def sample_tube_surface(tree: RootTree, n_points: int | None = None, *, density: float | None = None,
                         noise: float = 0.0, rng=None, hide_inside_parent: bool = True,
-                        return_root_index: bool = False):
+                        caps: bool = True, return_root_index: bool = False):
     """Return points sampled uniformly by area on the surfaces of the tree's root tubes.
 
     Each polyline segment is a truncated cone between the radii of its end points;
@@ -30,6 +30,9 @@ def sample_tube_surface(tree: RootTree, n_points: int | None = None, *, density:
     Give either ``n_points`` or ``density`` (points per unit area). ``noise`` is the
     standard deviation of isotropic Gaussian sensor noise. With ``hide_inside_parent``,
     a lateral's surface inside its parent's tube is not sampled (a scanner cannot see it).
+    With ``caps``, each root tip is closed by a flat disc (a real root ends in its root
+    cap, not in an open tube) and so is the top of each first-order root (the cut stem),
+    sampled at the same areal density.
     """
     rng = np.random.default_rng(rng)
     a, b, _, ridx = tree.segments()
@@ -44,6 +47,21 @@ def sample_tube_surface(tree: RootTree, n_points: int | None = None, *, density:
         if density is None:
             raise ValueError("give n_points or density")
         n_points = int(rng.poisson(density * area.sum()))
+    # (root index, centre, outward direction, radius) of each disc: every tip, and the
+    # cut top of each first-order root (the stem face a crown scan sees)
+    tips = []
+    if caps:
+        for j, r in enumerate(tree.roots):
+            if len(r.points) < 2:
+                continue
+            tips.append((j, r.points[-1], r.points[-1] - r.points[-2], r.radii[-1]))
+            if r.parent < 0:
+                tips.append((j, r.points[0], r.points[0] - r.points[1], r.radii[0]))
+    cap_area = np.array([np.pi * c[3] ** 2 for c in tips])
+    total = area.sum() + cap_area.sum()
+    n_cap = rng.binomial(n_points, cap_area.sum() / total) if len(tips) else 0
+    cap_pts, cap_root = _sample_caps(tips, cap_area, n_cap, rng)
+    n_points -= n_cap
     p = area / area.sum()
     k = rng.choice(len(a), size=n_points, p=p)
     t = rng.random(n_points)
@@ -60,6 +78,9 @@ def sample_tube_surface(tree: RootTree, n_points: int | None = None, *, density:
     rad = ra + t * (rb - ra)
     pts = a[k] + t[:, None] * seg[k] + rad[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
     root_of = ridx[k]
+    pts = np.vstack([pts, cap_pts])
+    root_of = np.concatenate([root_of, cap_root])
+    n_points = len(pts)
     if hide_inside_parent:
         keep = np.ones(n_points, dtype=bool)
         by_id = tree.by_id()
@@ -75,6 +96,21 @@ def sample_tube_surface(tree: RootTree, n_points: int | None = None, *, density:
     if noise > 0:
         pts = pts + rng.normal(scale=noise, size=pts.shape)
     return (pts, root_of) if return_root_index else pts
+
+
+def _sample_caps(caps, cap_area, n, rng):
+    """Return n points uniform on the discs (chosen by area) and their root index."""
+    if n == 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=int)
+    c = rng.choice(len(caps), size=n, p=cap_area / cap_area.sum())
+    centre = np.array([cp[1] for cp in caps])
+    d = np.array([cp[2] for cp in caps], dtype=float)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    u, v = _orthonormal(d)
+    rad = np.array([cp[3] for cp in caps])[c] * np.sqrt(rng.random(n))
+    phi = rng.random(n) * 2 * np.pi
+    pts = centre[c] + rad[:, None] * (np.cos(phi)[:, None] * u[c] + np.sin(phi)[:, None] * v[c])
+    return pts, np.array([cp[0] for cp in caps])[c]
 
 
 # --------------------------------------------------------------------------- shapes

@@ -1,0 +1,485 @@
+"""Point cloud readers: one entry point, ``read_point_cloud``, for every supported format.
+
+Every reader returns raw (N, 3) coordinates and the unit the file states (or None);
+``read_point_cloud`` then validates the points once, at the boundary, so every later
+stage can assume a finite, non-degenerate 3D cloud.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import struct
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..errors import RootscopeError
+from ..types import PointCloud
+
+SUPPORTED_EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".las", ".laz", ".npy")
+
+MIN_POINTS = 10
+# Reject only truly degenerate clouds: a scan of one straight root is a thin tube, not a line.
+COLLINEAR_TOLERANCE = 1e-9
+
+_UNIT_WORDS = {
+    "mm": "mm", "millimeter": "mm", "millimetre": "mm", "millimeters": "mm", "millimetres": "mm",
+    "cm": "cm", "centimeter": "cm", "centimetre": "cm", "centimeters": "cm", "centimetres": "cm",
+    "m": "m", "meter": "m", "metre": "m", "meters": "m", "metres": "m",
+}
+_UNIT_RE = re.compile(
+    r"\bunits?\b\s*[:=]?\s*(" + "|".join(sorted(_UNIT_WORDS, key=len, reverse=True)) + r")\b",
+    re.IGNORECASE,
+)
+
+
+def read_point_cloud(path, units: Optional[str] = None) -> PointCloud:
+    """Return the validated PointCloud (float64 points, units, source) stored in ``path``.
+
+    The format follows the extension (case-insensitive), see ``SUPPORTED_EXTENSIONS``.
+    ``units`` ("mm", "cm", "m") overrides what the file says; with None the file's own
+    statement is used (a PLY/PCD/text comment such as ``units mm``, a LAS CRS in metres),
+    else "unknown". Raises RootscopeError naming the file for every bad input.
+    """
+    path = Path(path)
+    if units is not None and units not in ("mm", "cm", "m", "unknown"):
+        raise RootscopeError(f"unknown units {units!r}; use mm, cm or m", path)
+    _check_file(path)
+    ext = path.suffix.lower()
+    reader = _READERS.get(ext)
+    if reader is None:
+        shown = ext or "(none)"
+        raise RootscopeError(
+            f"unknown file extension {shown}; supported: {', '.join(SUPPORTED_EXTENSIONS)}", path)
+    try:
+        points, file_units = reader(path)
+    except RootscopeError:
+        raise
+    except MemoryError:
+        raise RootscopeError("not enough memory to read the file", path) from None
+    except OSError as e:
+        raise RootscopeError(f"cannot read file: {e.strerror or e}", path) from None
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    validate_points(points, path)
+    return PointCloud(points=points, units=units or file_units or "unknown", source=str(path))
+
+
+def validate_points(points: np.ndarray, path=None) -> None:
+    """Return None when ``points`` is a usable cloud, else raise RootscopeError saying why."""
+    n = len(points)
+    if n == 0:
+        raise RootscopeError("file contains no points", path)
+    bad_nan = np.isnan(points).any(axis=1)
+    bad_inf = np.isinf(points).any(axis=1) & ~bad_nan
+    if bad_nan.any() or bad_inf.any():
+        raise RootscopeError(
+            f"{int(bad_nan.sum() + bad_inf.sum())} of {n} points have non-finite coordinates "
+            f"({int(bad_nan.sum())} NaN, {int(bad_inf.sum())} inf)", path)
+    if n < MIN_POINTS:
+        raise RootscopeError(f"only {n} points; at least {MIN_POINTS} are needed", path)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    extent = float(np.linalg.norm(hi - lo))
+    if extent == 0.0:
+        raise RootscopeError(f"all {n} points are coincident (at {tuple(lo.tolist())})", path)
+    # sqrt(s1^2 + s2^2) bounds every point's distance from the best-fit line, so this
+    # rejects only clouds whose points all lie on one line to within the tolerance.
+    s = np.linalg.svd((points - points.mean(axis=0)) / extent, compute_uv=False)
+    if float(np.hypot(s[1], s[2])) <= COLLINEAR_TOLERANCE:
+        raise RootscopeError(f"all {n} points are collinear (they lie on one straight line)", path)
+
+
+# --------------------------------------------------------------------------- file checks
+
+
+def _check_file(path: Path) -> None:
+    if not path.exists():
+        raise RootscopeError("file does not exist", path)
+    if path.is_dir():
+        raise RootscopeError("is a directory, not a point cloud file", path)
+    try:
+        with open(path, "rb") as f:
+            f.read(1)
+    except PermissionError:
+        raise RootscopeError("permission denied: cannot read file", path) from None
+    except OSError as e:
+        raise RootscopeError(f"cannot read file: {e.strerror or e}", path) from None
+    if path.stat().st_size == 0:
+        raise RootscopeError("file is empty (0 bytes)", path)
+
+
+def units_from_text(text: str) -> Optional[str]:
+    """Return "mm"/"cm"/"m" when ``text`` says e.g. ``units mm`` or ``unit: cm``, else None."""
+    m = _UNIT_RE.search(text)
+    return _UNIT_WORDS[m.group(1).lower()] if m else None
+
+
+# --------------------------------------------------------------------------- PLY
+
+
+def _read_ply(path: Path):
+    from plyfile import PlyData
+
+    try:
+        with open(path, "rb") as f:
+            # mmap=False: read everything now so a short file fails here, not later
+            ply = PlyData.read(f, mmap=False)
+    except (OSError, MemoryError):
+        raise
+    except Exception as e:
+        raise RootscopeError(f"truncated or corrupt PLY file ({_one_line(e)})", path) from None
+    names = [el.name for el in ply.elements]
+    if "vertex" not in names:
+        raise RootscopeError("PLY file has no 'vertex' element", path)
+    vertex = ply["vertex"]
+    props = {p.name.lower(): p.name for p in vertex.properties}
+    missing = [c for c in "xyz" if c not in props]
+    if missing:
+        raise RootscopeError(f"PLY vertex element lacks propert{'y' if len(missing) == 1 else 'ies'} "
+                             f"{', '.join(missing)}", path)
+    data = vertex.data
+    try:
+        pts = np.column_stack([np.asarray(data[props[c]], dtype=np.float64) for c in "xyz"])
+    except (TypeError, ValueError) as e:
+        raise RootscopeError(f"PLY x, y, z are not numeric ({_one_line(e)})", path) from None
+    units = None
+    for line in list(ply.comments) + list(ply.obj_info):
+        units = units or units_from_text(line)
+    return pts.reshape(-1, 3), units
+
+
+# --------------------------------------------------------------------------- PCD
+
+_PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
+              ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
+
+
+def _read_pcd(path: Path):
+    raw = path.read_bytes()
+    header: dict = {}
+    comments = []
+    pos = 0
+    while True:
+        end = raw.find(b"\n", pos)
+        if end < 0:
+            raise RootscopeError("corrupt PCD file: header has no DATA line", path)
+        line = raw[pos:end].decode("ascii", errors="replace").strip()
+        pos = end + 1
+        if not line:
+            continue
+        if line.startswith("#"):
+            comments.append(line)
+            continue
+        key, _, value = line.partition(" ")
+        header[key.upper()] = value.split()
+        if key.upper() == "DATA":
+            break
+    body = raw[pos:]
+    try:
+        fields = header["FIELDS"]
+        sizes = [int(v) for v in header["SIZE"]]
+        types = [v.upper() for v in header["TYPE"]]
+        counts = [int(v) for v in header.get("COUNT", ["1"] * len(fields))]
+        if "POINTS" in header:
+            n = int(header["POINTS"][0])
+        else:
+            n = int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0])
+        mode = header["DATA"][0].lower()
+    except (KeyError, IndexError, ValueError) as e:
+        raise RootscopeError(f"corrupt PCD header (bad or missing {_one_line(e)})", path) from None
+    if not (len(fields) == len(sizes) == len(types) == len(counts)):
+        raise RootscopeError("corrupt PCD header: FIELDS, SIZE, TYPE and COUNT differ in length", path)
+    lower = [f.lower() for f in fields]
+    if not all(c in lower for c in "xyz"):
+        raise RootscopeError("PCD file has no x, y, z fields", path)
+    units = None
+    for line in comments:
+        units = units or units_from_text(line)
+    if n == 0:
+        return np.zeros((0, 3)), units
+
+    if mode == "ascii":
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        cols = [int(offsets[lower.index(c)]) for c in "xyz"]
+        text = body.decode("ascii", errors="replace")
+        try:
+            pts = np.loadtxt(io.StringIO(text), usecols=cols, dtype=np.float64, ndmin=2)
+        except ValueError as e:
+            raise RootscopeError(f"corrupt PCD data ({_one_line(e)})", path) from None
+        if len(pts) != n:
+            raise RootscopeError(f"truncated or corrupt PCD file: header says {n} points, "
+                                 f"data has {len(pts)}", path)
+        return pts, units
+
+    dtypes = []
+    for name, size, typ, count in zip(fields, sizes, types, counts):
+        code = _PCD_TYPES.get((typ, size))
+        if code is None:
+            raise RootscopeError(f"corrupt PCD header: unsupported TYPE {typ} with SIZE {size}", path)
+        dtypes.append(np.dtype("<" + code) if count == 1 else np.dtype(("<" + code, (count,))))
+    names = [f"f{i}" for i in range(len(fields))]  # PCD allows repeated "_" padding fields
+    xyz = [names[lower.index(c)] for c in "xyz"]
+
+    if mode == "binary":
+        dt = np.dtype(list(zip(names, dtypes)))
+        need = n * dt.itemsize
+        if len(body) < need:
+            raise RootscopeError(f"truncated PCD file: {len(body)} of {need} data bytes present", path)
+        arr = np.frombuffer(body, dtype=dt, count=n)
+        return np.column_stack([arr[c].astype(np.float64) for c in xyz]), units
+
+    if mode == "binary_compressed":
+        if len(body) < 8:
+            raise RootscopeError("truncated PCD file: compressed data header missing", path)
+        csize, usize = struct.unpack("<II", body[:8])
+        if len(body) < 8 + csize:
+            raise RootscopeError(f"truncated PCD file: {len(body) - 8} of {csize} compressed bytes present", path)
+        try:
+            data = lzf_decompress(body[8:8 + csize], usize)
+        except ValueError as e:
+            raise RootscopeError(f"corrupt PCD compressed data ({e})", path) from None
+        # binary_compressed stores each field for all points, one field after another
+        cols = {}
+        off = 0
+        for name, dt in zip(names, dtypes):
+            nbytes = n * dt.itemsize
+            if off + nbytes > len(data):
+                raise RootscopeError("corrupt PCD compressed data: too few bytes", path)
+            cols[name] = np.frombuffer(data, dtype=dt, count=n, offset=off)
+            off += nbytes
+        return np.column_stack([cols[c].astype(np.float64) for c in xyz]), units
+
+    raise RootscopeError(f"unsupported PCD DATA mode {mode!r}; use ascii, binary or binary_compressed", path)
+
+
+def lzf_decompress(data: bytes, expected_size: int) -> bytes:
+    """Return the LZF-decompressed ``data`` (the codec of PCD binary_compressed).
+
+    Pure Python: fine for scans of a few million points, slow beyond.
+    """
+    out = bytearray()
+    i, n = 0, len(data)
+    while i < n:
+        ctrl = data[i]
+        i += 1
+        if ctrl < 32:  # literal run of ctrl + 1 bytes
+            length = ctrl + 1
+            if i + length > n:
+                raise ValueError("literal run past the end of the data")
+            out += data[i:i + length]
+            i += length
+            continue
+        length = ctrl >> 5
+        if length == 7:
+            if i >= n:
+                raise ValueError("back-reference past the end of the data")
+            length += data[i]
+            i += 1
+        if i >= n:
+            raise ValueError("back-reference past the end of the data")
+        ref = len(out) - ((ctrl & 0x1F) << 8) - data[i] - 1
+        i += 1
+        length += 2
+        if ref < 0:
+            raise ValueError("back-reference before the start of the output")
+        if ref + length <= len(out):
+            out += out[ref:ref + length]
+        else:  # overlapping copy repeats the referenced bytes
+            for k in range(length):
+                out.append(out[ref + k])
+    if len(out) != expected_size:
+        raise ValueError(f"decompressed to {len(out)} bytes, header says {expected_size}")
+    return bytes(out)
+
+
+# --------------------------------------------------------------------------- text
+
+_SPLIT_ANY = re.compile(r"[,;\s]+")
+_COLNAME = re.compile(r"^[/#\s\"']*([A-Za-z_]\w*?)\s*(?:[\[(]\s*(\w+)\s*[\])])?[\"']*$")
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return False
+
+
+def _lines(text: str, start: int = 0):
+    """Yield (line number from 1, offset, stripped line) lazily; big files stay one string."""
+    n, pos = 0, start
+    while pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end
+        n += 1
+        yield n, pos, text[pos:end].strip()
+        pos = end + 1
+
+
+def _tokens(s: str) -> list:
+    return [t for t in _SPLIT_ANY.split(s) if t]
+
+
+def _read_text(path: Path):
+    text = path.read_bytes().decode("utf-8-sig", errors="replace")
+    header = []  # non-numeric lines before the data, comments included
+    first = None  # (line number, offset, line) of the first data line
+    pending = None  # >= 3 numbers among words: data only if the next line looks alike
+    for n, off, s in _lines(text):
+        if not s:
+            continue
+        comment = s.startswith(("#", "//"))
+        if pending is not None:
+            if comment or len(_tokens(s)) == len(_tokens(pending[2])):
+                first = pending
+                break
+            header.append(pending[2])  # e.g. "scan 1 of 2 at 300 dpi" above the data
+            pending = None
+        tokens = [] if comment else _tokens(s)
+        numeric = sum(_is_number(t) for t in tokens)
+        if numeric >= 3 and numeric == len(tokens):
+            first = (n, off, s)
+            break
+        if numeric >= 3:
+            pending = (n, off, s)
+        else:
+            header.append(s)
+    first = first or pending
+    units = None
+    for line in header:
+        units = units or units_from_text(line)
+    if first is None:
+        if any(_is_number(t) for line in header for t in _tokens(line)):
+            raise RootscopeError("no line has three numeric columns (x, y, z)", path)
+        raise RootscopeError("file contains no points", path)
+
+    first_no, offset, sample = first
+    delim = "," if "," in sample else (";" if ";" in sample else None)
+    split = (lambda s: [t.strip() for t in s.split(delim)]) if delim else (lambda s: s.split())
+    data_tokens = split(sample)
+    cols = None
+    if header:  # a header naming x, y, z picks those columns
+        names = {}
+        for k, tok in enumerate(split(header[-1].lstrip("/#").strip())):
+            m = _COLNAME.match(tok)
+            if m:
+                names.setdefault(m.group(1).lower(), (k, m.group(2)))
+        if all(c in names for c in "xyz") and max(names[c][0] for c in "xyz") < len(data_tokens):
+            cols = [names[c][0] for c in "xyz"]
+            unit_tag = names["x"][1]
+            units = units or (_UNIT_WORDS.get(unit_tag.lower()) if unit_tag else None)
+    if cols is None:
+        cols = [k for k, t in enumerate(data_tokens) if _is_number(t)][:3]
+    try:
+        pts = np.loadtxt(io.StringIO(text[offset:]), delimiter=delim, usecols=cols,
+                         comments=("#", "//"), dtype=np.float64, ndmin=2)
+    except ValueError as e:
+        raise RootscopeError(_bad_text_line(text, offset, first_no, split, cols)
+                             or f"cannot parse numbers ({_one_line(e)})", path) from None
+    return pts, units
+
+
+def _bad_text_line(text, offset, first_no, split, cols) -> Optional[str]:
+    """Return a message naming the first data line without numbers in ``cols``, if any."""
+    for n, _, s in _lines(text, offset):
+        if not s or s.startswith(("#", "//")):
+            continue
+        tokens = split(s)
+        if len(tokens) <= max(cols) or not all(_is_number(tokens[c]) for c in cols):
+            shown = s if len(s) <= 60 else s[:57] + "..."
+            return (f"line {first_no + n - 1} has no numeric x, y, z in columns "
+                    f"{[c + 1 for c in cols]}: {shown!r}")
+    return None
+
+
+# --------------------------------------------------------------------------- LAS / LAZ
+
+
+def _read_las(path: Path):
+    import laspy
+
+    try:
+        las = laspy.read(str(path))
+        pts = np.column_stack([np.asarray(las.x, dtype=np.float64),
+                               np.asarray(las.y, dtype=np.float64),
+                               np.asarray(las.z, dtype=np.float64)])
+    except (OSError, MemoryError):
+        raise
+    except Exception as e:
+        raise RootscopeError(f"truncated or corrupt LAS/LAZ file ({_one_line(e)})", path) from None
+    return pts, _las_units(las)
+
+
+_EPSG_METRE_UNIT = 9001
+
+
+def _las_units(las) -> Optional[str]:
+    """Return "m" when the LAS CRS says its linear unit is the metre, else None."""
+    vlrs = list(getattr(las.header, "vlrs", [])) + list(getattr(las, "evlrs", None) or [])
+    for vlr in vlrs:
+        keys = getattr(vlr, "geo_keys", None)
+        if keys:
+            for key in keys:
+                # ProjLinearUnitsGeoKey (3076) or VerticalUnitsGeoKey (4099) = EPSG 9001 metre
+                if key.id in (3076, 4099) and key.tiff_tag_location == 0:
+                    return "m" if key.value_offset == _EPSG_METRE_UNIT else None
+            for key in keys:
+                # ProjectedCSTypeGeoKey: WGS 84 / UTM zones are in metres
+                if key.id == 3072 and (32601 <= key.value_offset <= 32660
+                                       or 32701 <= key.value_offset <= 32760):
+                    return "m"
+        wkt = getattr(vlr, "string", None)
+        if isinstance(wkt, str) and wkt.strip():
+            # the last UNIT of a projected CRS is its linear (axis) unit
+            if re.match(r"\s*(PROJCS|PROJCRS|PROJECTEDCRS)\b", wkt, re.IGNORECASE):
+                found = re.findall(r'(?:LENGTH)?UNIT\s*\[\s*"([^"]+)"', wkt, re.IGNORECASE)
+                if found and found[-1].lower() in ("metre", "meter", "m"):
+                    return "m"
+            return None
+    return None
+
+
+# --------------------------------------------------------------------------- NPY
+
+
+def _read_npy(path: Path):
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, MemoryError):
+        raise
+    except Exception as e:
+        raise RootscopeError(f"truncated or corrupt .npy file ({_one_line(e)})", path) from None
+    if not isinstance(arr, np.ndarray):
+        raise RootscopeError("file is not a single .npy array", path)
+    if arr.dtype.names:
+        lower = {n.lower(): n for n in arr.dtype.names}
+        if not all(c in lower for c in "xyz"):
+            raise RootscopeError("structured .npy array has no x, y, z fields", path)
+        arr = np.column_stack([np.asarray(arr[lower[c]]).reshape(-1) for c in "xyz"])
+    if arr.size == 0:
+        return np.zeros((0, 3)), None
+    if arr.ndim != 2 or arr.shape[1] < 3:
+        raise RootscopeError(f".npy array has shape {arr.shape}; expected (N, 3) or more columns", path)
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise RootscopeError(f".npy array has dtype {arr.dtype}; expected a numeric array", path)
+    return arr[:, :3].astype(np.float64), None
+
+
+def _one_line(e: BaseException) -> str:
+    text = str(e).strip() or type(e).__name__
+    return " ".join(text.split())
+
+
+_READERS = {
+    ".ply": _read_ply,
+    ".pcd": _read_pcd,
+    ".xyz": _read_text,
+    ".txt": _read_text,
+    ".csv": _read_text,
+    ".pts": _read_text,
+    ".las": _read_las,
+    ".laz": _read_las,
+    ".npy": _read_npy,
+}
