@@ -1,0 +1,81 @@
+"""rootscope: 3D plant root phenotyping from point clouds.
+
+A scan goes in; out come a skeleton graph, the root tree decomposed into individual
+roots, a table of traits and RSML::
+
+    import rootscope
+    cloud = rootscope.load("scan.ply", units="mm")
+    sk = rootscope.skeletonize(cloud)
+    print(sk.traits.root_count, sk.traits.total_length, sk.traits.units)
+    rootscope.write_outputs(sk, "out/")          # .rsml .skeleton.ply .traits.json .roots.csv .png
+    t = rootscope.traits("traced.rsml")          # traits of a traced root system
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import RootscopeError
+from .pipeline import Skeleton, SkeletonConfig, skeletonize as _skeletonize
+from .traits import Traits, compute_traits, per_root_table
+from .types import Contraction, PointCloud, Root, RootTree, SkeletonGraph
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Contraction", "PointCloud", "Root", "RootTree", "RootscopeError", "Skeleton",
+    "SkeletonConfig", "SkeletonGraph", "Traits", "compute_traits", "load", "load_tree",
+    "per_root_table", "skeletonize", "traits", "write_outputs",
+]
+
+
+def load(path, units: str | None = None) -> PointCloud:
+    """Return the PointCloud in a PLY, PCD, XYZ/TXT/CSV, LAS/LAZ or NPY file."""
+    from .io import read_point_cloud
+
+    return read_point_cloud(path, units=units)
+
+
+def load_tree(path, units: str | None = None) -> RootTree:
+    """Return the RootTree of an RSML file (SmartRoot, RootSystemTracker, CPlantBox...)."""
+    from .io import read_rsml
+
+    tree = read_rsml(path)
+    if units:
+        tree.units = units
+    return tree
+
+
+def skeletonize(cloud, config: SkeletonConfig | None = None, *, units: str | None = None,
+                debug: bool = False, **settings) -> Skeleton:
+    """Return the Skeleton (graph, root tree, traits) of a PointCloud or a scan file.
+
+    Keyword ``settings`` are SkeletonConfig fields (``up=(0, 1, 0)``, ``target_points``...).
+    """
+    if not isinstance(cloud, PointCloud):
+        cloud = load(cloud, units=units)
+    elif units:
+        cloud.units = units
+    if settings:
+        import dataclasses
+
+        config = dataclasses.replace(config or SkeletonConfig(), **settings)
+    return _skeletonize(cloud, config, debug=debug)
+
+
+def traits(obj, units: str | None = None, config: SkeletonConfig | None = None) -> Traits:
+    """Return the Traits of a Skeleton, a RootTree, an RSML file or a scan file."""
+    if isinstance(obj, Skeleton):
+        return obj.traits
+    if isinstance(obj, RootTree):
+        return compute_traits(obj)
+    if Path(str(obj)).suffix.lower() == ".rsml":
+        return compute_traits(load_tree(obj, units=units))
+    return skeletonize(obj, config, units=units).traits
+
+
+def write_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, debug: bool = False) -> dict:
+    """Write a Skeleton's RSML, skeleton PLY, traits JSON, per-root CSV and PNG; return the paths."""
+    from .outputs import write_skeleton_outputs
+
+    return write_skeleton_outputs(sk, out_dir, stem, debug=debug)

@@ -4,8 +4,117 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from .errors import RootscopeError
+
+UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
+
+
+def _vector(text: str):
+    try:
+        v = tuple(float(x) for x in text.replace(",", " ").split())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}")
+    if len(v) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}")
+    return v
+
+
+def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--units", choices=["mm", "cm", "m"], help=UNITS_HELP)
+    p.add_argument("--up", type=_vector, default=(0.0, 0.0, 1.0), metavar="X,Y,Z",
+                   help="direction from the soil to the shoot; the base is the highest point "
+                        "along it (default: 0,0,1)")
+    p.add_argument("--base-point", type=_vector, metavar="X,Y,Z",
+                   help="use the skeleton node nearest to this point as the base")
+    p.add_argument("--method", choices=["wlbc", "lbc"], default="wlbc",
+                   help="wlbc: direction/density-weighted contraction (default); "
+                        "lbc: plain Laplacian contraction (Cao et al. 2010), for comparison")
+    p.add_argument("--target-points", type=int, default=20000, metavar="N",
+                   help="downsample the cleaned scan to about N points before contraction "
+                        "(default: 20000)")
+    p.add_argument("--min-root-length", type=float, default=0.0, metavar="L",
+                   help="drop roots shorter than L (scan units) on top of the visibility rule "
+                        "(length >= 3x the parent's radius and >= 2x the resolution)")
+    p.add_argument("--resolution", type=float, metavar="R",
+                   help="scanner resolution in scan units (default: the downsampling voxel size)")
+    p.add_argument("--keep-largest", action="store_true",
+                   help="keep only the largest connected piece of the scan")
+
+
+def _config(args):
+    import dataclasses
+
+    from .graph import GraphConfig
+    from .pipeline import SkeletonConfig
+
+    if args.target_points < 10:
+        raise RootscopeError(f"--target-points must be at least 10, got {args.target_points}")
+    if args.min_root_length < 0:
+        raise RootscopeError("--min-root-length must not be negative")
+    graph = dataclasses.replace(GraphConfig(), min_root_length=args.min_root_length,
+                                resolution=args.resolution)
+    return SkeletonConfig(target_points=args.target_points, keep_largest=args.keep_largest,
+                          up=args.up, base_point=args.base_point, method=args.method, graph=graph)
+
+
+def _bar(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="scan", file=sys.stderr, disable=total < 2)
+
+
+def _report_failures(failures, n_files: int) -> None:
+    if n_files == 1 and failures:
+        print(f"rootscope: error: {failures[0][1]}", file=sys.stderr)
+    elif failures:
+        print(f"rootscope: {len(failures)} of {n_files} files failed:", file=sys.stderr)
+        for _, msg in failures:
+            print(f"  {msg}", file=sys.stderr)
+
+
+def cmd_skeleton(args) -> int:
+    from . import load
+    from .batch import check_writable_dir
+    from .outputs import write_skeleton_outputs
+    from .pipeline import skeletonize
+
+    cfg = _config(args)
+    out = check_writable_dir(args.out)
+    failures = []
+    bar = _bar(len(args.scans), "skeleton")
+    for scan in args.scans:
+        try:
+            sk = skeletonize(load(scan, units=args.units), cfg, debug=args.debug)
+            paths = write_skeleton_outputs(sk, out, Path(scan).stem, debug=args.debug)
+            t = sk.traits
+            bar.write(f"{scan}: {t.root_count} roots, total length {t.total_length:.2f} {t.units}, "
+                      f"longest {t.longest_root_length:.2f} {t.units} "
+                      f"({sum(sk.seconds.values()):.2f} s) -> {paths['rsml'].parent}/{Path(scan).stem}.*",
+                      file=sys.stdout)
+        except RootscopeError as e:
+            failures.append((scan, str(e)))
+        bar.update(1)
+    bar.close()
+    _report_failures(failures, len(args.scans))
+    return 2 if failures else 0
+
+
+def cmd_traits(args) -> int:
+    from .batch import batch_traits
+    from .io import write_traits_csv
+
+    cfg = _config(args)
+    bar = _bar(len(args.scans), "traits")
+    res = batch_traits(args.scans, units=args.units, config=cfg, workers=args.workers,
+                       progress=lambda p, ok: bar.update(1))
+    bar.close()
+    if res.rows:
+        write_traits_csv(res.rows, args.out)
+        print(f"wrote {len(res.rows)} row(s) to {args.out}")
+    _report_failures(res.failures, len(args.scans))
+    return 2 if res.failures else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -13,8 +122,39 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rootscope",
         description="3D plant root phenotyping: point cloud -> skeleton, root tree, traits, RSML.",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"rootscope {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+
+    p = sub.add_parser(
+        "skeleton", help="skeletonize scans; write RSML, skeleton PLY, traits JSON, roots CSV, PNG",
+        description="Skeletonize each SCAN (PLY, PCD, XYZ/TXT/CSV, LAS/LAZ, NPY) with W-LBC and write "
+                    "DIR/<stem>.rsml, <stem>.skeleton.ply, <stem>.traits.json, <stem>.roots.csv "
+                    "and <stem>.png (three orthographic views coloured by root order).")
+    p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud file(s)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--debug", action="store_true",
+                   help="also write <stem>.debug.png: input, contracted points, graph before and "
+                        "after pruning")
+    _add_skeleton_options(p)
+    p.set_defaults(func=cmd_skeleton)
+
+    p = sub.add_parser(
+        "traits", help="one row of traits per scan (or RSML file) into a CSV",
+        description="Compute whole-plant traits for each SCAN (point cloud, or a traced .rsml) and "
+                    "write one row per file: file, root_count, total_length, longest_root_length, "
+                    "depth, max_depth, mean_branching_angle_deg, root_density, units, then extra "
+                    "columns. Files are processed in parallel; a bad file is reported at the end "
+                    "and does not stop the others.")
+    p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud or RSML file(s)")
+    p.add_argument("--out", required=True, metavar="CSV", help="output CSV file")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: one per available core)")
+    _add_skeleton_options(p)
+    p.set_defaults(func=cmd_traits)
+
     from .simulation.cli import register as register_simulate
 
     register_simulate(sub)

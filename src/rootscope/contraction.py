@@ -61,8 +61,9 @@ class WLBCConfig:
         that roots are pulled along their axis into their neighbours.
     eta, nu : float, default 0.2, 0.1
         Step sizes of the explicit update of eq. (5) (``solver="explicit"``).
-    epsilon : float, default 1e-3
-        Stop when the change of total energy, per point and in units of h^2, is below this.
+    epsilon : float, default 0.02
+        Stop when the total energy changes by less than this fraction between iterations
+        (the energy is per point in units of h^2, so the rule is scale-free).
     max_iter : int, default 12
         Iteration cap.
     weights : {"wlbc", "uniform"}, default "wlbc"
@@ -82,10 +83,10 @@ class WLBCConfig:
     alpha1: float = 1.0
     alpha2: float = 1.0
     growth: float = 2.0
-    alpha_max: float = 64.0
+    alpha_max: float = 32.0
     eta: float = 0.2
     nu: float = 0.1
-    epsilon: float = 1e-3
+    epsilon: float = 0.02
     max_iter: int = 12
     weights: str = "wlbc"
     project_tangent: bool = True
@@ -207,9 +208,9 @@ def _block_cg(matvec, diag, b, x0, tol, maxiter):
 def implicit_step(x, L, a1, a2, tol=1e-2, maxiter=200):
     """Return S minimising ||S - X||^2 + a1 tr(S^T L S) + a2 tr(S^T L^T L S) (eq. 6).
 
-    Solved for the displacement D = S - X from (I + a1 L + a2 L^2) D = -(a1 L + a2 L^2) X,
-    so the CG tolerance is relative to the size of this iteration's move, not to the
-    coordinates. L is symmetric, so L^T L v = L (L v).
+    Solved for the displacement D = S - X from (W + a1 L + a2 L^2) D = -(a1 L + a2 L^2) X, so the CG
+    tolerance is relative to the size of this iteration's move, not to the coordinates.
+    L is symmetric, so L^T L v = L (L v).
     """
     def apply_l(v):
         lv = L @ v
@@ -320,7 +321,7 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
         x = s
         if cfg.weights != "uniform" or cfg.project_tangent:
             t = pca_tangents(x, nbrs)
-        if len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon:
+        if len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break
         a1 = min(a1 * cfg.growth, cfg.alpha_max)

@@ -38,6 +38,7 @@ FORK_SPREAD_RADII = 2.5
 # while judging spurs a tip may reach 1.5 radii further (a junction blob must not grow
 # into a root); a surviving tip goes to the end of its own points, up to 4 radii
 TIP_EXTENSION_RADII = 1.5
+PROTRUSION_RADII = 1.5
 FINAL_EXTENSION_RADII = 4.0
 
 
@@ -390,6 +391,32 @@ def _is_tip_fork(T, nodes, members, original, path, j, length, limit, radius):
     return False
 
 
+def _protrudes(T: _Tree, nodes, path, j, length, radius):
+    """True when the branch's tip leaves the parent's tube (a visible root protrudes).
+
+    Where two strands of one thick root survive contraction side by side, the MST cuts
+    one into a short branch that runs along the parent and ends inside it: its tip lies
+    within PROTRUSION_RADII x the parent radius of the parent's own nodes near j.
+    """
+    on_path = set(path)
+    reach = length + 2.0 * radius
+    seen = {j: 0.0}
+    stack = [j]
+    while stack:
+        u = stack.pop()
+        nbrs = list(T.children[u]) + ([T.parent[u]] if T.parent[u] >= 0 else [])
+        for v in nbrs:
+            if v in seen or v in on_path:
+                continue
+            dv = seen[u] + float(np.linalg.norm(nodes[v] - nodes[u]))
+            if dv <= reach:
+                seen[v] = dv
+                stack.append(v)
+    near = nodes[list(seen)]
+    gap = float(np.linalg.norm(near - nodes[path[0]], axis=1).min())
+    return gap >= PROTRUSION_RADII * radius
+
+
 def _prune_spurs(T: _Tree, nodes, radii, members, original, floor, margin=0.0):
     """Remove tip branches that are not visible roots, shortest first, until none is left.
 
@@ -414,7 +441,8 @@ def _prune_spurs(T: _Tree, nodes, radii, members, original, floor, margin=0.0):
             length = _branch_length(T, nodes, members, original, path, j)
             pr = _upstream_radius(T, radii, j)
             limit = max(VISIBILITY_PARENT_RADII * pr + margin, floor)
-            if length < limit or _is_tip_fork(T, nodes, members, original, path, j, length, limit, pr):
+            if (length < limit or _is_tip_fork(T, nodes, members, original, path, j, length, limit, pr)
+                    or not _protrudes(T, nodes, path, j, length, pr)):
                 spurs.append((length, path, j))
         seen_junctions = set()
         for length, path, j in sorted(spurs, key=lambda s: s[0]):

@@ -10,12 +10,10 @@ the target directory is renamed over the destination only once it is complete.
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import Optional
 
 import numpy as np
 
-from .errors import RootscopeError
 from .types import Contraction, PointCloud, RootTree, SkeletonGraph
 
 __all__ = ["render_tree_png", "render_debug_png", "view_frame"]
@@ -105,23 +103,10 @@ def _new_figure(width: float, height: float):
 
 
 def _write_atomic(fig, path, dpi: int) -> None:
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise RootscopeError("the output directory does not exist", path)
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=directory)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise RootscopeError(f"cannot write the picture: {exc.strerror or exc}", path) from exc
-        raise
+    from .io.writers import atomic_open
+
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=dpi)
 
 
 def _draw_points(ax, p2: np.ndarray, colour=POINT_COLOUR, size=1.0, alpha=0.35):

@@ -13,6 +13,10 @@ STRAIGHTNESS_SLACK_DEG = 20.0
 # and over at least DECOMPOSE_ARC_EDGES node spacings, to look past the junction blob
 DECOMPOSE_ARC_RADII = 6.0
 DECOMPOSE_ARC_EDGES = 6.0
+# the parent's own axis at a branching node is fitted through its nodes this many parent
+# radii away on either side (the blob of a shallow lateral reaches along the parent too)
+PARENT_RING_RADII = (3.0, 7.0)
+SHALLOW_BLOB = 2.0
 
 
 def _rooted(graph: SkeletonGraph):
@@ -116,7 +120,7 @@ def _walk_back(nodes, parent, u, arc):
     return nodes[v]
 
 
-def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float = 4.0,
+def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float = 2.0,
                      window: int = 30) -> RootTree:
     """Return the tree with each lateral re-attached where its own axis meets the parent.
 
@@ -143,22 +147,41 @@ def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float =
         if pr <= 0 or s[-1] < b or len(r.points) < 4:
             r.parent_node = node
             continue
+        qa, d = _chord(r.points, s, a, b)
+        # a shallow child hugs its parent longer: the surfaces part after about
+        # (r_parent + r_child) / sin(angle) along the child, so read its axis past that
+        pd = _parent_direction(p.points, node)
+        sin_t = np.sqrt(max(1.0 - float(pd @ d) ** 2, 0.0))
+        rc = float(np.median(r.radii))
+        a2 = max(a, SHALLOW_BLOB * (pr + rc) / max(sin_t, 0.3))
+        if a2 > a and s[-1] >= a2 + fit_radii * pr:
+            a, b = a2, a2 + fit_radii * pr
+            qa, d = _chord(r.points, s, a, b)
         ia = int(np.searchsorted(s, a))
-        qa = np.array([np.interp(a, s, r.points[:, k]) for k in range(3)])
-        qb = np.array([np.interp(b, s, r.points[:, k]) for k in range(3)])
-        d = qb - qa
-        d /= max(np.linalg.norm(d), 1e-12)
         lo, hi = max(node - window, 0), min(node + window + 1, len(p.points))
         cand = p.points[lo:hi] - qa
         t = np.minimum(cand @ d, 0.0)  # only behind the child's start counts
         dist = np.linalg.norm(cand - t[:, None] * d, axis=1)
         k = lo + int(np.argmin(dist))
-        _straighten_parent(p, k, qa, d, blob_radii * pr, (blob_radii + fit_radii) * pr)
+        _straighten_parent(p, k, qa, d, max(a, PARENT_RING_RADII[0] * pr), PARENT_RING_RADII[1] * pr)
         r.points = np.vstack([p.points[k], r.points[ia:]])
         r.radii = np.concatenate([[r.radii[ia]], r.radii[ia:]])
         r.parent_node = k
         shift[r.id] = (ia, 1 - ia)
     return tree
+
+
+def _chord(points, s, a, b):
+    """Return (point at arc a, unit direction from arc a to arc b) along a polyline."""
+    qa = np.array([np.interp(a, s, points[:, k]) for k in range(3)])
+    qb = np.array([np.interp(b, s, points[:, k]) for k in range(3)])
+    d = qb - qa
+    return qa, d / max(np.linalg.norm(d), 1e-12)
+
+
+def _parent_direction(points, node, span=5):
+    d = points[min(node + span, len(points) - 1)] - points[max(node - span, 0)]
+    return d / max(np.linalg.norm(d), 1e-12)
 
 
 def _straighten_parent(p: Root, k: int, qa, d, inner: float, outer: float) -> None:

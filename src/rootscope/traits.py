@@ -30,7 +30,7 @@ import numpy as np
 
 from .types import Root, RootTree
 
-ANGLE_ARC_RADII = 6.0
+ANGLE_ARC_RADII = 8.0
 VISIBILITY_PARENT_RADII = 3.0
 VISIBILITY_RESOLUTIONS = 2.0
 

@@ -1,0 +1,81 @@
+"""W-LBC: eq. (6) solved implicitly agrees with eq. (5) for small steps; contraction reaches the axis."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from rootscope import synthetic
+from rootscope.contraction import (LaplacianPattern, WLBCConfig, _pairs, contract, explicit_step,
+                                   implicit_step, laplacians, weighted_laplacian)
+from rootscope.directions import GeometricProvider, knn
+
+
+@pytest.fixture(scope="module")
+def tube():
+    tree = synthetic.single_root(length=60.0, radius=1.0)
+    return tree, synthetic.sample_tube_surface(tree, density=4.0, noise=0.02, rng=0)
+
+
+def _setup(points, cfg):
+    dist, nbrs = knn(points, cfg.k)
+    h = float(np.median(dist[:, 0]))
+    i, j = _pairs(nbrs)
+    t, rho = GeometricProvider().estimate(points, nbrs)
+    return LaplacianPattern(len(points), i, j), t, rho, h
+
+
+def test_laplacian_rows_sum_to_zero_and_matrix_is_symmetric(tube):
+    _, pts = tube
+    cfg = WLBCConfig()
+    pat, t, rho, h = _setup(pts, cfg)
+    L = weighted_laplacian(pts, pat, t, rho, h, cfg)
+    assert abs(L - L.T).max() < 1e-12
+    assert np.abs(np.asarray(L.sum(axis=1))).max() < 1e-9
+    assert L.diagonal().mean() == pytest.approx(1.0)
+
+
+def test_implicit_step_matches_explicit_eq5_for_small_steps(tube):
+    _, pts = tube
+    cfg = WLBCConfig()
+    pat, t, rho, h = _setup(pts, cfg)
+    La, Lc = laplacians(pts, pat, t, rho, h, cfg)
+    tau = 1e-3
+    # eq. (5) with eta = tau, nu = tau * mu is x - tau (La + mu Lc) x; eq. (6) with a1 = tau, a2 = 0
+    ex = explicit_step(pts, La, Lc, tau, tau * cfg.mu)
+    im = implicit_step(pts, La + cfg.mu * Lc, tau, 0.0, tol=1e-10, maxiter=500)
+    move = np.linalg.norm(ex - pts, axis=1).mean()
+    assert move > 0
+    assert np.linalg.norm(ex - im, axis=1).mean() < 0.01 * move
+
+
+def test_contraction_moves_surface_points_onto_the_axis(tube):
+    tree, pts = tube
+    axis = cKDTree(np.linspace([0, 0, 0], [0, 0, -60], 2000))
+    before = np.median(axis.query(pts)[0])
+    c = contract(pts)
+    after = np.median(axis.query(c.points)[0])
+    assert before == pytest.approx(1.0, abs=0.05)
+    assert after < 0.15 * before
+
+
+def test_tangent_projection_keeps_the_root_from_shrinking(tube):
+    _, pts = tube
+    full = contract(pts)
+    plain = contract(pts, WLBCConfig(project_tangent=False))
+    span = lambda p: p[:, 2].max() - p[:, 2].min()  # noqa: E731
+    assert span(full.points) > span(plain.points)
+    assert span(full.points) > 0.95 * span(pts)
+
+
+def test_energy_is_recorded_and_the_stopping_rule_ends_iterations(tube):
+    _, pts = tube
+    c = contract(pts, WLBCConfig(epsilon=1e9, max_iter=10))
+    assert c.converged and c.iterations == 2 and len(c.energy) == 2
+
+
+def test_plain_lbc_option_uses_uniform_weights(tube):
+    _, pts = tube
+    cfg = WLBCConfig.lbc()
+    assert cfg.weights == "uniform" and not cfg.project_tangent
+    c = contract(pts, cfg)
+    assert c.iterations >= 1 and np.isfinite(c.points).all()
