@@ -117,6 +117,54 @@ def cmd_traits(args) -> int:
     return 2 if res.failures else 0
 
 
+def cmd_evaluate_skeleton(args) -> int:
+    import json
+    import os
+    import platform
+
+    from .evaluation.skeleton import (evaluate_skeleton, failure_plots, markdown_report, speed_test,
+                                      speed_markdown)
+    from .io import atomic_open
+
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    from .simulation.dataset import read_manifest
+
+    n_rows = len([r for r in read_manifest(args.dataset) if args.split == "all" or r["split"] == args.split])
+    n_jobs = len(methods) * (min(n_rows, args.limit) if args.limit else n_rows)
+    bar = _bar(n_jobs, "evaluate")
+    report = evaluate_skeleton(args.dataset, split=args.split, methods=methods, workers=args.workers,
+                               limit=args.limit, progress=lambda s: bar.update(1), timeout=args.timeout)
+    bar.close()
+    if args.speed:
+        from .simulation.dataset import read_manifest as _rm
+
+        rows = [r for r in _rm(args.dataset) if r["split"] == args.split] or _rm(args.dataset)
+        big = max(rows, key=lambda r: r["n_points"])
+        sizes = tuple(int(x) for x in args.speed_sizes.split(","))
+        report["speed"] = speed_test(Path(args.dataset) / big["scan"], methods, sizes=sizes,
+                                     timeout=args.timeout,
+                                     progress=lambda m, n, s: print(f"speed {m} {n:,}: "
+                                                                    f"{'failed' if s is None else f'{s:.2f} s'}",
+                                                                    file=sys.stderr))
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    import shlex
+
+    report["command"] = shlex.join(["rootscope"] + sys.argv[1:])
+    report["machine"] = machine
+    report["date"] = __import__("time").strftime("%Y-%m-%d")
+    with atomic_open(args.json) as f:
+        json.dump(report, f, indent=2, default=float)
+    md = markdown_report(report, command=report["command"], machine=f"{machine}, {report['date']}")
+    if args.markdown:
+        with atomic_open(args.markdown) as f:
+            f.write(md)
+    print(md)
+    if args.plots:
+        for p in failure_plots(args.dataset, report, args.plots):
+            print(f"wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rootscope",
@@ -154,6 +202,32 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (default: one per available core)")
     _add_skeleton_options(p)
     p.set_defaults(func=cmd_traits)
+
+    p = sub.add_parser("evaluate", help="benchmarks against ground truth",
+                       description="Benchmarks against the exact ground truth of a simulated data set.")
+    esub = p.add_subparsers(dest="what", metavar="WHAT")
+    esub.required = True
+    e = esub.add_parser(
+        "skeleton", help="RCA, LRA, TLA, angle error, precision/recall, time per method",
+        description="Run each method on every scan of a split of a `rootscope simulate` data set and "
+                    "score it against truth.json with the same trait code: RCA and LRA (the paper's "
+                    "Table I), total length accuracy, branching-angle error, skeleton precision and "
+                    "recall, seconds per scan, per bucket (lt100, 100to500, all).")
+    e.add_argument("dataset", metavar="DATASET", help="folder made by `rootscope simulate`")
+    e.add_argument("--split", default="test", help="train, val, test or all (default: test)")
+    e.add_argument("--methods", default="wlbc,lbc",
+                   help="comma-separated: wlbc, lbc, pc-skeletor, pytlidar (default: wlbc,lbc)")
+    e.add_argument("--json", required=True, metavar="OUT.json", help="write the full report here")
+    e.add_argument("--markdown", metavar="OUT.md", help="also write the tables as markdown")
+    e.add_argument("--plots", metavar="DIR", help="write truth-vs-skeleton pictures of the worst scans")
+    e.add_argument("--speed", action="store_true",
+                   help="also time each method on the largest scan resampled to --speed-sizes points")
+    e.add_argument("--speed-sizes", default="10000,30000,100000,300000", metavar="N,N,...")
+    e.add_argument("--workers", type=int, default=1,
+                   help="parallel scans (default 1, so per-scan times are not shared)")
+    e.add_argument("--limit", type=int, help="only the first N scans of the split")
+    e.add_argument("--timeout", type=float, default=900.0, help="seconds before a peer run is abandoned")
+    e.set_defaults(func=cmd_evaluate_skeleton)
 
     from .simulation.cli import register as register_simulate
 

@@ -39,6 +39,7 @@ FORK_SPREAD_RADII = 2.5
 # into a root); a surviving tip goes to the end of its own points, up to 4 radii
 TIP_EXTENSION_RADII = 1.5
 PROTRUSION_RADII = 1.5
+BASE_BAND = 0.05
 FINAL_EXTENSION_RADII = 4.0
 
 
@@ -224,10 +225,25 @@ class _Tree:
                         dtype=np.int64).reshape(-1, 2)
 
 
-def _choose_base(nodes, comp_nodes, up, base_point):
+def _choose_base(nodes, comp_nodes, up, base_point, radii):
+    """Return the base node: nearest to ``base_point``, else the top of the thickest root.
+
+    The highest node alone is fragile: a shallow lateral that grows slightly upwards
+    ends above the seed. So among the end nodes in the top band (BASE_BAND of the height,
+    or 5 median radii if more), the one whose neighbourhood is thickest is the base.
+    """
     if base_point is not None:
         return comp_nodes[np.argmin(np.linalg.norm(nodes[comp_nodes] - base_point, axis=1))]
-    return comp_nodes[np.argmax(nodes[comp_nodes] @ up)]
+    h = nodes[comp_nodes] @ up
+    band = max(BASE_BAND * (h.max() - h.min()), 5.0 * float(np.median(radii[comp_nodes])))
+    cand = comp_nodes[h >= h.max() - band]
+    tree = cKDTree(nodes[comp_nodes])
+    thick = [np.median(radii[comp_nodes[tree.query_ball_point(nodes[c], 3.0 * max(radii[c], 1e-12))]])
+             for c in cand]
+    best = float(np.max(thick))
+    # the highest of the candidates that are (nearly) as thick as the thickest
+    ok = cand[np.asarray(thick) >= 0.8 * best]
+    return ok[np.argmax(nodes[ok] @ up)]
 
 
 def estimate_radii(nodes, tangents, labels, original):
@@ -259,7 +275,8 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
     npts = np.bincount(comp[labels], minlength=comp.max() + 1)
     main = np.argmax(npts)
     keep_nodes = np.flatnonzero(comp == main)
-    base = _choose_base(nodes, keep_nodes, up, base_point)
+    pre_radii = estimate_radii(nodes, node_tangents(nodes, edges), labels, original)
+    base = _choose_base(nodes, keep_nodes, up, base_point, pre_radii)
     T = _Tree(k, edges, base)
     nodes = nodes.copy()
     _smooth(T, nodes, cfg.smooth_iterations)

@@ -251,3 +251,28 @@ def render_debug_png(path, *, original, contracted=None, graph: Optional[Skeleto
         fig.tight_layout()
     _write_atomic(fig, path, dpi)
     return os.fspath(path)
+
+
+def render_tree_pair_png(left: RootTree, right: RootTree, path, *, titles=("truth", "skeleton"),
+                         dpi: int = 100) -> str:
+    """Write a PNG comparing two trees (front and side views each), coloured by root order."""
+    from matplotlib.collections import LineCollection
+
+    R, names = view_frame(left.up)
+    polys = [[r.points @ R.T for r in t.roots if len(r.points) >= 2] for t in (left, right)]
+    cols = [[ORDER_COLOURS[min(max(int(r.order), 1), 4)] for r in t.roots if len(r.points) >= 2]
+            for t in (left, right)]
+    lim = _limits(polys[0] + polys[1])
+    fig = _new_figure(14.0, 6.5)
+    axes = fig.subplots(1, 4)
+    for k, (vname, h, v) in enumerate(_VIEWS[:2]):
+        for side in (0, 1):
+            ax = axes[2 * side + k]
+            if polys[side]:
+                ax.add_collection(LineCollection([q[:, [h, v]] for q in polys[side]], colors=cols[side],
+                                                 linewidths=1.0))
+            _setup_axes(ax, lim[h], lim[v], _label(names[h], left.units), _label(names[v], left.units),
+                        f"{titles[side]}\n{vname}")
+    fig.tight_layout()
+    _write_atomic(fig, path, dpi)
+    return os.fspath(path)

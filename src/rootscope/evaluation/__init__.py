@@ -1,0 +1,1 @@
+"""Benchmarks against exact ground truth: skeleton accuracy (Table I) and speed."""

@@ -1,0 +1,374 @@
+"""Skeleton benchmark (paper Table I): RCA, LRA and more against exact ground truth.
+
+Metric definitions (printed in every report, as DESIGN.md asks):
+
+- RCA = mean_i max(0, 1 - |n_pred_i - n_true_i| / n_true_i), n = visible root count
+- LRA = the same with the longest root's length
+- TLA = the same with the total root length
+- angle MAE = mean |mean branching angle_pred - mean branching angle_true| (degrees)
+- precision = fraction of skeleton length within 2x the local true radius of a true centre line
+- recall = fraction of true centre-line length within 2x its local radius of the skeleton
+- seconds = wall time per scan of the whole method (read, skeletonize, traits)
+
+Buckets follow the true visible root count: ``lt100`` (< 100), ``100to500`` and ``all``.
+Every method is scored by the same trait code on the RootTree it produced.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import RootscopeError
+from ..traits import compute_traits, visible_tree
+from ..types import RootTree
+
+BUCKETS = ("lt100", "100to500", "all")
+METRICS = ("rca", "lra", "tla", "angle_mae_deg", "precision", "recall", "seconds")
+OWN_METHODS = ("wlbc", "lbc")
+DEFINITIONS = [
+    "RCA = mean_i max(0, 1 - |n_pred_i - n_true_i| / n_true_i), n = visible root count",
+    "LRA = mean_i max(0, 1 - |l_pred_i - l_true_i| / l_true_i), l = longest root length",
+    "TLA = the same form with total root length",
+    "angle MAE = mean |mean branching angle (pred) - (true)| in degrees",
+    "precision = fraction of skeleton length within 2x the local true radius of a true centre line",
+    "recall = fraction of true centre-line length within 2x its local radius of the skeleton",
+    "a root is visible when its length >= 3x its parent's radius at the branching node and "
+    ">= 2x the scanner resolution",
+]
+
+
+def accuracy(pred: float, true: float) -> float:
+    """Return max(0, 1 - |pred - true| / true), the paper's accuracy form (nan if true is 0)."""
+    if not np.isfinite(pred) or true == 0:
+        return float("nan") if true == 0 else 0.0
+    return max(0.0, 1.0 - abs(pred - true) / true)
+
+
+def _samples(tree: RootTree, step: float):
+    """Return points every ``step`` along the tree's polylines, with radius and segment length."""
+    a, b, rad, _ = tree.segments()
+    if len(a) == 0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+    seg = b - a
+    ln = np.linalg.norm(seg, axis=1)
+    n = np.maximum(1, np.ceil(ln / step).astype(int))
+    idx = np.repeat(np.arange(len(a)), n)
+    frac = (np.concatenate([np.arange(k) for k in n]) + 0.5) / n[idx]
+    pts = a[idx] + frac[:, None] * seg[idx]
+    return pts, rad[idx], (ln / n)[idx]
+
+
+def precision_recall(pred: RootTree, truth: RootTree, min_tolerance: float = 0.0):
+    """Return (precision, recall) of a skeleton against the true centre lines.
+
+    Tolerance is 2x the local true radius (at least ``min_tolerance``, e.g. the scanner
+    resolution, so a root thinner than a pixel still has a tolerance).
+    """
+    tr = np.concatenate([r.radii for r in truth.roots]) if truth.roots else np.zeros(1)
+    step = max(float(np.median(tr)) * 0.5, 1e-9)
+    tp, trad, tlen = _samples(truth, step)
+    pp, _, plen = _samples(pred, step)
+    if len(tp) == 0 or len(pp) == 0:
+        return 0.0, 0.0
+    tol_t = np.maximum(2.0 * trad, min_tolerance)
+    d, i = cKDTree(tp).query(pp, workers=-1)
+    precision = float(plen[d <= tol_t[i]].sum() / plen.sum())
+    d2, _ = cKDTree(pp).query(tp, workers=-1)
+    recall = float(tlen[d2 <= tol_t].sum() / tlen.sum())
+    return precision, recall
+
+
+@dataclass
+class ScanScore:
+    """One method on one scan: its traits, the truth's, and the derived scores."""
+
+    plant_id: str
+    method: str
+    bucket: str
+    seconds: float
+    pred: dict
+    true: dict
+    precision: float = float("nan")
+    recall: float = float("nan")
+    error: Optional[str] = None
+    extra: dict = field(default_factory=dict)
+
+    def scores(self) -> dict:
+        if self.error:
+            return {"rca": 0.0, "lra": 0.0, "tla": 0.0, "angle_mae_deg": float("nan"),
+                    "precision": 0.0, "recall": 0.0, "seconds": self.seconds}
+        pa, ta = self.pred["mean_branching_angle_deg"], self.true["mean_branching_angle_deg"]
+        ang = abs(pa - ta) if (pa is not None and ta is not None and np.isfinite(pa) and np.isfinite(ta)) else float("nan")
+        return {
+            "rca": accuracy(self.pred["root_count"], self.true["root_count"]),
+            "lra": accuracy(self.pred["longest_root_length"], self.true["longest_root_length"]),
+            "tla": accuracy(self.pred["total_length"], self.true["total_length"]),
+            "angle_mae_deg": ang,
+            "precision": self.precision,
+            "recall": self.recall,
+            "seconds": self.seconds,
+        }
+
+
+def bucket_of(root_count: int) -> str:
+    """Return lt100, 100to500 or ge500 for a true visible root count."""
+    return "lt100" if root_count < 100 else ("100to500" if root_count <= 500 else "ge500")
+
+
+def load_truth(plant_dir: Path):
+    """Return (truth traits dict, visible true RootTree, scanner resolution) of a plant folder."""
+    from ..io import read_rsml
+
+    truth = json.loads((plant_dir / "truth.json").read_text())
+    rule = truth.get("visibility", {}) or {}
+    res = float(rule.get("resolution", 0.0) or 0.0)
+    tree = visible_tree(read_rsml(plant_dir / "truth.rsml"), resolution=res,
+                        min_root_length=float(rule.get("min_root_length", 0.0) or 0.0))
+    return truth, tree, res
+
+
+def run_own_method(method: str, scan: Path, resolution: float):
+    """Return (RootTree, seconds) of rootscope's own ``wlbc`` or ``lbc`` on a scan."""
+    import dataclasses
+
+    from .. import load
+    from ..graph import GraphConfig
+    from ..pipeline import SkeletonConfig, skeletonize
+
+    t0 = time.perf_counter()
+    cfg = SkeletonConfig(method=method, graph=dataclasses.replace(GraphConfig(), resolution=resolution))
+    sk = skeletonize(load(scan), cfg)
+    return sk.tree, time.perf_counter() - t0
+
+
+def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Optional[Path] = None,
+               timeout: float = 900.0) -> ScanScore:
+    """Return the ScanScore of one method on one manifest row (errors are recorded, not raised)."""
+    plant_dir = dataset / row["plant_id"]
+    truth, true_tree, res = load_truth(plant_dir)
+    bucket = bucket_of(int(truth["root_count"]))
+    scan = dataset / row["scan"]
+    t0 = time.perf_counter()
+    try:
+        if method in OWN_METHODS:
+            tree, secs = run_own_method(method, scan, res)
+        else:
+            from .. import load
+            from .peers import PEERS
+
+            cloud = load(scan)
+            wd = Path(peer_workdir or (dataset / ".peers")) / method / row["plant_id"]
+            wd.mkdir(parents=True, exist_ok=True)
+            pr = PEERS[method].run(cloud.points, cloud.units, up=(0.0, 0.0, 1.0), workdir=wd,
+                                   timeout=timeout)
+            tree, secs = pr.tree, pr.seconds
+        pred = compute_traits(tree).to_dict()
+        p, r = precision_recall(tree, true_tree, min_tolerance=res)
+        return ScanScore(row["plant_id"], method, bucket, secs, pred, truth, p, r)
+    except Exception as e:  # one failed scan never stops the benchmark; it scores zero
+        return ScanScore(row["plant_id"], method, bucket, time.perf_counter() - t0, {}, truth,
+                         error=f"{type(e).__name__}: {e}")
+
+
+def aggregate(scores: list) -> dict:
+    """Return {metric: {bucket: mean}} plus n per bucket for one method's ScanScores."""
+    out = {m: {} for m in METRICS}
+    n = {}
+    for b in BUCKETS:
+        sel = [s for s in scores if b == "all" or s.bucket == b]
+        n[b] = len(sel)
+        for m in METRICS:
+            vals = np.array([s.scores()[m] for s in sel], dtype=float)
+            vals = vals[np.isfinite(vals)]
+            out[m][b] = float(vals.mean()) if len(vals) else None
+    out["n"] = n
+    out["failures"] = [{"plant_id": s.plant_id, "error": s.error} for s in scores if s.error]
+    return out
+
+
+def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), workers: int = 1,
+                      limit: Optional[int] = None, progress: Optional[Callable] = None,
+                      timeout: float = 900.0) -> dict:
+    """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set."""
+    from ..simulation.dataset import read_manifest
+
+    dataset = Path(dataset)
+    rows = [r for r in read_manifest(dataset) if split == "all" or r["split"] == split]
+    if not rows:
+        raise RootscopeError(f"no plants in split {split!r}", dataset)
+    rows = rows[:limit] if limit else rows
+    PEERS = _peers()
+    for m in methods:
+        if m not in OWN_METHODS and m not in PEERS:
+            raise RootscopeError(f"unknown method {m!r}; valid: {', '.join(OWN_METHODS + tuple(PEERS))}")
+        if m in PEERS and not PEERS[m].available():
+            raise RootscopeError(f"peer {m!r} is not installed; run benchmarks/peers/install.sh")
+    jobs = [(m, r) for m in methods for r in rows]
+    results: list = []
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            futs = [ex.submit(score_scan, dataset, r, m, None, timeout) for m, r in jobs]
+            for f in as_completed(futs):
+                results.append(f.result())
+                if progress:
+                    progress(results[-1])
+    else:
+        for m, r in jobs:
+            results.append(score_scan(dataset, r, m, None, timeout))
+            if progress:
+                progress(results[-1])
+    report = {
+        "dataset": str(dataset),
+        "split": split,
+        "n_scans": len(rows),
+        "definitions": DEFINITIONS,
+        "methods": {m: aggregate([s for s in results if s.method == m]) for m in methods},
+        "per_scan": [dict(plant_id=s.plant_id, method=s.method, bucket=s.bucket, **s.scores(),
+                          pred_root_count=s.pred.get("root_count"), true_root_count=s.true.get("root_count"),
+                          error=s.error) for s in results],
+    }
+    return report
+
+
+def _peers() -> dict:
+    from .peers import PEERS  # TEMP until peers.py lands
+
+    return PEERS
+
+
+def _f(v, digits=2):
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def markdown_report(report: dict, command: str = "", machine: str = "") -> str:
+    """Return the report as markdown: the paper's Table I layout, then the full table."""
+    lines = []
+    if command:
+        lines.append(f"Command: `{command}`  ")
+    if machine:
+        lines.append(f"Machine: {machine}  ")
+    lines.append(f"Data: `{report['dataset']}`, split `{report['split']}`, {report['n_scans']} scans\n")
+    m0 = next(iter(report["methods"].values()))
+    lines.append(f"Table I layout (RCA/LRA by true root count; n = {m0['n']['lt100']} plants < 100 roots, "
+                 f"{m0['n']['100to500']} plants 100-500 roots):\n")
+    lines.append("| Model | RCA (<100) | LRA (<100) | RCA (100-500) | LRA (100-500) |")
+    lines.append("|---|---:|---:|---:|---:|")
+    for name, m in report["methods"].items():
+        lines.append(f"| {name} | {_f(m['rca']['lt100'])} | {_f(m['lra']['lt100'])} | "
+                     f"{_f(m['rca']['100to500'])} | {_f(m['lra']['100to500'])} |")
+    lines.append("\nAll metrics (all scans):\n")
+    lines.append("| Model | RCA | LRA | TLA | angle MAE (deg) | precision | recall | s / scan | failures |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, m in report["methods"].items():
+        lines.append(f"| {name} | {_f(m['rca']['all'])} | {_f(m['lra']['all'])} | {_f(m['tla']['all'])} | "
+                     f"{_f(m['angle_mae_deg']['all'], 1)} | {_f(m['precision']['all'])} | "
+                     f"{_f(m['recall']['all'])} | {_f(m['seconds']['all'])} | {len(m['failures'])} |")
+    lines.append("\nDefinitions:\n")
+    lines += [f"- {d}" for d in report["definitions"]]
+    if "speed" in report:
+        lines.append("\n" + speed_markdown(report["speed"]))
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- speed
+
+
+def resample(points: np.ndarray, n: int, rng) -> np.ndarray:
+    """Return n points: a random subset, or the cloud plus jittered copies when n is larger."""
+    if n <= len(points):
+        return points[rng.choice(len(points), n, replace=False)]
+    extra = points[rng.integers(0, len(points), n - len(points))]
+    nn = cKDTree(points).query(points[:1000], k=2)[0][:, 1]
+    jitter = rng.normal(scale=0.3 * float(np.median(nn)), size=extra.shape)
+    return np.vstack([points, extra + jitter])
+
+
+def speed_test(scan: Path, methods, sizes=(10_000, 30_000, 100_000, 300_000), workdir: Optional[Path] = None,
+               timeout: float = 900.0, progress: Optional[Callable] = None) -> dict:
+    """Return seconds per method and size on one scan resampled to each size, and ratios to wlbc."""
+    from .. import load
+    from ..io import write_point_cloud_ply
+    from .peers import PEERS
+
+    cloud = load(scan)
+    rng = np.random.default_rng(0)
+    wd = Path(workdir or Path(scan).parent / ".speed")
+    wd.mkdir(parents=True, exist_ok=True)
+    table: dict = {m: {} for m in methods}
+    for n in sizes:
+        pts = resample(cloud.points, n, rng)
+        path = wd / f"speed_{n}.ply"
+        write_point_cloud_ply(pts, path, units=cloud.units)
+        for m in methods:
+            try:
+                if m in OWN_METHODS:
+                    _, secs = run_own_method(m, path, 0.0)
+                else:
+                    secs = PEERS[m].run(pts, cloud.units, workdir=wd / m / str(n), timeout=timeout).seconds
+            except Exception as e:
+                secs = None
+                table[m][f"{n}_error"] = f"{type(e).__name__}: {e}"
+            table[m][str(n)] = secs
+            if progress:
+                progress(m, n, secs)
+    ratios = {m: {str(n): (table[m][str(n)] / table["wlbc"][str(n)]
+                           if table[m].get(str(n)) and table.get("wlbc", {}).get(str(n)) else None)
+                  for n in sizes} for m in methods}
+    return {"scan": str(scan), "sizes": list(sizes), "seconds": table, "ratio_to_wlbc": ratios}
+
+
+def speed_markdown(speed: dict) -> str:
+    """Return the speed table as markdown (seconds, and x times rootscope's wlbc)."""
+    sizes = speed["sizes"]
+    head = "| Model | " + " | ".join(f"{n:,} pts" for n in sizes) + " |"
+    lines = [f"Speed on `{speed['scan']}` resampled (seconds, and ratio to wlbc measured in the same run):\n",
+             head, "|---|" + "---:|" * len(sizes)]
+    for m, row in speed["seconds"].items():
+        cells = []
+        for n in sizes:
+            s, r = row.get(str(n)), speed["ratio_to_wlbc"][m].get(str(n))
+            cells.append("failed" if s is None else (f"{s:.2f} s" + (f" ({r:.1f}x)" if r and m != "wlbc" else "")))
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def failure_plots(dataset, report: dict, out_dir, k: int = 3) -> list:
+    """Write truth-versus-skeleton pictures of each method's k worst scans (by RCA); return paths."""
+    from ..render import render_tree_pair_png
+
+    dataset, out = Path(dataset), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    from ..simulation.dataset import read_manifest
+
+    rows = {r["plant_id"]: r for r in read_manifest(dataset)}
+    written = []
+    for method in report["methods"]:
+        scans = sorted((s for s in report["per_scan"] if s["method"] == method and not s["error"]),
+                       key=lambda s: (s["rca"], s["lra"]))[:k]
+        for s in scans:
+            row = rows[s["plant_id"]]
+            _, true_tree, res = load_truth(dataset / row["plant_id"])
+            if method in OWN_METHODS:
+                tree, _ = run_own_method(method, dataset / row["scan"], res)
+            else:
+                from .. import load
+                from .peers import PEERS
+
+                cloud = load(dataset / row["scan"])
+                tree = PEERS[method].run(cloud.points, cloud.units, workdir=out / ".work" / method).tree
+            path = out / f"{method}_{row['plant_id']}.png"
+            render_tree_pair_png(true_tree, tree, path,
+                                 titles=(f"truth: {s['true_root_count']} roots",
+                                         f"{method}: {s['pred_root_count']} roots, RCA {s['rca']:.2f}, "
+                                         f"LRA {s['lra']:.2f}"))
+            written.append(path)
+    return written

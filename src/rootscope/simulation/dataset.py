@@ -1,0 +1,563 @@
+"""The benchmark data set: simulated plants, their scans and exact ground truth.
+
+Layout of an output folder ``DIR``::
+
+    DIR/dataset.json          the run's settings (preset, seed, scanner, plan size)
+    DIR/manifest.csv          one row per finished plant (see MANIFEST_COLUMNS)
+    DIR/<plant_id>/scan.ply   the virtual scan (cm)
+    DIR/<plant_id>/truth.rsml the whole simulated root system (every organ), RSML
+    DIR/<plant_id>/truth.json compute_traits(visible_tree(tree, resolution)) + the rule
+    DIR/<plant_id>/meta.json  species, condition, age, seeds, perturbations, scanner
+                              settings and statistics; written last, atomically: a plant
+                              is finished exactly when its meta.json exists
+
+Determinism: every plant's seed is derived from the global seed and its plant id
+(``plant_seed``), and everything random about the plant (its age, parameter jitter,
+CPlantBox's own generator, the scanner) comes from that seed, so the result does not
+depend on the order or the process in which plants are made.
+
+Split: 70/20/10 train/val/test within every (species, condition) cell, by a
+permutation drawn from the global seed (largest-remainder rounding, so a cell of one
+plant goes to train, of two to train + val).
+
+Root-count buckets: ``lt100`` (n < 100), ``100to500`` (100 <= n < 500), ``ge500``
+(n >= 500), where n is the number of visible roots.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RootscopeError
+from ..traits import (
+    VISIBILITY_PARENT_RADII,
+    VISIBILITY_RESOLUTIONS,
+    compute_traits,
+    visible_tree,
+)
+from .conditions import CONDITIONS, apply_condition, get_condition, parse_conditions
+from .scanner import get_scanner, scan
+from .species import (
+    PLANT_JITTER,
+    SPECIES,
+    VARIATION_CV,
+    add_variation,
+    get_species,
+    parse_species,
+)
+
+FORMAT_VERSION = 1
+SPLITS = (("train", 0.7), ("val", 0.2), ("test", 0.1))
+MANIFEST_COLUMNS = ["plant_id", "scan", "truth_rsml", "truth_json", "meta", "species", "system",
+                    "condition", "age_days", "root_count", "bucket", "n_points", "split"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A data set composition: plants per (species, condition) cell, and where in each
+    species' age range the ages are drawn (``age_window`` as fractions of the range)."""
+
+    name: str
+    description: str
+    cells: dict  # species key -> plants per condition
+    conditions: tuple
+    age_window: tuple = (0.0, 1.0)
+
+
+_ALL = tuple(CONDITIONS)
+PRESETS: dict = {p.name: p for p in [
+    Preset("small",
+           "24 modest plants (2 tap-rooted, 2 fibrous species; control, drought, P deficit; "
+           "2 per cell), younger half of each age range: tests and the demo (< 60 s on 2 cores)",
+           {"daucus_carota": 2, "pisum_sativum": 2, "hordeum_vulgare": 2, "triticum_aestivum": 2},
+           ("control", "drought", "phosphorus_deficit"), age_window=(0.0, 0.5)),
+    Preset("benchmark",
+           "600 plants: all 12 species x 5 conditions x 10, balanced for per-species figures",
+           {k: 10 for k in SPECIES}, _ALL),
+    Preset("full",
+           "1,500 plants in the paper's composition: two primary species with many samples "
+           "(Daucus carota, < 100 roots: 900; Zea mays, 100-500 roots: 500) and ten "
+           "complementary species with 10 each (2 per condition)",
+           {k: (180 if k == "daucus_carota" else 100 if k == "zea_mays" else 2) for k in SPECIES},
+           _ALL),
+]}
+
+
+def get_preset(name) -> Preset:
+    if isinstance(name, Preset):
+        return name
+    k = str(name).strip().lower()
+    if k in PRESETS:
+        return PRESETS[k]
+    raise RootscopeError(f"unknown preset {name!r}; valid presets: {', '.join(PRESETS)}")
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """One plant of the plan."""
+
+    plant_id: str
+    species: str
+    condition: str
+    index: int
+    age: float
+    seed: int
+    global_seed: int
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def plant_seed(global_seed: int, plant_id: str) -> int:
+    """The plant's seed: 31 bits of sha256(global seed, plant id)."""
+    h = hashlib.sha256(f"rootscope-sim:{int(global_seed)}:{plant_id}".encode()).digest()
+    return int.from_bytes(h[:4], "little") & 0x7FFFFFFF
+
+
+def _rng(seed: int, stream: int) -> np.random.Generator:
+    return np.random.default_rng([int(seed), int(stream)])
+
+
+def plant_age(species: str, seed: int, age_window=(0.0, 1.0)) -> float:
+    """Days after sowing, uniform in the window of the species' age range, 0.1 d steps."""
+    lo, hi = get_species(species).ages
+    a, b = lo + (hi - lo) * age_window[0], lo + (hi - lo) * age_window[1]
+    return round(float(_rng(seed, 0).uniform(a, b)), 1)
+
+
+def bucket(root_count: int) -> str:
+    if root_count < 100:
+        return "lt100"
+    if root_count < 500:
+        return "100to500"
+    return "ge500"
+
+
+def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int | None = None,
+                 seed: int = 0) -> list:
+    """Return the PlantSpecs of a data set, in a fixed order.
+
+    ``species``/``conditions`` restrict (or, for species outside the preset, extend) the
+    preset; ``n_per_cell`` replaces every cell's count.
+    """
+    p = get_preset(preset)
+    conds = parse_conditions(conditions) if conditions is not None else list(p.conditions)
+    if species is not None:
+        keys = parse_species(species)
+        default_n = max(p.cells.values())
+        cells = {k: p.cells.get(k, default_n) for k in keys}
+    else:
+        cells = dict(p.cells)
+    if n_per_cell is not None:
+        if int(n_per_cell) < 1:
+            raise RootscopeError(f"--n-per-cell must be at least 1 (got {n_per_cell})")
+        cells = {k: int(n_per_cell) for k in cells}
+    out = []
+    for sp in cells:
+        for c in conds:
+            for i in range(cells[sp]):
+                pid = f"{sp}-{c}-{i:04d}"
+                s = plant_seed(seed, pid)
+                out.append(PlantSpec(pid, sp, c, i, plant_age(sp, s, p.age_window), s, int(seed)))
+    return out
+
+
+def assign_splits(plan: list, seed: int = 0) -> dict:
+    """Map plant id -> train/val/test, 70/20/10, stratified by (species, condition).
+
+    The cells are laid end to end (sorted), each shuffled by a permutation drawn from the
+    global seed, and the plants are dealt out in that order to whichever split is furthest
+    below its quota so far (systematic stratified sampling). A cell of 10 gets exactly
+    7/2/1, small cells get a share of each split as the running quota reaches it, and the
+    whole set is 70/20/10 to within one plant.
+    """
+    cells: dict = {}
+    for ps in plan:
+        cells.setdefault((ps.species, ps.condition), []).append(ps.plant_id)
+    names = [name for name, _ in SPLITS]
+    frac = np.array([f for _, f in SPLITS])
+    given = np.zeros(len(SPLITS))
+    out = {}
+    k = 0
+    for (sp, c), ids in sorted(cells.items()):
+        ids = sorted(ids)
+        h = int.from_bytes(hashlib.sha256(f"split:{int(seed)}:{sp}:{c}".encode()).digest()[:8], "little")
+        for j in np.random.default_rng(h).permutation(len(ids)):
+            k += 1
+            s = int(np.argmax(k * frac - given))  # ties: the earlier split (train, val, test)
+            given[s] += 1
+            out[ids[j]] = names[s]
+    return out
+
+
+# --------------------------------------------------------------------------- one plant
+
+
+def simulate_tree(species: str, condition: str = "control", age: float | None = None,
+                  seed: int = 0):
+    """Grow one plant; return (RootTree in cm, details dict). No files are written.
+
+    ``age`` defaults to one drawn from the species' range with ``seed``.
+    """
+    from .engine import grow
+
+    sp = get_species(species)
+    cond = get_condition(condition)
+    seed = int(seed) & 0x7FFFFFFF
+    age = plant_age(sp.key, seed) if age is None else float(age)
+    rng = _rng(seed, 1)
+    details: dict = {}
+
+    def modify(plant):
+        details["plant_factors"] = add_variation(plant, rng)
+        details["root_classes"] = {str(k): v for k, v in apply_condition(plant, cond).items()}
+
+    g = grow(sp.parameter_file, age, seed, modify=modify, box=sp.box, source=sp.parameter_file)
+    tree = g.tree
+    tree.metadata.update({"species": sp.key, "condition": cond.key, "age_days": age, "seed": seed})
+    details.update(n_organs=g.n_organs, n_roots=len(tree), parameter_file=g.parameter_file)
+    return tree, details
+
+
+def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
+    """Simulate, scan and write one plant folder; return its manifest row (minus split)."""
+    from ..io import write_point_cloud_ply, write_rsml, write_traits_json
+    from ..io.writers import atomic_write
+
+    t0 = time.perf_counter()
+    s = get_scanner(scanner)
+    sp = get_species(spec.species)
+    cond = get_condition(spec.condition)
+    folder = Path(out_dir) / spec.plant_id
+    folder.mkdir(parents=True, exist_ok=True)
+    tree, details = simulate_tree(sp.key, cond.key, spec.age, spec.seed)
+    t_sim = time.perf_counter() - t0
+    pts, info = scan(tree, s, rng=_rng(spec.seed, 2))
+    t_scan = time.perf_counter() - t0 - t_sim
+    vis = visible_tree(tree, resolution=s.resolution)
+    traits = compute_traits(vis)
+    rule = {"parent_radii": VISIBILITY_PARENT_RADII, "resolutions": VISIBILITY_RESOLUTIONS,
+            "resolution": s.resolution, "min_root_length": 0.0,
+            "rule": "a root counts when its length is >= parent_radii x the parent's radius at "
+                    "the branching node and >= resolutions x the scanner resolution "
+                    "(and its parent counts)"}
+    write_point_cloud_ply(pts, folder / "scan.ply", units="cm", binary=True)
+    write_rsml(tree, folder / "truth.rsml", plant_label=spec.plant_id,
+               extra_metadata={"species": sp.key, "condition": cond.key, "age_days": spec.age,
+                               "seed": spec.seed, "parameter_file": sp.parameter_file,
+                               "simulator": "CPlantBox"})
+    write_traits_json(traits, folder / "truth.json",
+                      extra={"visibility": rule, "n_roots_simulated": len(tree),
+                             "plant_id": spec.plant_id})
+    n = int(traits.root_count)
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "plant_id": spec.plant_id,
+        "species": sp.key,
+        "species_name": sp.name,
+        "common_name": sp.common_name,
+        "system": sp.system,
+        "group": sp.group,
+        "parameter_file": sp.parameter_file,
+        "parameter_reference": sp.reference,
+        "condition": cond.key,
+        "condition_summary": cond.summary,
+        "age_days": spec.age,
+        "seed": spec.seed,
+        "global_seed": spec.global_seed,
+        "index": spec.index,
+        "units": "cm",
+        "up": [0.0, 0.0, 1.0],
+        "container_cm": list(sp.box),
+        "perturbations": {
+            "within_plant_cv": VARIATION_CV,
+            "plant_jitter_sd_log": PLANT_JITTER,
+            "plant_factors": details["plant_factors"],
+            "condition_factors": {"axial": dict(cond.axial), "lateral": dict(cond.lateral)},
+            "root_classes": details["root_classes"],
+        },
+        "scanner": info,
+        "n_points": len(pts),
+        "root_count": n,
+        "n_roots_simulated": len(tree),
+        "bucket": bucket(n),
+        "files": {"scan": "scan.ply", "truth_rsml": "truth.rsml", "truth_json": "truth.json"},
+        "timing_s": {"simulate": round(t_sim, 3), "scan": round(t_scan, 3),
+                     "total": round(time.perf_counter() - t0, 3)},
+    }
+    text = json.dumps(_jsonable(meta), indent=2, allow_nan=False) + "\n"
+    atomic_write(folder / "meta.json", lambda f: f.write(text))  # last: marks the plant finished
+    return _row_from_meta(meta)
+
+
+def _jsonable(value):
+    """Plain JSON data: numpy scalars/arrays to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def _row_from_meta(meta: dict) -> dict:
+    pid = meta["plant_id"]
+    files = meta.get("files", {})
+    return {
+        "plant_id": pid,
+        "scan": f"{pid}/{files.get('scan', 'scan.ply')}",
+        "truth_rsml": f"{pid}/{files.get('truth_rsml', 'truth.rsml')}",
+        "truth_json": f"{pid}/{files.get('truth_json', 'truth.json')}",
+        "meta": f"{pid}/meta.json",
+        "species": meta["species"],
+        "system": meta.get("system", ""),
+        "condition": meta["condition"],
+        "age_days": meta["age_days"],
+        "root_count": int(meta["root_count"]),
+        "bucket": meta.get("bucket", bucket(int(meta["root_count"]))),
+        "n_points": int(meta["n_points"]),
+    }
+
+
+def _finished(out_dir: Path, plant_id: str) -> dict | None:
+    """The plant's meta.json as a dict when the plant is finished, else None."""
+    p = out_dir / plant_id / "meta.json"
+    if not p.is_file():
+        return None
+    try:
+        with open(p, encoding="utf-8") as f:
+            meta = json.load(f)
+        return meta if meta.get("plant_id") == plant_id else None
+    except (OSError, ValueError):
+        return None
+
+
+def _work(args):
+    spec_dict, out_dir, scanner = args
+    spec = PlantSpec(**spec_dict)
+    try:
+        return spec.plant_id, generate_plant(spec, out_dir, scanner), None
+    except Exception as e:  # noqa: BLE001 - one failed plant never stops the batch
+        return spec.plant_id, None, f"{type(e).__name__}: {' '.join(str(e).split())}"
+
+
+# --------------------------------------------------------------------------- the data set
+
+
+@dataclass
+class DatasetResult:
+    out_dir: Path
+    n_planned: int
+    n_generated: int
+    n_skipped: int
+    failures: dict = field(default_factory=dict)
+    manifest: Path | None = None
+    elapsed_s: float = 0.0
+
+
+def _prepare_out(out_dir: Path, config: dict) -> None:
+    """Create the folder and write dataset.json, or fail before anything is simulated."""
+    from ..io.writers import atomic_write
+
+    if out_dir.exists() and not out_dir.is_dir():
+        raise RootscopeError("output path exists and is not a folder", out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RootscopeError(f"cannot create the output folder ({e.strerror or e})", out_dir) from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise RootscopeError("output folder is not writable", out_dir)
+    cfg_path = out_dir / "dataset.json"
+    if cfg_path.is_file():
+        try:
+            old = json.loads(cfg_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = {}
+        for key in ("seed", "scanner"):
+            if key in old and old[key] != config[key]:
+                raise RootscopeError(
+                    f"output folder holds a data set made with {key}={old[key]!r}, not "
+                    f"{config[key]!r}; use another folder (plants would not match)", out_dir)
+    text = json.dumps(config, indent=2) + "\n"
+    atomic_write(cfg_path, lambda f: f.write(text))  # also proves the folder is writable
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def generate_dataset(out_dir, preset="small", species=None, conditions=None,
+                     n_per_cell: int | None = None, seed: int = 0, scanner="realistic",
+                     workers: int | None = None,
+                     progress: Callable | None = None) -> DatasetResult:
+    """Make (or finish) a simulated data set in ``out_dir``; return what was done.
+
+    Finished plants (meta.json present) are skipped, so an interrupted run resumes.
+    ``progress(done, total, plant_id, error)`` is called in this process after each plant
+    (skipped ones included, first). ``workers`` processes (default: all usable CPUs) make
+    the plants in parallel; 1 makes them in this process.
+    """
+    from .engine import require_plantbox
+
+    t0 = time.perf_counter()
+    require_plantbox()
+    p = get_preset(preset)
+    s = get_scanner(scanner)
+    plan = plan_dataset(p, species, conditions, n_per_cell, seed)
+    out_dir = Path(out_dir)
+    config = {"format_version": FORMAT_VERSION, "generator": "rootscope.simulation",
+              "preset": p.name, "seed": int(seed), "scanner": s.name,
+              "scanner_settings": s.to_dict(),
+              "species": sorted({ps.species for ps in plan}),
+              "conditions": sorted({ps.condition for ps in plan}),
+              "n_planned": len(plan), "units": "cm"}
+    _prepare_out(out_dir, config)
+    workers = default_workers() if workers is None else max(1, int(workers))
+
+    rows: dict = {}
+    todo = []
+    for ps in plan:
+        meta = _finished(out_dir, ps.plant_id)
+        if meta is not None:
+            rows[ps.plant_id] = _row_from_meta(meta)
+        else:
+            todo.append(ps)
+    n_skipped = len(rows)
+    total = len(plan)
+    done = n_skipped
+    if progress is not None and n_skipped:
+        progress(done, total, None, None)
+    failures: dict = {}
+
+    def record(pid, row, err):
+        nonlocal done
+        done += 1
+        if row is not None:
+            rows[pid] = row
+        else:
+            failures[pid] = err
+        if progress is not None:
+            progress(done, total, pid, err)
+
+    jobs = [(ps.to_dict(), str(out_dir), s) for ps in todo]
+    try:
+        if workers == 1 or len(jobs) <= 1:
+            for j in jobs:
+                record(*_work(j))
+        elif jobs:
+            import multiprocessing as mp
+
+            # spawn: fresh interpreters, no C++ state of CPlantBox inherited by fork
+            ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
+                                     mp_context=mp.get_context("spawn"))
+            try:
+                futs = {ex.submit(_work, j): j[0]["plant_id"] for j in jobs}
+                for fut in as_completed(futs):
+                    try:
+                        record(*fut.result())
+                    except Exception as e:  # noqa: BLE001 - a worker died (e.g. crashed in CPlantBox)
+                        record(futs[fut], None, f"{type(e).__name__}: {e}")
+            except BaseException:
+                ex.shutdown(wait=False, cancel_futures=True)
+                raise
+            ex.shutdown()
+    finally:
+        # also after an interruption: the manifest lists what is finished so far
+        manifest = write_manifest(out_dir, plan, rows, seed)
+    return DatasetResult(out_dir=out_dir, n_planned=total, n_generated=len(rows) - n_skipped,
+                         n_skipped=n_skipped, failures=failures, manifest=manifest,
+                         elapsed_s=time.perf_counter() - t0)
+
+
+def write_manifest(out_dir, plan: list, rows: dict, seed: int = 0) -> Path:
+    """Write DIR/manifest.csv: the finished plants of the plan, in plan order, with splits."""
+    from ..io.writers import atomic_write
+
+    splits = assign_splits(plan, seed)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=MANIFEST_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for ps in plan:
+        if ps.plant_id in rows:
+            w.writerow({**rows[ps.plant_id], "split": splits[ps.plant_id]})
+    text = buf.getvalue()
+    return atomic_write(Path(out_dir) / "manifest.csv", lambda f: f.write(text), newline="")
+
+
+def read_manifest(out_dir) -> list:
+    """Rows of DIR/manifest.csv as dicts (root_count, n_points as int, age_days as float)."""
+    path = Path(out_dir) / "manifest.csv"
+    if not path.is_file():
+        raise RootscopeError("no manifest.csv here: not a simulated data set "
+                             "(make one with `rootscope simulate --out DIR`)", Path(out_dir))
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r["root_count"] = int(r["root_count"])
+        r["n_points"] = int(r["n_points"])
+        r["age_days"] = float(r["age_days"])
+    return rows
+
+
+# --------------------------------------------------------------------------- description
+
+
+def _rng_txt(v) -> str:
+    v = list(v)
+    if not v:
+        return "-"
+    lo, hi = min(v), max(v)
+    return f"{lo:g}-{hi:g}" if lo != hi else f"{lo:g}"
+
+
+def dataset_table(out_dir) -> str:
+    """A markdown description of a data set: plants per species and condition, visible
+    root-count range, age range and points per scan; then totals per bucket and split."""
+    rows = read_manifest(out_dir)
+    if not rows:
+        return "_empty data set: no finished plants_\n"
+    conds = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
+    conds += sorted({r["condition"] for r in rows} - set(conds))
+    species = [k for k in SPECIES if any(r["species"] == k for r in rows)]
+    species += sorted({r["species"] for r in rows} - set(species))
+    head = ["species", "system"] + conds + ["plants", "age (d)", "roots (visible)",
+                                            "points per scan"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+    for sp in species:
+        rs = [r for r in rows if r["species"] == sp]
+        name = SPECIES[sp].name if sp in SPECIES else sp
+        system = rs[0]["system"]
+        counts = [str(sum(r["condition"] == c for r in rs)) for c in conds]
+        pts = [r["n_points"] for r in rs]
+        lines.append("| " + " | ".join(
+            [f"*{name}*", system] + counts + [str(len(rs)), _rng_txt(r["age_days"] for r in rs),
+                                              _rng_txt(r["root_count"] for r in rs),
+                                              f"{min(pts) / 1000:.0f}k-{max(pts) / 1000:.0f}k"]) + " |")
+    pts = [r["n_points"] for r in rows]
+    total = ["**total**", ""] + [str(sum(r["condition"] == c for r in rows)) for c in conds] + [
+        str(len(rows)), _rng_txt(r["age_days"] for r in rows), _rng_txt(r["root_count"] for r in rows),
+        f"{min(pts) / 1000:.0f}k-{max(pts) / 1000:.0f}k"]
+    lines.append("| " + " | ".join(total) + " |")
+    buckets = {b: sum(r["bucket"] == b for r in rows) for b in ("lt100", "100to500", "ge500")}
+    splits = {s: sum(r["split"] == s for r in rows) for s, _ in SPLITS}
+    lines += ["", "Visible-root buckets: " + ", ".join(f"{k} {v}" for k, v in buckets.items())
+              + ". Splits: " + ", ".join(f"{k} {v}" for k, v in splits.items())
+              + f". Median points per scan: {int(np.median(pts)):,}."]
+    return "\n".join(lines) + "\n"
