@@ -122,8 +122,7 @@ def cmd_evaluate_skeleton(args) -> int:
     import os
     import platform
 
-    from .evaluation.skeleton import (evaluate_skeleton, failure_plots, markdown_report, speed_test,
-                                      speed_markdown)
+    from .evaluation.skeleton import (evaluate_skeleton, failure_plots, markdown_report, speed_test)
     from .io import atomic_open
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]

@@ -239,12 +239,19 @@ def wlbc_energy(s, x, L, a1, a2) -> float:
     return float(((s - x) ** 2).sum() + a1 * (s * ls).sum() + a2 * (ls * ls).sum())
 
 
-def smoothness_loss(t, neighbors) -> float:
-    """Return eq. (8): mean squared deviation of t_i from its neighbours' mean (sign-aligned)."""
-    tn = t[neighbors]
-    sign = np.sign((tn * t[:, None, :]).sum(-1, keepdims=True))
-    sign[sign == 0] = 1
-    return float((np.linalg.norm(t - (tn * sign).mean(1), axis=1) ** 2).mean())
+def smoothness_loss(t, i, j) -> float:
+    """Return eq. (8): mean squared deviation of t_i from its neighbours' mean (sign-aligned).
+
+    N(i) is the symmetric neighbour set of the pairs (i, j); tangents are unsigned, so each
+    neighbour's t_j is flipped to agree with t_i before averaging.
+    """
+    n = len(t)
+    sgn = np.sign((t[i] * t[j]).sum(1))
+    sgn[sgn == 0] = 1.0
+    cnt = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    mean = np.stack([np.bincount(i, sgn * t[j, a], n) + np.bincount(j, sgn * t[i, a], n)
+                     for a in range(3)], 1) / np.maximum(cnt, 1)[:, None]
+    return float(((t - mean) ** 2).sum(1).mean())
 
 
 def connectivity_loss(x, rho, i, j, sigma) -> float:
@@ -315,12 +322,12 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
         if cfg.project_tangent:
             s = x + _normal_part(s - x, t)
         e = scale * (wlbc_energy(s, x, L, a1, a2)
-                     + cfg.beta1 * n * smoothness_loss(t, nbrs)
+                     + cfg.beta1 * n * smoothness_loss(t, i, j)
                      + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h)
         energy.append(e)
         x = s
         if cfg.weights != "uniform" or cfg.project_tangent:
-            t = pca_tangents(x, nbrs)
+            t = pca_tangents(x, nbrs, init=t)  # warm start: neighbourhoods change little
         if len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break

@@ -41,10 +41,24 @@ def _covariances(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
     return c
 
 
-def pca_tangents(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+def principal_axes(cov: np.ndarray, init: np.ndarray | None = None, iters: int = 4) -> np.ndarray:
+    """Return the unit principal axis of each (N, 3, 3) covariance.
+
+    With ``init`` (the axes of a previous, similar neighbourhood) a few power iterations
+    replace the batched eigen-solve, which costs ten times more on large clouds.
+    """
+    if init is None:
+        return np.linalg.eigh(cov)[1][:, :, 2]
+    v = init.copy()
+    for _ in range(iters):
+        v = np.einsum("nij,nj->ni", cov, v)
+        v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+    return v
+
+
+def pca_tangents(points: np.ndarray, neighbors: np.ndarray, init: np.ndarray | None = None) -> np.ndarray:
     """Return the principal axis of each point's neighbourhood (itself plus neighbors)."""
-    _, vec = np.linalg.eigh(_covariances(points, neighbors))  # ascending eigenvalues
-    return vec[:, :, 2]
+    return principal_axes(_covariances(points, neighbors), init)
 
 
 def pca_linearity(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:

@@ -124,22 +124,24 @@ def _adjacency(k, edges):
 
 
 def node_tangents(nodes, edges):
-    """Return a unit direction per node from its tree neighbours (PCA of node + neighbours)."""
+    """Return a unit direction per node from its graph neighbours (PCA of node + neighbours)."""
     k = len(nodes)
     t = np.zeros((k, 3))
-    adj = _adjacency(k, edges)
-    for u in range(k):
-        nb = adj[u]
-        if not nb:
-            continue
-        if len(nb) == 1:
-            d = nodes[u] - nodes[nb[0]]
-        else:
-            q = nodes[[u] + nb] - nodes[[u] + nb].mean(0)
-            d = np.linalg.svd(q, full_matrices=False)[2][0]
-        n = np.linalg.norm(d)
-        if n > 0:
-            t[u] = d / n
+    if len(edges) == 0:
+        return t
+    u, v = np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([edges[:, 1], edges[:, 0]])
+    cnt = 1.0 + np.bincount(u, minlength=k)
+    s1 = nodes + np.stack([np.bincount(u, nodes[v, a], k) for a in range(3)], 1)
+    outer = nodes[:, :, None] * nodes[:, None, :]
+    s2 = outer.copy()
+    ov = outer[v]
+    for a in range(3):
+        for b in range(3):
+            s2[:, a, b] += np.bincount(u, ov[:, a, b], k)
+    mean = s1 / cnt[:, None]
+    cov = s2 / cnt[:, None, None] - mean[:, :, None] * mean[:, None, :]
+    has = cnt > 1
+    t[has] = np.linalg.eigh(cov[has])[1][:, :, 2]
     return t
 
 
@@ -250,18 +252,16 @@ def estimate_radii(nodes, tangents, labels, original):
     """Return per-node median distance of its input points to the node's axis line."""
     d = original - nodes[labels]
     t = tangents[labels]
-    perp = d - (d * t).sum(1, keepdims=True) * t
-    r = np.linalg.norm(perp, axis=1)
+    r = np.linalg.norm(d - (d * t).sum(1, keepdims=True) * t, axis=1)
     k = len(nodes)
+    order = np.lexsort((r, labels))  # by node, then by distance
+    starts = np.searchsorted(labels[order], np.arange(k))
+    cnt = np.bincount(labels, minlength=k)
     out = np.zeros(k)
-    order = np.argsort(labels, kind="stable")
-    ls = labels[order]
-    starts = np.searchsorted(ls, np.arange(k))
-    ends = np.searchsorted(ls, np.arange(k), side="right")
-    rs = r[order]
-    for u in range(k):
-        if ends[u] > starts[u]:
-            out[u] = np.median(rs[starts[u]:ends[u]])
+    has = cnt > 0
+    lo = order[starts[has] + (cnt[has] - 1) // 2]
+    hi = order[starts[has] + cnt[has] // 2]
+    out[has] = 0.5 * (r[lo] + r[hi])
     return out
 
 
