@@ -28,5 +28,14 @@ bench: setup
 	$(BIN)/python benchmarks/skeleton_speed.py
 	$(BIN)/python -m pytest -q -m slow
 
+# The skeleton benchmark of docs/benchmarks.md: peers installed under ~/.cache/rootscope-peers,
+# the benchmark preset simulated (resumes if present), every method on its test split.
+bench-peers: setup
+	bash benchmarks/peers/install.sh
+	$(BIN)/rootscope simulate --preset benchmark --out data/benchmark --quiet
+	$(BIN)/rootscope evaluate skeleton data/benchmark --split test \
+		--methods wlbc,lbc,pc-skeletor,pytlidar --speed \
+		--json out/benchmarks.json --markdown out/benchmarks.md --plots out/benchmark_plots
+
 clean:
 	rm -rf $(VENV) out build src/*.egg-info

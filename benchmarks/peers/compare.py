@@ -23,8 +23,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 
 def make_scan(n_points: int):
     from rootscope import synthetic

@@ -135,9 +135,7 @@ def cmd_evaluate_skeleton(args) -> int:
                                limit=args.limit, progress=lambda s: bar.update(1), timeout=args.timeout)
     bar.close()
     if args.speed:
-        from .simulation.dataset import read_manifest as _rm
-
-        rows = [r for r in _rm(args.dataset) if r["split"] == args.split] or _rm(args.dataset)
+        rows = [r for r in read_manifest(args.dataset) if r["split"] == args.split] or read_manifest(args.dataset)
         big = max(rows, key=lambda r: r["n_points"])
         sizes = tuple(int(x) for x in args.speed_sizes.split(","))
         report["speed"] = speed_test(Path(args.dataset) / big["scan"], methods, sizes=sizes,

@@ -258,6 +258,21 @@ def graph_from_cylinders(data: dict, up=(0, 0, 1)) -> SkeletonGraph:
 # --------------------------------------------------------------------------- peers
 
 
+# pc-skeletor's LBC factorises an N x N system per iteration: about 270 s per 100k-point
+# scan here. Like rootscope's own contraction (20k points by default), it gets the scan
+# down-sampled to this many points, by its own voxel filter inside its timed run.
+PCSKELETOR_POINTS = 20000
+
+
+def pcskeletor_voxel(points: np.ndarray, target: int) -> float:
+    """Return the voxel size, in pc-skeletor's normalized units (box side 1.6), giving ~target points."""
+    from ..cleaning import downsample_to_count
+
+    _, _, voxel = downsample_to_count(points, target)
+    extent = float((points.max(0) - points.min(0)).max())
+    return voxel * 1.6 / extent if extent > 0 else 0.0
+
+
 @dataclass
 class Peer:
     """A peer method: where its venv and runner are, and how its output becomes a graph."""
@@ -285,18 +300,20 @@ class Peer:
         """True when the peer's venv python exists (install.sh has set it up)."""
         return self.python.is_file() and self.runner_path.is_file()
 
-    def command(self, points_path: Path, out_path: Path, up) -> list:
+    def command(self, points_path: Path, out_path: Path, up, points=None) -> list:
         cmd = [str(self.python), str(self.runner_path), str(points_path), str(out_path)]
         if self.name == "pytlidar":
             cmd += ["--up", *[repr(float(x)) for x in up]]
+        if self.name == "pc-skeletor" and points is not None and len(points) > PCSKELETOR_POINTS:
+            cmd += ["--down-sample", repr(pcskeletor_voxel(points, PCSKELETOR_POINTS))]
         return cmd + list(self.extra_args)
 
     def run(self, points: np.ndarray, units: str = "unknown", up=(0, 0, 1),
             workdir: Optional[Path] = None, timeout: float = 900.0) -> PeerResult:
         """Run the peer on an (N, 3) point cloud and return its PeerResult.
 
-        The points go to the peer as given (the raw scan, no cleaning or down-sampling
-        by rootscope). ``workdir`` receives the input .npy, the peer's JSON and its log
+        The points go to the peer as given (the raw scan, no cleaning by rootscope);
+        pc-skeletor is asked to voxel-down-sample clouds above PCSKELETOR_POINTS itself. ``workdir`` receives the input .npy, the peer's JSON and its log
         (a new temporary folder when None). Raises PeerError when the peer is not
         installed, fails, runs past ``timeout`` seconds or writes unreadable output.
         """
@@ -322,7 +339,7 @@ class Peer:
             out.unlink()
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
         env.update(TQDM_DISABLE="1", MPLBACKEND="Agg", PYTHONNOUSERSITE="1")
-        cmd = self.command(src, out, up)
+        cmd = self.command(src, out, up, pts)
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=wd, env=env)

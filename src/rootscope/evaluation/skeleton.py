@@ -204,7 +204,8 @@ def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), wor
     if not rows:
         raise RootscopeError(f"no plants in split {split!r}", dataset)
     rows = rows[:limit] if limit else rows
-    PEERS = _peers()
+    from .peers import PEERS
+
     for m in methods:
         if m not in OWN_METHODS and m not in PEERS:
             raise RootscopeError(f"unknown method {m!r}; valid: {', '.join(OWN_METHODS + tuple(PEERS))}")
@@ -237,12 +238,6 @@ def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), wor
                           error=s.error) for s in results],
     }
     return report
-
-
-def _peers() -> dict:
-    from .peers import PEERS  # TEMP until peers.py lands
-
-    return PEERS
 
 
 def _f(v, digits=2):

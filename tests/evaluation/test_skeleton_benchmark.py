@@ -1,0 +1,88 @@
+"""The skeleton benchmark: the paper's accuracy form, precision/recall, the report layout."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from rootscope import synthetic
+from rootscope.evaluation.skeleton import (BUCKETS, METRICS, accuracy, bucket_of, evaluate_skeleton,
+                                           markdown_report, precision_recall)
+from rootscope.io import write_point_cloud_ply, write_rsml
+from rootscope.simulation.dataset import MANIFEST_COLUMNS
+from rootscope.traits import compute_traits, visible_tree
+from rootscope.types import Root, RootTree
+
+
+def test_accuracy_is_one_minus_relative_error_floored_at_zero():
+    assert accuracy(90, 100) == pytest.approx(0.9)
+    assert accuracy(110, 100) == pytest.approx(0.9)
+    assert accuracy(250, 100) == 0.0
+    assert accuracy(float("nan"), 100) == 0.0
+
+
+def test_buckets_follow_the_true_root_count():
+    assert [bucket_of(n) for n in (99, 100, 500, 501)] == ["lt100", "100to500", "100to500", "ge500"]
+
+
+def test_precision_and_recall_of_a_tree_against_itself_are_one():
+    tree = synthetic.comb(3)
+    assert precision_recall(tree, tree) == pytest.approx((1.0, 1.0))
+
+
+def test_a_missing_lateral_costs_recall_and_an_extra_one_costs_precision():
+    tree = synthetic.comb(3)
+    partial = RootTree(tree.roots[:3], units=tree.units)
+    p, r = precision_recall(partial, tree)
+    assert p == pytest.approx(1.0) and r < 0.95
+    stray = Root(99, np.array([[50.0, 50, 0], [50, 50, -40]]), np.full(2, 1.0))
+    p2, r2 = precision_recall(RootTree(tree.roots + [stray], units=tree.units), tree)
+    assert p2 < 0.95 and r2 == pytest.approx(1.0)
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tiny")
+    rows = []
+    for k, tree in enumerate([synthetic.comb(4), synthetic.second_order(3, 2)]):
+        pid = f"plant-{k}"
+        (d / pid).mkdir()
+        write_point_cloud_ply(synthetic.sample_tube_surface(tree, density=3.0, noise=0.03, rng=k),
+                              d / pid / "scan.ply", units="mm")
+        write_rsml(tree, d / pid / "truth.rsml")
+        vis = visible_tree(tree)
+        truth = compute_traits(vis).to_dict()
+        truth["visibility"] = vis.metadata["visibility"]
+        (d / pid / "truth.json").write_text(json.dumps(truth))
+        (d / pid / "meta.json").write_text("{}")
+        rows.append({"plant_id": pid, "scan": f"{pid}/scan.ply", "truth_rsml": f"{pid}/truth.rsml",
+                     "truth_json": f"{pid}/truth.json", "meta": f"{pid}/meta.json", "species": "generated",
+                     "system": "tap", "condition": "control", "age_days": 1, "root_count": truth["root_count"],
+                     "bucket": bucket_of(truth["root_count"]), "n_points": 1, "split": "test"})
+    with open(d / "manifest.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    return d
+
+
+def test_report_has_every_metric_per_bucket_for_every_method(tiny_dataset):
+    rep = evaluate_skeleton(tiny_dataset, split="test", methods=("wlbc", "lbc"))
+    for name in ("wlbc", "lbc"):
+        m = rep["methods"][name]
+        for metric in METRICS:
+            assert set(m[metric]) == set(BUCKETS)
+        assert m["n"] == {"lt100": 2, "100to500": 0, "all": 2}
+    w = rep["methods"]["wlbc"]
+    assert w["rca"]["all"] >= 0.9 and w["lra"]["all"] >= 0.95 and w["recall"]["all"] >= 0.9
+    md = markdown_report(rep)
+    assert "| Model | RCA (<100) | LRA (<100) | RCA (100-500) | LRA (100-500) |" in md
+    assert "RCA = mean_i max(0, 1 - |n_pred_i - n_true_i| / n_true_i)" in md
+
+
+def test_unknown_method_names_the_valid_ones(tiny_dataset):
+    from rootscope.errors import RootscopeError
+
+    with pytest.raises(RootscopeError, match="valid: wlbc, lbc"):
+        evaluate_skeleton(tiny_dataset, methods=("nope",))
