@@ -145,38 +145,36 @@ class LaplacianPattern:
         return sp.csr_matrix((vals, self.indices, self.indptr), shape=(self.n, self.n))
 
 
-def laplacians(x, pattern: LaplacianPattern, t, rho, h, cfg: WLBCConfig):
-    """Return (L_a, L_c) = (D_a - W_a, D_c - W_c) of eqs. (2)-(4), with one shared scale.
-
-    The scale makes L = L_a + mu L_c (eq. 1) have unit mean degree, so alpha means
-    "steps of neighbour averaging" at any sampling density.
-    """
+def pair_weights(x, pattern: LaplacianPattern, t, rho, h, cfg: WLBCConfig):
+    """Return (W_a, W_c) on the pairs: eqs. (3) and (4), or uniform W_a for plain LBC."""
     i, j = pattern.i, pattern.j
     if cfg.weights == "uniform":
-        wa = np.ones(len(i))
-        wc = np.zeros(len(i))
-    else:
-        d2 = ((x[i] - x[j]) ** 2).sum(1)
-        dens = 0.5 * (rho[i] + rho[j])
-        wa = np.exp(-d2 / (cfg.sigma_a * h) ** 2) * dens * np.exp(cfg.kappa * np.abs((t[i] * t[j]).sum(1)))  # eq. (3)
-        wc = np.exp(-d2 / (cfg.sigma_c * h) ** 2) * dens  # eq. (4)
-    scale = pattern.n / max(2.0 * (wa + cfg.mu * wc).sum(), 1e-30)
+        return np.ones(len(i)), np.zeros(len(i))
+    d2 = ((x[i] - x[j]) ** 2).sum(1)
+    dens = 0.5 * (rho[i] + rho[j])
+    wa = np.exp(-d2 / (cfg.sigma_a * h) ** 2) * dens * np.exp(cfg.kappa * np.abs((t[i] * t[j]).sum(1)))  # eq. (3)
+    wc = np.exp(-d2 / (cfg.sigma_c * h) ** 2) * dens  # eq. (4)
+    return wa, wc
+
+
+def _unit_degree_scale(pattern: LaplacianPattern, w: np.ndarray) -> float:
+    """Scale making a Laplacian with pair weights w have mean degree 1 (alpha then means
+    "steps of neighbour averaging" at any sampling density)."""
+    return pattern.n / max(2.0 * w.sum(), 1e-30)
+
+
+def laplacians(x, pattern: LaplacianPattern, t, rho, h, cfg: WLBCConfig):
+    """Return (L_a, L_c) = (D_a - W_a, D_c - W_c) of eq. (2), scaled so L_a + mu L_c has unit mean degree."""
+    wa, wc = pair_weights(x, pattern, t, rho, h, cfg)
+    scale = _unit_degree_scale(pattern, wa + cfg.mu * wc)
     return pattern.laplacian(wa * scale), pattern.laplacian(wc * scale)
 
 
 def weighted_laplacian(x, pattern: LaplacianPattern, t, rho, h, cfg: WLBCConfig) -> sp.csr_matrix:
     """Return L = D_a - W_a + mu (D_c - W_c) of eq. (1), scaled to unit mean degree."""
-    i, j = pattern.i, pattern.j
-    if cfg.weights == "uniform":
-        w = np.ones(len(i))
-    else:
-        d2 = ((x[i] - x[j]) ** 2).sum(1)
-        dens = 0.5 * (rho[i] + rho[j])
-        wa = np.exp(-d2 / (cfg.sigma_a * h) ** 2) * dens * np.exp(cfg.kappa * np.abs((t[i] * t[j]).sum(1)))  # eq. (3)
-        wc = np.exp(-d2 / (cfg.sigma_c * h) ** 2) * dens  # eq. (4)
-        w = wa + cfg.mu * wc  # eq. (1): both Laplacians share the pattern, so add weights
-    w = w * (pattern.n / max(2.0 * w.sum(), 1e-30))
-    return pattern.laplacian(w)
+    wa, wc = pair_weights(x, pattern, t, rho, h, cfg)
+    w = wa + cfg.mu * wc  # eq. (1): both Laplacians share the pattern, so add the weights
+    return pattern.laplacian(w * _unit_degree_scale(pattern, w))
 
 
 # --------------------------------------------------------------------------- solvers
