@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_linearity, pca_tangents
+from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_frame, pca_linearity
 from .types import Contraction
 
 
@@ -61,7 +61,7 @@ class WLBCConfig:
         that roots are pulled along their axis into their neighbours.
     eta, nu : float, default 0.2, 0.1
         Step sizes of the explicit update of eq. (5) (``solver="explicit"``).
-    epsilon : float, default 0.02
+    epsilon : float, default 0.005
         Stop when the total energy changes by less than this fraction between iterations
         (the energy is per point in units of h^2, so the rule is scale-free).
     max_iter : int, default 12
@@ -71,6 +71,11 @@ class WLBCConfig:
     project_tangent : bool, default True
         Restrict each update to the plane normal to t_i (see module docstring).
     solver : {"implicit", "explicit"}, default "implicit"
+    anchor_weight, anchor_spread : float, default 10.0, 0.15
+        A point whose neighbourhood has collapsed onto a line (spread across the axis
+        below anchor_spread x h) is held by an attraction weight up to 1 + anchor_weight,
+        so the large alphas that thick roots need do not drag finished thin ones into
+        their parents. anchor_weight = 0 gives eq. (6) exactly.
     beta1, beta2 : float, default 0.1, 0.1
         Weights of the smoothness and connectivity terms in the total energy.
     """
@@ -86,13 +91,15 @@ class WLBCConfig:
     alpha_max: float = 32.0
     eta: float = 0.2
     nu: float = 0.1
-    epsilon: float = 0.02
+    epsilon: float = 0.005
     max_iter: int = 12
     weights: str = "wlbc"
     project_tangent: bool = True
     solver: str = "implicit"
     beta1: float = 0.1
     beta2: float = 0.1
+    anchor_weight: float = 10.0
+    anchor_spread: float = 0.15
     cg_tol: float = 1e-2
     cg_maxiter: int = 200
 
@@ -203,12 +210,13 @@ def _block_cg(matvec, diag, b, x0, tol, maxiter):
     return x
 
 
-def implicit_step(x, L, a1, a2, tol=1e-2, maxiter=200):
-    """Return S minimising ||S - X||^2 + a1 tr(S^T L S) + a2 tr(S^T L^T L S) (eq. 6).
+def implicit_step(x, L, a1, a2, tol=1e-2, maxiter=200, anchor=None):
+    """Return S minimising sum_i w_i ||s_i - x_i||^2 + a1 tr(S^T L S) + a2 tr(S^T L^T L S).
 
-    Solved for the displacement D = S - X from (W + a1 L + a2 L^2) D = -(a1 L + a2 L^2) X, so the CG
-    tolerance is relative to the size of this iteration's move, not to the coordinates.
-    L is symmetric, so L^T L v = L (L v).
+    With w = 1 (``anchor=None``) this is eq. (6) exactly. Solved for the displacement
+    D = S - X from (W + a1 L + a2 L^2) D = -(a1 L + a2 L^2) X, so the CG tolerance is
+    relative to the size of this iteration's move, not to the coordinates. L is
+    symmetric, so L^T L v = L (L v).
     """
     def apply_l(v):
         lv = L @ v
@@ -217,9 +225,10 @@ def implicit_step(x, L, a1, a2, tol=1e-2, maxiter=200):
             out += a2 * (L @ lv)
         return out
 
-    diag = 1.0 + a1 * L.diagonal() + a2 * np.asarray(L.multiply(L).sum(axis=1)).ravel()
+    w = np.ones(len(x)) if anchor is None else anchor
+    diag = w + a1 * L.diagonal() + a2 * np.asarray(L.multiply(L).sum(axis=1)).ravel()
     b = -apply_l(x)
-    d = _block_cg(lambda v: v + apply_l(v), diag, b, np.zeros_like(x), tol, maxiter)
+    d = _block_cg(lambda v: w[:, None] * v + apply_l(v), diag, b, np.zeros_like(x), tol, maxiter)
     return x + d
 
 
@@ -276,6 +285,17 @@ def linearity_loss(s, neighbors) -> float:
 DAMPING_POWER = 0.0
 
 
+def _anchor(spread, h, cfg: WLBCConfig):
+    """Return per-point attraction weights (Cao et al.'s W_H): 1 while a neighbourhood is
+    still a tube surface, up to 1 + anchor_weight once it has collapsed onto a line
+    (spread across its axis below anchor_spread x h). Thin roots finish in a few steps and
+    then hold still while thick roots, which need larger alphas, go on collapsing."""
+    if cfg.anchor_weight <= 0:
+        return None
+    done = np.clip(1.0 - spread / (cfg.anchor_spread * h), 0.0, 1.0)
+    return 1.0 + cfg.anchor_weight * done
+
+
 def _normal_part(d, t):
     """Return the part of displacements d normal to t_i, damped where d is mostly along t_i.
 
@@ -306,6 +326,7 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
     t, rho = provider.estimate(x0, nbrs)
     x = x0.copy()
     a1, a2 = cfg.alpha1, cfg.alpha2
+    anchor = None
     energy: list = []
     converged = False
     it = 0
@@ -316,7 +337,7 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
             La, Lc = laplacians(x, pattern, t, rho, h, cfg)
             s = explicit_step(x, La, Lc, cfg.eta, cfg.nu)
         else:
-            s = implicit_step(x, L, a1, a2, cfg.cg_tol, cfg.cg_maxiter)
+            s = implicit_step(x, L, a1, a2, cfg.cg_tol, cfg.cg_maxiter, anchor)
         if cfg.project_tangent:
             s = x + _normal_part(s - x, t)
         e = scale * (wlbc_energy(s, x, L, a1, a2)
@@ -324,8 +345,10 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
                      + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h)
         energy.append(e)
         x = s
+        t_new, spread = pca_frame(x, nbrs, init=t)  # warm start: neighbourhoods change little
         if cfg.weights != "uniform" or cfg.project_tangent:
-            t = pca_tangents(x, nbrs, init=t)  # warm start: neighbourhoods change little
+            t = t_new
+        anchor = _anchor(spread, h, cfg)
         if len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break

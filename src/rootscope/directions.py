@@ -61,6 +61,20 @@ def pca_tangents(points: np.ndarray, neighbors: np.ndarray, init: np.ndarray | N
     return principal_axes(_covariances(points, neighbors), init)
 
 
+def pca_frame(points: np.ndarray, neighbors: np.ndarray, init: np.ndarray | None = None):
+    """Return (principal axis (N, 3), spread across it sqrt(l2) (N,)) of each neighbourhood.
+
+    The spread is the standard deviation across the principal axis: about 0.7 x the
+    radius on a tube's surface, near 0 once the neighbourhood has collapsed to a line.
+    """
+    cov = _covariances(points, neighbors)
+    t = principal_axes(cov, init)
+    total = np.trace(cov, axis1=1, axis2=2)
+    along = np.einsum("ni,nij,nj->n", t, cov, t)
+    n = neighbors.shape[1] + 1
+    return t, np.sqrt(np.maximum(total - along, 0.0) / n)
+
+
 def pca_linearity(points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
     """Return (l1 - l2) / l1 per neighbourhood: 1 for a line, 0 for a blob or a plane."""
     w = np.linalg.eigvalsh(_covariances(points, neighbors))

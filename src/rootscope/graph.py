@@ -40,6 +40,10 @@ FORK_SPREAD_RADII = 2.5
 TIP_EXTENSION_RADII = 1.5
 PROTRUSION_RADII = 1.5
 BASE_BAND = 0.05
+# the spur margin (one node spacing) is capped at this many parent radii: a junction blob
+# is about as long as its parent is thick, and on thin roots a whole node spacing would
+# hide the short laterals that the visibility rule counts
+SPUR_MARGIN_RADII = 1.0
 FINAL_EXTENSION_RADII = 4.0
 
 
@@ -57,7 +61,7 @@ class GraphConfig:
         Gap reconnection: largest gap bridged, in units of node_spacing.
     tau_t : float, default 0.7
         Gap reconnection: least |t_i^T t_j| between the two ends' directions.
-    smooth_iterations : int, default 3
+    smooth_iterations : int, default 10
         Laplacian smoothing passes over chain nodes (junctions and tips stay fixed).
     min_root_length : float, default 0.0
         Absolute floor on a root's length (cloud units), on top of the visibility rule.
@@ -71,7 +75,7 @@ class GraphConfig:
     tau_d: float = 3.0
     tau_c: float = 8.0
     tau_t: float = 0.7
-    smooth_iterations: int = 3
+    smooth_iterations: int = 10
     min_root_length: float = 0.0
     resolution: Optional[float] = None
     spur_margin: float = 1.0
@@ -457,7 +461,7 @@ def _prune_spurs(T: _Tree, nodes, radii, members, original, floor, margin=0.0):
                 continue  # the base's own chain: nothing to compare with
             length = _branch_length(T, nodes, members, original, path, j)
             pr = _upstream_radius(T, radii, j)
-            limit = max(VISIBILITY_PARENT_RADII * pr + margin, floor)
+            limit = max(VISIBILITY_PARENT_RADII * pr + min(margin, SPUR_MARGIN_RADII * pr), floor)
             if (length < limit or _is_tip_fork(T, nodes, members, original, path, j, length, limit, pr)
                     or not _protrudes(T, nodes, path, j, length, pr)):
                 spurs.append((length, path, j))

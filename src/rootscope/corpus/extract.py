@@ -1,0 +1,316 @@
+"""Extracted evidence: rootscope's own skeleton of every scan, cached next to the scan.
+
+The evidence a corpus shows is what rootscope *measured* from the point cloud, never the
+simulator's truth; the truth is kept apart for labels. Extraction is the slow part
+(seconds per scan), so it is cached per plant and reused:
+
+    DIR/<plant_id>/extracted.json   Traits.to_dict() + shape features + provenance
+    DIR/<plant_id>/extracted.rsml   the extracted RootTree, so features can be recomputed
+                                    (when FEATURES_VERSION changes) without re-skeletonizing
+
+Both are written atomically; a plant is extracted exactly when extracted.json exists
+with the current ``EXTRACT_VERSION``. A scan that fails to skeletonize gets an
+extracted.json with an ``error`` field (so a rerun does not retry it unless asked)
+and no evidence.
+
+The skeleton runs like ``rootscope.evaluation.skeleton.run_own_method``: default W-LBC
+settings with ``GraphConfig(resolution=...)`` from truth.json's
+``visibility.resolution``, so the skeleton's tip pruning follows the same visibility
+rule as the ground truth.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from ..errors import RootscopeError
+from ..types import RootTree
+
+#: bump when the skeleton settings change (forces re-skeletonizing)
+EXTRACT_VERSION = 1
+#: bump when ``tree_features`` changes (recomputed from extracted.rsml, cheap)
+FEATURES_VERSION = 1
+
+EXTRACTED_JSON = "extracted.json"
+EXTRACTED_RSML = "extracted.rsml"
+
+THIRDS = ("upper", "middle", "lower")
+
+
+# --------------------------------------------------------------------------- features
+
+
+def _clean_float(v) -> Optional[float]:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def tree_features(tree: RootTree) -> dict:
+    """Return the shape features of a root tree that the Observation and Evidence use.
+
+    Depth is measured downwards from the highest point along ``tree.up``; the "thirds"
+    split [0, max_depth] into three equal depth bands (upper, middle, lower).
+
+    - ``length_fraction_by_third``: share of total root length (segment midpoints) per band.
+    - ``branching_density_by_third``: laterals starting in the band per unit root length
+      in the band (1/length unit); ``nan``-free: 0 where a band has no length.
+    - ``width_by_third``: horizontal extent (2 x the 95th percentile of the distance from
+      the base's vertical axis, length-weighted) per band.
+    - ``spread_ratio``: whole-plant width / max depth (> 1: wider than deep).
+    - ``asymmetry``: |length-weighted horizontal centroid offset from the base axis| /
+      length-weighted mean horizontal distance from it; 0 = balanced, 1 = all to one side.
+    - ``quadrant_fractions``: share of length in the four horizontal quadrants around the
+      base axis (+x+y, -x+y, -x-y, +x-y in the horizontal frame of ``render.view_frame``).
+    - ``tortuosity``: length-weighted mean over roots of path length / chord (>= 1);
+      ``tortuosity_axial`` the same over first-order roots.
+    - ``axial_angle_from_vertical_deg``: length-weighted mean angle between first-order
+      roots' chords (start to tip) and straight down; small = steep.
+    - ``lateral_length_fraction``: share of total length in roots of order >= 2;
+      ``mean_lateral_length`` their mean length.
+    """
+    from ..render import view_frame
+
+    roots = [r for r in tree.roots if len(r.points) >= 2]
+    out = {
+        "length_fraction_by_third": [0.0, 0.0, 0.0],
+        "branching_density_by_third": [0.0, 0.0, 0.0],
+        "width_by_third": [0.0, 0.0, 0.0],
+        "spread_ratio": 0.0,
+        "asymmetry": 0.0,
+        "quadrant_fractions": [0.0, 0.0, 0.0, 0.0],
+        "tortuosity": 1.0,
+        "tortuosity_axial": 1.0,
+        "axial_angle_from_vertical_deg": 0.0,
+        "lateral_length_fraction": 0.0,
+        "mean_lateral_length": 0.0,
+        "n_laterals": 0,
+    }
+    if not roots:
+        return out
+    R, _ = view_frame(tree.up)
+    pts_all = np.vstack([r.points for r in roots]) @ R.T  # (h1, h2, vertical)
+    top = float(pts_all[:, 2].max())
+    D = float(top - pts_all[:, 2].min())
+    base = np.asarray(tree.base if tree.base is not None else roots[0].points[0], float) @ R.T
+    a_list, b_list = [], []
+    for r in roots:
+        q = r.points @ R.T
+        a_list.append(q[:-1])
+        b_list.append(q[1:])
+    a, b = np.vstack(a_list), np.vstack(b_list)
+    mid = 0.5 * (a + b)
+    seg = np.linalg.norm(b - a, axis=1)
+    total = float(seg.sum())
+    if total <= 0:
+        return out
+
+    def third(depth):
+        if D <= 0:
+            return np.zeros(np.shape(depth), dtype=int)
+        return np.clip((np.asarray(depth) / D * 3).astype(int), 0, 2)
+
+    t_mid = third(top - mid[:, 2])
+    len_third = np.bincount(t_mid, weights=seg, minlength=3)
+    out["length_fraction_by_third"] = [float(x) for x in len_third / total]
+
+    lat = [r for r in roots if r.parent >= 0]
+    if lat:
+        starts = np.array([r.points[0] for r in lat]) @ R.T
+        n_third = np.bincount(third(top - starts[:, 2]), minlength=3)
+        out["branching_density_by_third"] = [float(n / l) if l > 0 else 0.0
+                                             for n, l in zip(n_third, len_third)]
+    horiz = mid[:, :2] - base[:2]
+    rad = np.linalg.norm(horiz, axis=1)
+    for k in range(3):
+        m = t_mid == k
+        if m.any():
+            out["width_by_third"][k] = 2.0 * _weighted_quantile(rad[m], seg[m], 0.95)
+    h_all = pts_all[:, :2]
+    width = _max_extent_2d(h_all)
+    out["spread_ratio"] = float(width / D) if D > 0 else 0.0
+    mean_r = float((rad * seg).sum() / total)
+    cen = (horiz * seg[:, None]).sum(0) / total
+    out["asymmetry"] = float(min(1.0, np.linalg.norm(cen) / mean_r)) if mean_r > 0 else 0.0
+    quad = np.where(horiz[:, 0] >= 0, np.where(horiz[:, 1] >= 0, 0, 3),
+                    np.where(horiz[:, 1] >= 0, 1, 2))
+    out["quadrant_fractions"] = [float(x) for x in np.bincount(quad, weights=seg, minlength=4) / total]
+
+    lengths = np.array([r.length for r in roots])
+    chords = np.array([np.linalg.norm(r.points[-1] - r.points[0]) for r in roots])
+    ok = chords > 1e-9
+    tort = np.where(ok, lengths / np.where(ok, chords, 1.0), 1.0)
+    out["tortuosity"] = float((tort * lengths).sum() / lengths.sum()) if lengths.sum() > 0 else 1.0
+    ax = np.array([r.parent < 0 for r in roots])
+    if ax.any() and lengths[ax].sum() > 0:
+        out["tortuosity_axial"] = float((tort[ax] * lengths[ax]).sum() / lengths[ax].sum())
+        down = -R[2]
+        angs, w = [], []
+        for r, L in zip([r for r in roots if r.parent < 0], lengths[ax]):
+            c = r.points[-1] - r.points[0]
+            n = np.linalg.norm(c)
+            if n > 1e-9:
+                angs.append(math.degrees(math.acos(float(np.clip(c @ down / n, -1, 1)))))
+                w.append(L)
+        if w and sum(w) > 0:
+            out["axial_angle_from_vertical_deg"] = float(np.average(angs, weights=w))
+    lat_len = lengths[~ax]
+    out["lateral_length_fraction"] = float(lat_len.sum() / lengths.sum()) if lengths.sum() > 0 else 0.0
+    out["mean_lateral_length"] = float(lat_len.mean()) if len(lat_len) else 0.0
+    out["n_laterals"] = int((~ax).sum())
+    return out
+
+
+def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
+    o = np.argsort(x)
+    cw = np.cumsum(w[o])
+    if cw[-1] <= 0:
+        return 0.0
+    return float(x[o][min(np.searchsorted(cw, q * cw[-1]), len(x) - 1)])
+
+
+def _max_extent_2d(p: np.ndarray) -> float:
+    if len(p) < 2:
+        return 0.0
+    try:
+        from scipy.spatial import ConvexHull
+
+        hv = p[ConvexHull(p).vertices]
+    except Exception:  # collinear: the farthest pair of a line is its ends
+        hv = p[:: max(1, len(p) // 2000)]
+    d = hv[:, None, :] - hv[None, :, :]
+    return float(np.sqrt((d * d).sum(-1)).max())
+
+
+def traits_record(tree: RootTree) -> dict:
+    """Return Traits.to_dict() of the tree with non-finite floats as None, plus features."""
+    from ..traits import compute_traits
+
+    t = compute_traits(tree).to_dict()
+    t = {k: (_clean_float(v) if isinstance(v, float) else v) for k, v in t.items()}
+    return {"traits": t, "features": tree_features(tree), "features_version": FEATURES_VERSION}
+
+
+# --------------------------------------------------------------------------- cache
+
+
+def plant_resolution(plant_dir: Path) -> float:
+    """Return the scanner resolution recorded in the plant's truth.json (0 when absent)."""
+    try:
+        truth = json.loads((Path(plant_dir) / "truth.json").read_text())
+    except (OSError, ValueError):
+        return 0.0
+    return float((truth.get("visibility") or {}).get("resolution") or 0.0)
+
+
+def _read_json(path: Path) -> Optional[dict]:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def _write_json(path: Path, data: dict) -> None:
+    from ..io import atomic_open
+
+    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    with atomic_open(path) as f:
+        f.write(text)
+
+
+def extract_plant(dataset, plant_id: str, scan: Optional[str] = None, *, force: bool = False,
+                  retry_failed: bool = False) -> dict:
+    """Return the extracted record of one plant, computing and caching it when needed.
+
+    The record is ``{"plant_id", "traits", "features", "resolution", "seconds", ...}``
+    or ``{"plant_id", "error"}`` when the scan could not be skeletonized. A cached
+    record is reused when its versions are current; when only ``FEATURES_VERSION``
+    changed, features are recomputed from extracted.rsml.
+    """
+    import dataclasses
+
+    from ..graph import GraphConfig
+    from ..io import read_rsml, write_rsml
+    from ..pipeline import SkeletonConfig, skeletonize
+    from .. import load
+
+    plant_dir = Path(dataset) / plant_id
+    jpath, rpath = plant_dir / EXTRACTED_JSON, plant_dir / EXTRACTED_RSML
+    cached = None if force else _read_json(jpath)
+    if cached is not None and cached.get("extract_version") == EXTRACT_VERSION:
+        if "error" in cached:
+            if not retry_failed:
+                return cached
+        elif cached.get("features_version") == FEATURES_VERSION:
+            return cached
+        elif rpath.is_file():
+            tree = read_rsml(rpath)
+            rec = {**cached, **traits_record(tree)}
+            _write_json(jpath, rec)
+            return rec
+    scan_path = Path(dataset) / (scan or f"{plant_id}/scan.ply")
+    res = plant_resolution(plant_dir)
+    t0 = time.perf_counter()
+    try:
+        cfg = SkeletonConfig(graph=dataclasses.replace(GraphConfig(), resolution=res))
+        sk = skeletonize(load(scan_path), cfg)
+        tree = sk.tree
+    except RootscopeError as e:
+        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "error": str(e)}
+        _write_json(jpath, rec)
+        return rec
+    except Exception as e:  # noqa: BLE001 - one bad scan never stops the corpus
+        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION,
+               "error": f"internal error ({type(e).__name__}: {' '.join(str(e).split())})"}
+        _write_json(jpath, rec)
+        return rec
+    secs = time.perf_counter() - t0
+    write_rsml(tree, rpath, plant_label=plant_id, extra_metadata={"source": "rootscope skeletonize"})
+    rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "method": "wlbc",
+           "resolution": res, "units": tree.units, "seconds": round(secs, 3),
+           "n_input_points": len(sk.cloud), **traits_record(tree)}
+    _write_json(jpath, rec)
+    return rec
+
+
+def _extract_job(args):
+    dataset, pid, scan, force = args
+    return pid, extract_plant(dataset, pid, scan, force=force)
+
+
+def extract_dataset(dataset, rows: Optional[list] = None, *, workers: int = 1, force: bool = False,
+                    progress: Optional[Callable[[str, dict], None]] = None) -> dict:
+    """Return {plant_id: extracted record} for the manifest rows (all when ``rows`` is None).
+
+    Cached plants are read back, the rest skeletonized, ``workers`` at a time;
+    ``progress(plant_id, record)`` is called once per plant.
+    """
+    from ..simulation.dataset import read_manifest
+
+    dataset = Path(dataset)
+    rows = read_manifest(dataset) if rows is None else rows
+    jobs = [(str(dataset), r["plant_id"], r.get("scan"), force) for r in rows]
+    out: dict = {}
+    if workers <= 1 or len(jobs) <= 1:
+        for j in jobs:
+            pid, rec = _extract_job(j)
+            out[pid] = rec
+            if progress:
+                progress(pid, rec)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
+            futs = [ex.submit(_extract_job, j) for j in jobs]
+            for f in as_completed(futs):
+                pid, rec = f.result()
+                out[pid] = rec
+                if progress:
+                    progress(pid, rec)
+    return {r["plant_id"]: out[r["plant_id"]] for r in rows}
