@@ -32,19 +32,23 @@ from .traits import VISIBILITY_PARENT_RADII, VISIBILITY_RESOLUTIONS
 from .types import SkeletonGraph
 
 
+# Pruning and tip rules, in radii of the parent (or of the tip's own root) unless noted:
 # a root's unbranched apical zone, in multiples of the visibility limit (see _is_tip_fork)
 APICAL_ZONE = 2.0
+# two short terminal siblings whose tips lie this close are one split tip
 FORK_SPREAD_RADII = 2.5
-# while judging spurs a tip may reach 1.5 radii further (a junction blob must not grow
-# into a root); a surviving tip goes to the end of its own points, up to 4 radii
-TIP_EXTENSION_RADII = 1.5
+# a branch whose tip stays this close to its parent's nodes never left the parent's tube
 PROTRUSION_RADII = 1.5
-BASE_BAND = 0.05
 # the spur margin (one node spacing) is capped at this many parent radii: a junction blob
 # is about as long as its parent is thick, and on thin roots a whole node spacing would
 # hide the short laterals that the visibility rule counts
 SPUR_MARGIN_RADII = 1.0
+# while judging spurs a tip may reach this much further (a junction blob must not grow
+# into a root); a surviving tip then goes to the end of its own points, up to FINAL_...
+TIP_EXTENSION_RADII = 1.5
 FINAL_EXTENSION_RADII = 4.0
+# the base is searched among end nodes in this top fraction of the height (see _choose_base)
+BASE_BAND = 0.05
 
 
 @dataclass

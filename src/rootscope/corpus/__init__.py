@@ -22,8 +22,24 @@ from .templates import KINDS
 from .verify import REASONS, tally, verify
 
 __all__ = [
-    "BuildResult", "FIELDS", "KINDS", "LEVELS", "REASONS", "Reference", "ReferenceSet",
-    "RuleObserver", "VisionObserver", "build_corpus", "choose_parts", "describe",
-    "extract_dataset", "extract_plant", "format_value", "prompt_text", "render", "tally",
-    "tree_features", "verify",
+    "FIELDS",
+    "KINDS",
+    "LEVELS",
+    "REASONS",
+    "BuildResult",
+    "Reference",
+    "ReferenceSet",
+    "RuleObserver",
+    "VisionObserver",
+    "build_corpus",
+    "choose_parts",
+    "describe",
+    "extract_dataset",
+    "extract_plant",
+    "format_value",
+    "prompt_text",
+    "render",
+    "tally",
+    "tree_features",
+    "verify",
 ]

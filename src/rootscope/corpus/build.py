@@ -43,16 +43,25 @@ import hashlib
 import json
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
 from ..errors import RootscopeError
 from . import templates as T
-from .evidence import (FIELD_NAMES, TRUTH_FIELDS, LEVELS, ReferenceSet, build_references,
-                       evidence_block, evidence_text, extracted_values, traits_values)
+from .evidence import (
+    FIELD_NAMES,
+    LEVELS,
+    TRUTH_FIELDS,
+    ReferenceSet,
+    build_references,
+    evidence_block,
+    evidence_text,
+    extracted_values,
+    traits_values,
+)
 from .render import format_value, render
 from .verify import tally, verify
 
@@ -140,7 +149,7 @@ def choose_parts(species: list, seed: int = 0) -> Parts:
 # --------------------------------------------------------------------------- loading
 
 
-def load_plants(dataset, progress: Optional[Callable] = None, workers: int = 1) -> tuple:
+def load_plants(dataset, progress: Callable | None = None, workers: int = 1) -> tuple:
     """Return ({plant_id: Plant}, {plant_id: error}) after extracting every scan (cached)."""
     from ..simulation.dataset import read_manifest
     from .extract import extract_dataset
@@ -281,8 +290,8 @@ class CorpusBuilder:
         item["rendered_answer"] = render(answer, item)
         return item
 
-    def value(self, p: Plant, rng, species_given: bool, other: Optional[Plant] = None,
-              name: Optional[str] = None) -> Optional[dict]:
+    def value(self, p: Plant, rng, species_given: bool, other: Plant | None = None,
+              name: str | None = None) -> dict | None:
         names = [f for f in TRUTH_FIELDS if p.values.get(f) is not None and p.truth.get(f) is not None]
         if not names:
             return None
@@ -301,7 +310,7 @@ class CorpusBuilder:
                           {"field": name, "plant": plant, "true_value": p.truth[name],
                            "measured_value": p.values[name]})
 
-    def judgment(self, p: Plant, rng, species_given: bool) -> Optional[dict]:
+    def judgment(self, p: Plant, rng, species_given: bool) -> dict | None:
         names = [f for f in TRUTH_FIELDS if f not in ("count_order_3", "count_order_4")
                  and p.values.get(f) is not None and p.truth.get(f) is not None]
         if not names:
@@ -384,7 +393,7 @@ class CorpusBuilder:
         return self._item("inference", [entry], q, ans, {"condition": p.condition},
                           profile=T.condition_profile(p.condition))
 
-    def compare(self, group: list, rng) -> Optional[dict]:
+    def compare(self, group: list, rng) -> dict | None:
         names = [f for f in T.SUPERLATIVES
                  if all(q.values.get(f) is not None and q.truth.get(f) is not None for q in group)
                  and len({q.truth[f] for q in group}) == len(group)]
@@ -478,8 +487,8 @@ def _dedupe(items: list) -> list:
     return out
 
 
-def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: Optional[int] = None, seed: int = 0,
-                 workers: int = 1, observer=None, progress: Optional[Callable] = None) -> BuildResult:
+def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None, seed: int = 0,
+                 workers: int = 1, observer=None, progress: Callable | None = None) -> BuildResult:
     """Build the QA corpus of a data set into ``out_dir``; return the files and statistics.
 
     ``progress(stage, done, total)`` is called during extraction (stage "extract", once

@@ -23,7 +23,6 @@ otherwise the whole train split. The prompt states which reference it used.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -136,14 +135,14 @@ class Reference:
     values: dict = field(default_factory=dict)  # field -> sorted np.ndarray
 
     @classmethod
-    def from_values(cls, name: str, label: str, rows: list) -> "Reference":
+    def from_values(cls, name: str, label: str, rows: list) -> Reference:
         vals = {}
         for f in FIELD_NAMES:
             a = np.array([r[f] for r in rows if r.get(f) is not None], dtype=float)
             vals[f] = np.sort(a[np.isfinite(a)])
         return cls(name, label, len(rows), vals)
 
-    def percentile(self, name: str, value: Optional[float]) -> Optional[float]:
+    def percentile(self, name: str, value: float | None) -> float | None:
         a = self.values.get(name)
         if value is None or a is None or len(a) == 0:
             return None
@@ -151,13 +150,13 @@ class Reference:
         hi = np.searchsorted(a, value, side="right")
         return float((lo + 0.5 * (hi - lo)) / len(a))
 
-    def level(self, name: str, value: Optional[float]) -> Optional[str]:
+    def level(self, name: str, value: float | None) -> str | None:
         p = self.percentile(name, value)
         if p is None:
             return None
         return LEVELS[int(np.searchsorted(LEVEL_CUTS, p, side="right"))]
 
-    def quantile(self, name: str, q: float) -> Optional[float]:
+    def quantile(self, name: str, q: float) -> float | None:
         a = self.values.get(name)
         if a is None or len(a) == 0:
             return None
@@ -168,7 +167,7 @@ class Reference:
                 "values": {k: [float(x) for x in v] for k, v in self.values.items()}}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Reference":
+    def from_dict(cls, d: dict) -> Reference:
         return cls(d["name"], d["label"], int(d["n"]),
                    {k: np.asarray(v, dtype=float) for k, v in d["values"].items()})
 
@@ -180,7 +179,7 @@ class ReferenceSet:
     global_ref: Reference
     species: dict = field(default_factory=dict)  # species key -> Reference
 
-    def for_species(self, species: Optional[str]) -> Reference:
+    def for_species(self, species: str | None) -> Reference:
         """Return the species' reference when there is one, else the global one."""
         if species is not None and species in self.species:
             return self.species[species]
@@ -191,7 +190,7 @@ class ReferenceSet:
                 "species": {k: v.to_dict() for k, v in self.species.items()}}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ReferenceSet":
+    def from_dict(cls, d: dict) -> ReferenceSet:
         return cls(Reference.from_dict(d["global"]),
                    {k: Reference.from_dict(v) for k, v in d["species"].items()})
 

@@ -39,7 +39,6 @@ import hashlib
 import json
 from collections import Counter, defaultdict
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 

@@ -24,8 +24,8 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -46,7 +46,7 @@ THIRDS = ("upper", "middle", "lower")
 # --------------------------------------------------------------------------- features
 
 
-def _clean_float(v) -> Optional[float]:
+def _clean_float(v) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
 
@@ -208,7 +208,7 @@ def plant_resolution(plant_dir: Path) -> float:
     return float((truth.get("visibility") or {}).get("resolution") or 0.0)
 
 
-def _read_json(path: Path) -> Optional[dict]:
+def _read_json(path: Path) -> dict | None:
     try:
         with open(path, encoding="utf-8") as f:
             return json.load(f)
@@ -224,7 +224,7 @@ def _write_json(path: Path, data: dict) -> None:
         f.write(text)
 
 
-def extract_plant(dataset, plant_id: str, scan: Optional[str] = None, *, force: bool = False,
+def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: bool = False,
                   retry_failed: bool = False) -> dict:
     """Return the extracted record of one plant, computing and caching it when needed.
 
@@ -235,10 +235,10 @@ def extract_plant(dataset, plant_id: str, scan: Optional[str] = None, *, force: 
     """
     import dataclasses
 
+    from .. import load
     from ..graph import GraphConfig
     from ..io import read_rsml, write_rsml
     from ..pipeline import SkeletonConfig, skeletonize
-    from .. import load
 
     plant_dir = Path(dataset) / plant_id
     jpath, rpath = plant_dir / EXTRACTED_JSON, plant_dir / EXTRACTED_RSML
@@ -284,8 +284,8 @@ def _extract_job(args):
     return pid, extract_plant(dataset, pid, scan, force=force)
 
 
-def extract_dataset(dataset, rows: Optional[list] = None, *, workers: int = 1, force: bool = False,
-                    progress: Optional[Callable[[str, dict], None]] = None) -> dict:
+def extract_dataset(dataset, rows: list | None = None, *, workers: int = 1, force: bool = False,
+                    progress: Callable[[str, dict], None] | None = None) -> dict:
     """Return {plant_id: extracted record} for the manifest rows (all when ``rows`` is None).
 
     Cached plants are read back, the rest skeletonized, ``workers`` at a time;

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import base64
 import json
-from typing import Optional
 
 from ..errors import RootscopeError
 
@@ -32,7 +31,7 @@ CONCENTRATION = 0.45  # a third holding this share of the length "holds most of 
 DENSITY_RATIO = 1.5  # densest / sparsest third beyond this is a gradient
 
 
-def describe(features: dict, count_per_order: Optional[dict] = None) -> str:
+def describe(features: dict, count_per_order: dict | None = None) -> str:
     """Return the rule-based observation of one plant's shape features."""
     s = []
     sr = float(features.get("spread_ratio", 0.0))
@@ -125,7 +124,7 @@ class VisionObserver:
 
     name = "vision"
 
-    def __init__(self, base_url: str, model: str, api_key: Optional[str] = None,
+    def __init__(self, base_url: str, model: str, api_key: str | None = None,
                  timeout: float = 60.0, prompt: str = VISION_PROMPT):
         self.base_url = base_url.rstrip("/")
         self.model = model

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Optional
 
 REF_RE = re.compile(r"\[\[(?:plant_(\d+)\.)?([a-z][a-z0-9_]*)\]\]")
 THRESHOLD = "threshold"
@@ -47,7 +46,7 @@ def _number(v: float, kind: str) -> str:
     return s
 
 
-def format_value(name: str, value: Optional[float], units: str, kind: Optional[str] = None) -> str:
+def format_value(name: str, value: float | None, units: str, kind: str | None = None) -> str:
     """Return a field value as text with its unit ("23.4 cm", "54.2 deg", "312")."""
     from .evidence import FIELD_BY_NAME
 
@@ -65,7 +64,7 @@ def parse_ref(match) -> tuple:
     return (int(k) if k is not None else None), name
 
 
-def lookup(item: dict, plant: Optional[int], name: str):
+def lookup(item: dict, plant: int | None, name: str):
     """Return the evidence entry {"value", "level", "kind"} a reference points to, or None.
 
     ``[[name]]`` resolves only when the item has one plant; ``[[plant_k.name]]`` when

@@ -30,8 +30,6 @@ compaction -> short, thick, tortuous roots (Bengough et al. 2011).
 
 from __future__ import annotations
 
-from typing import Optional
-
 from .evidence import FIELD_BY_NAME, LEVELS
 
 KINDS = ("value", "judgment", "mc_species", "mc_system_type", "mc_condition", "compare", "inference")
@@ -242,12 +240,12 @@ SYSTEM_RATIONALE = {
 # --------------------------------------------------------------------------- helpers
 
 
-def ref(name: str, plant: Optional[int] = None) -> str:
+def ref(name: str, plant: int | None = None) -> str:
     """Return the reference token of a field (of plant k when ``plant`` is given)."""
     return f"[[plant_{plant}.{name}]]" if plant else f"[[{name}]]"
 
 
-def cite(name: str, level: Optional[str], plant: Optional[int] = None, label: bool = True) -> str:
+def cite(name: str, level: str | None, plant: int | None = None, label: bool = True) -> str:
     """Return "<label> [[name]] (<level>)"."""
     s = ref(name, plant) + (f" ({level})" if level else "")
     return f"{FIELD_BY_NAME[name].label} {s}" if label else s
@@ -257,11 +255,11 @@ def evidence_line(cites: list) -> str:
     return "Evidence: " + ", ".join(cites) + "."
 
 
-def _of(plant: Optional[int]) -> str:
+def _of(plant: int | None) -> str:
     return f" of plant {plant}" if plant else " of this plant"
 
 
-def consistent_direction(level: Optional[str], direction: int) -> int:
+def consistent_direction(level: str | None, direction: int) -> int:
     """Return +1 when the level lies on the expected side of typical, -1 opposite, 0 else."""
     if level is None:
         return 0
@@ -271,7 +269,7 @@ def consistent_direction(level: Optional[str], direction: int) -> int:
     return 1 if (d > 0) == (direction > 0) else -1
 
 
-def consistent_index(level: Optional[str], expected: int) -> int:
+def consistent_index(level: str | None, expected: int) -> int:
     """Return +1 within one level of the expected, -1 two or more away, 0 unknown."""
     if level is None:
         return 0
@@ -288,7 +286,7 @@ def options_with_answer(correct: str, distractors: list, position: int) -> list:
 # --------------------------------------------------------------------------- answers
 
 
-def value_answer(fields: dict, name: str, plant: Optional[int]) -> str:
+def value_answer(fields: dict, name: str, plant: int | None) -> str:
     e = fields[name]
     return (evidence_line([cite(name, e["level"], plant)]) + "\n"
             + f"Reasoning: the {FIELD_BY_NAME[name].label} is {DEFINITIONS.get(name, 'the measured value')}, "
@@ -296,7 +294,7 @@ def value_answer(fields: dict, name: str, plant: Optional[int]) -> str:
             + f"Answer: {ref(name, plant)}")
 
 
-def judgment_answer(fields: dict, name: str, op: str, truth_holds: bool, plant: Optional[int]) -> str:
+def judgment_answer(fields: dict, name: str, op: str, truth_holds: bool, plant: int | None) -> str:
     """The answer that concludes the label ``truth_holds`` (true value op threshold)."""
     e = fields[name]
     r = ref(name, plant)
@@ -340,7 +338,7 @@ FIELD_NAMES_INDEX = {n: i for i, n in enumerate(FIELD_BY_NAME)}
 
 
 def class_answer(fields: dict, profile: dict, class_label: str, letter: str,
-                 rationale: Optional[str] = None, fallback: tuple = ("root_count", "total_length")) -> str:
+                 rationale: str | None = None, fallback: tuple = ("root_count", "total_length")) -> str:
     """MC answer for a class with an index profile (species, system type)."""
     names = _profile_cites(fields, profile) if profile else []
     if not names:

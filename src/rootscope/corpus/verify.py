@@ -29,11 +29,15 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from typing import Optional
 
 from .evidence import LEVELS
 from .render import REF_RE, lookup, parse_ref
-from .templates import CONCLUSION_KEYWORDS, LETTERS, consistent_direction, consistent_index
+from .templates import (
+    CONCLUSION_KEYWORDS,
+    LETTERS,
+    consistent_direction,
+    consistent_index,
+)
 
 REASONS = ("bad_format", "missing_conclusion", "unknown_reference", "number_outside_reference",
            "level_contradiction", "comparison_false", "conclusion_not_label",
@@ -60,7 +64,7 @@ def _compare(a: float, op: str, b: float) -> bool:
             "=": abs(a - b) <= tol}[op]
 
 
-def read_conclusion(kind: str, text: Optional[str], item: dict):
+def read_conclusion(kind: str, text: str | None, item: dict):
     """Return the conclusion of an answer as a comparable value, or None if unreadable.
 
     value -> (plant index, field); judgment -> bool; mc_* -> letter; compare -> plant
@@ -75,13 +79,13 @@ def read_conclusion(kind: str, text: Optional[str], item: dict):
         plant, name = parse_ref(m)
         return (plant or 1, name)
     if kind == "judgment":
-        m = re.match(r"\W*(true|false|yes|no)\b", text, re.I)
+        m = re.match(r"\W*(true|false|yes|no)\b", text, re.IGNORECASE)
         return None if not m else m.group(1).lower() in ("true", "yes")
     if kind.startswith("mc_"):
         m = re.match(r"\W*\(?([A-Ea-e])\b", text)
         return None if not m else m.group(1).upper()
     if kind == "compare":
-        m = re.search(r"plant\s*(\d+)", text, re.I)
+        m = re.search(r"plant\s*(\d+)", text, re.IGNORECASE)
         return None if not m else int(m.group(1))
     if kind == "inference":
         low = text.lower()
@@ -142,7 +146,7 @@ def verify(answer: str, item: dict) -> list:
 
     text = answer or ""
     body, conclusion = _split(text)
-    ev = re.match(r"\s*evidence\s*:(.*?)(?:\n|$)", body, re.I | re.S)
+    ev = re.match(r"\s*evidence\s*:(.*?)(?:\n|$)", body, re.IGNORECASE | re.DOTALL)
     if not ev or not REF_RE.search(ev.group(1)):
         add("bad_format")
     kind = item["kind"]
