@@ -48,8 +48,7 @@ def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, de
     })
     write_roots_csv(sk.tree, paths["roots_csv"])
     render_tree_png(sk.tree, paths["png"], points=sk.points,
-                    title=f"{stem}: {sk.traits.root_count} roots, "
-                          f"total length {sk.traits.total_length:.1f} {units}")
+                    title=f"{stem}: total length {sk.traits.total_length:.1f} {units}")
     if debug:
         paths["debug_png"] = out / f"{stem}.debug.png"
         render_debug_png(paths["debug_png"], original=sk.points, contracted=sk.contraction.points,

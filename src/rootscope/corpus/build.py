@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -189,7 +190,7 @@ def load_plants(dataset, progress: Callable | None = None, workers: int = 1) -> 
 
 def _round2(v: float, kind: str) -> float:
     if kind == "count":
-        return float(max(1, int(round(v))))
+        return float(max(1, round(v)))
     if v == 0:
         return 0.0
     e = int(np.floor(np.log10(abs(v)))) - 1
@@ -249,7 +250,7 @@ class CorpusBuilder:
         key = (p.plant_id, ref.name)
         if key not in self._blocks:
             self._blocks[key] = evidence_block(p.values, ref)
-        label = ref.label if ref.name != "all" else ref.label
+        label = ref.label
         if species_given and ref.name == "all":
             label += " (no reference population for this species)"
         return self._blocks[key], ref, label
@@ -266,7 +267,7 @@ class CorpusBuilder:
                 idx = [LEVELS.index(self.block(p, False)[0][f]["level"]) for p in ps
                        if self.block(p, False)[0][f]["level"] is not None]
                 if len(idx) >= 3:
-                    med = int(np.floor(np.median(idx) + 0.5))
+                    med = math.floor(float(np.median(idx)) + 0.5)
                     if abs(med - 2) >= 1:
                         prof[f] = med
             out[g] = prof

@@ -181,7 +181,7 @@ def _max_extent_2d(p: np.ndarray) -> float:
         from scipy.spatial import ConvexHull
 
         hv = p[ConvexHull(p).vertices]
-    except Exception:  # collinear: the farthest pair of a line is its ends
+    except Exception:  # noqa: BLE001 - collinear: the farthest pair of a line is its ends
         hv = p[:: max(1, len(p) // 2000)]
     d = hv[:, None, :] - hv[None, :, :]
     return float(np.sqrt((d * d).sum(-1)).max())

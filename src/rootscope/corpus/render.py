@@ -32,13 +32,13 @@ def unit_of(kind: str, units: str) -> str:
 
 def _number(v: float, kind: str) -> str:
     if kind == "count":
-        return str(int(round(v)))
+        return str(round(v))
     if v == 0 or not math.isfinite(v):
         return "0" if v == 0 else "n/a"
     a = abs(v)
     if kind == "percent":
         return f"{v:.0f}" if a >= 10 else f"{v:.1f}"
-    digits = 3 - int(math.floor(math.log10(a))) - 1
+    digits = 3 - math.floor(math.log10(a)) - 1
     digits = max(0, digits)
     s = f"{v:.{digits}f}"
     if "." in s:  # 42.0 -> 42, 0.0500 -> 0.05: no digits that were never measured

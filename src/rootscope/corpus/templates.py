@@ -111,8 +111,8 @@ COMPARE_Q = (
     "Rank the plants by {label}: which one has {sup}?",
 )
 INFERENCE_Q = (
-    "What does the morphology of this root system suggest about the soil water, nutrients "
-    "or structure it grew in, and why?",
+    ("What does the morphology of this root system suggest about the soil water, nutrients "
+     "or structure it grew in, and why?"),
     "What can you infer about the growing environment from these roots?",
     "Does this root system show signs of water, nutrient or soil stress? Explain.",
     "Interpret this morphology: what environment does it suggest?",

@@ -218,9 +218,9 @@ def verify(answer: str, item: dict) -> list:
     if got is not None and got == label_conclusion(item) and kind in (
             "mc_species", "mc_system_type", "mc_condition", "inference") and not support(item):
         add("conclusion_unsupported")
-    if kind.startswith("mc_") and got is not None and item.get("options"):
-        if LETTERS.index(got) >= len(item["options"]):
-            add("missing_conclusion")
+    if kind.startswith("mc_") and got is not None and item.get("options") \
+            and LETTERS.index(got) >= len(item["options"]):
+        add("missing_conclusion")
     return sorted(reasons, key=REASONS.index)
 
 
