@@ -229,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .simulation.cli import register as register_simulate
 
     register_simulate(sub)
+    from .corpus.cli import register as register_qa
+
+    register_qa(sub)
     return parser
 
 

@@ -168,6 +168,12 @@ def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float =
         r.radii = np.concatenate([[r.radii[ia]], r.radii[ia:]])
         r.parent_node = k
         shift[r.id] = (ia, 1 - ia)
+    # straightening a parent can move a node where an earlier sibling starts: every
+    # lateral starts exactly on its parent's branching node again
+    for r in tree.roots:
+        if r.parent >= 0 and r.parent in by_id:
+            p = by_id[r.parent]
+            r.points[0] = p.points[min(max(r.parent_node, 0), len(p.points) - 1)]
     return tree
 
 

@@ -100,3 +100,14 @@ def test_base_is_the_highest_point_along_up():
                        up=(0.0, 0.0, -1.0))
     assert down.tree.base[2] == pytest.approx(0.0, abs=1.5)
     assert down.traits.root_count == sk.traits.root_count
+
+
+def test_skeleton_rsml_round_trip_keeps_every_trait(tmp_path):
+    from rootscope.io import read_rsml, write_rsml
+
+    sk = skeletonize(scan(synthetic.second_order(), seed=5))
+    write_rsml(sk.tree, tmp_path / "s.rsml")
+    back = compute_traits(read_rsml(tmp_path / "s.rsml"))
+    assert back.root_count == sk.traits.root_count
+    assert back.total_length == pytest.approx(sk.traits.total_length, rel=1e-9)
+    assert back.mean_branching_angle_deg == pytest.approx(sk.traits.mean_branching_angle_deg, rel=1e-9)

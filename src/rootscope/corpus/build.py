@@ -32,6 +32,22 @@ counted by reason. Test items are not filtered (that would keep only the easy on
 they carry the ground-truth label from the simulator, and their reference answer's
 check result is recorded as ``reference_check``.
 
+Prompts: the species is named (and levels are against its reference) in mc_condition
+and inference prompts and in half of the value and judgment prompts; it is not named in
+mc_species, mc_system_type and compare prompts (compared plants may be of different
+species; levels against the global reference). A quarter of the value prompts show two
+plants and ask about one; compare prompts show 2-4. Multiple-choice items have 4-5
+options (species, system type) or all five conditions; the answer position is uniform
+within each option count (a fresh shuffled cycle of positions per option count).
+Judgment thresholds are the 25/50/75 % quantiles of the shown reference, rounded to two
+significant digits; labels compare the *true* value with them.
+
+Selection: ``CANDIDATES_PER_PLANT`` candidates per regular train (val) plant and kind and
+``COMPARE_GROUPS_PER_PLANT`` compare groups per plant are generated with varied phrasings,
+fields and option orders, exact duplicates dropped, filtered, and then drawn by
+``KIND_WEIGHTS`` (a kind short of candidates gives its share to the others) so that the
+regular pairs and the few-shot pairs add up to ``n_train``.
+
 Test items per test plant: 3 value, 3 judgment, 1 mc_species, 2 mc_system_type,
 1 mc_condition, 1 inference, plus one compare group of 2-4 test plants per test plant;
 on the benchmark preset (60 test plants) that gives well over 100 items in each part.
@@ -150,7 +166,8 @@ def choose_parts(species: list, seed: int = 0) -> Parts:
 # --------------------------------------------------------------------------- loading
 
 
-def load_plants(dataset, progress: Callable | None = None, workers: int = 1) -> tuple:
+def load_plants(dataset, progress: Callable | None = None, workers: int = 1,
+                reuse_stale: bool = False) -> tuple:
     """Return ({plant_id: Plant}, {plant_id: error}) after extracting every scan (cached)."""
     from ..simulation.dataset import read_manifest
     from .extract import extract_dataset
@@ -161,7 +178,7 @@ def load_plants(dataset, progress: Callable | None = None, workers: int = 1) -> 
     rows = read_manifest(dataset)
     if not rows:
         raise RootscopeError("data set has no finished plants", dataset)
-    recs = extract_dataset(dataset, rows, workers=workers,
+    recs = extract_dataset(dataset, rows, workers=workers, reuse_stale=reuse_stale,
                            progress=(lambda pid, rec: progress(pid, rec)) if progress else None)
     plants, failed = {}, {}
     for r in rows:
@@ -214,7 +231,8 @@ class _Positions:
 class CorpusBuilder:
     """Makes items (rich records) from the loaded plants; see ``build_corpus``."""
 
-    def __init__(self, plants: dict, parts: Parts, seed: int = 0, observer=None, dataset=None):
+    def __init__(self, plants: dict, parts: Parts, seed: int = 0, observer=None, dataset=None,
+                 png_dir=None):
         self.plants = plants
         self.parts = parts
         self.seed = seed
@@ -232,17 +250,21 @@ class CorpusBuilder:
         self.system_profiles = self._profiles(lambda p: p.system)
         self.counter = Counter()
         for p in plants.values():
-            p.observation = self._observe(p, observer, dataset)
+            p.observation = self._observe(p, observer, dataset, png_dir)
 
     # ---- evidence
 
-    def _observe(self, p: Plant, observer, dataset) -> str:
+    def _observe(self, p: Plant, observer, dataset, png_dir) -> str:
+        """The plant's observation; an image observer gets the skeleton PNG (drawn into
+        ``png_dir``, never into the data set)."""
         from .observation import RuleObserver, skeleton_png
 
         obs = observer or RuleObserver()
         png = None
         if getattr(obs, "name", "") != "rules" and dataset is not None:
-            png = skeleton_png(Path(dataset) / p.plant_id)
+            out = Path(png_dir) if png_dir else Path(dataset) / p.plant_id
+            out.mkdir(parents=True, exist_ok=True)
+            png = skeleton_png(Path(dataset) / p.plant_id, out / f"{p.plant_id}.png")
         return obs.observe(p.record, png)
 
     def block(self, p: Plant, species_given: bool) -> tuple:
@@ -489,11 +511,13 @@ def _dedupe(items: list) -> list:
 
 
 def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None, seed: int = 0,
-                 workers: int = 1, observer=None, progress: Callable | None = None) -> BuildResult:
+                 workers: int = 1, observer=None, progress: Callable | None = None,
+                 reuse_stale: bool = False) -> BuildResult:
     """Build the QA corpus of a data set into ``out_dir``; return the files and statistics.
 
     ``progress(stage, done, total)`` is called during extraction (stage "extract", once
     per plant) and once per later stage. ``observer`` defaults to the rule-based one.
+    ``reuse_stale`` reuses extractions made by another version of the skeleton code.
     Writes train/val/test.jsonl (rich records), openai_train/val.jsonl, hf_train/val/test.jsonl,
     reference.json, stats.json and card.md.
     """
@@ -517,10 +541,15 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
         if progress:
             progress("extract", done[0], total)
 
-    plants, failed = load_plants(dataset, on_plant, workers=workers)
+    plants, failed = load_plants(dataset, on_plant, workers=workers, reuse_stale=reuse_stale)
+    from .extract import skeleton_fingerprint
+
+    fp = skeleton_fingerprint()
+    stale = sorted(pid for pid, p in plants.items() if p.record.get("skeleton_fingerprint") != fp)
     t_extract = time.perf_counter() - t0
     parts = choose_parts([p.species for p in plants.values()], seed)
-    b = CorpusBuilder(plants, parts, seed=seed, observer=observer, dataset=dataset)
+    b = CorpusBuilder(plants, parts, seed=seed, observer=observer, dataset=dataset,
+                      png_dir=out / "png")
     if progress:
         progress("generate", 0, 1)
     by_split: dict = {"train": [], "val": [], "test": []}
@@ -645,6 +674,7 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
         progress("write", 0, 1)
     info = {"dataset": str(dataset), "seed": seed, "n_train_requested": n_train, "n_val_requested": n_val,
             "parts": parts.to_dict(), "checks": checks, "failed_plants": failed,
+            "skeleton_fingerprint": fp, "stale_extractions": stale,
             "n_plants": {s: len(v) for s, v in by_split.items()},
             "references": {"global": b.refs.global_ref.n,
                            "species": {k: v.n for k, v in b.refs.species.items()}},

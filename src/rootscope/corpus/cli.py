@@ -44,7 +44,11 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="base URL of the vision endpoint, e.g. https://api.openai.com/v1 "
                         "(default: $ROOTSCOPE_VISION_URL)")
     b.add_argument("--vision-model", metavar="NAME", default="gpt-4o",
-                   help="vision model name (default: gpt-4o)")
+                   help="vision model name (default: gpt-4o); the API key is read from "
+                        "$OPENAI_API_KEY when set")
+    b.add_argument("--reuse-stale", action="store_true",
+                   help="reuse cached extractions made by another version of the skeleton code "
+                        "(default: such plants are skeletonized again)")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=cmd_build)
 
@@ -89,7 +93,8 @@ def cmd_build(args) -> int:
 
     try:
         res = build_corpus(args.dataset, args.out, n_train=args.n_train, n_val=args.n_val,
-                           seed=args.seed, workers=args.workers, observer=observer, progress=progress)
+                           seed=args.seed, workers=args.workers, observer=observer, progress=progress,
+                           reuse_stale=args.reuse_stale)
     finally:
         if bar is not None:
             bar.close()
@@ -100,6 +105,10 @@ def cmd_build(args) -> int:
               file=sys.stderr)
         for pid, msg in sorted(failed.items()):
             print(f"  {pid}: {msg}", file=sys.stderr)
+    stale = res.stats.get("stale_extractions") or []
+    if stale:
+        print(f"rootscope qa: {len(stale)} plant(s) use extractions of another skeleton code version "
+              "(--reuse-stale)", file=sys.stderr)
     print(f"wrote {res.out_dir}")
     return 0
 

@@ -304,10 +304,10 @@ def corpus_stats(splits: dict) -> dict:
         out["species"][split] = dict(sorted(sp.items()))
         out["lengths_chars"][split] = {"prompt": _dist(len(it["prompt"]) for it in items),
                                        "answer": _dist(len(it["answer"]) for it in items)}
-        pos = defaultdict(Counter)
+        pos = defaultdict(Counter)  # per kind and option count: uniform within each
         for it in items:
             if it["kind"].startswith("mc_"):
-                pos[it["kind"]][it["label"]["letter"]] += 1
+                pos[f"{it['kind']}/{len(it['options'])}_options"][it["label"]["letter"]] += 1
         out["answer_positions"][split] = {k: dict(sorted(v.items())) for k, v in sorted(pos.items())}
     test = splits.get("test", [])
     kp = defaultdict(Counter)

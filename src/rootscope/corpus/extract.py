@@ -5,13 +5,17 @@ simulator's truth; the truth is kept apart for labels. Extraction is the slow pa
 (seconds per scan), so it is cached per plant and reused:
 
     DIR/<plant_id>/extracted.json   Traits.to_dict() + shape features + provenance
-    DIR/<plant_id>/extracted.rsml   the extracted RootTree, so features can be recomputed
-                                    (when FEATURES_VERSION changes) without re-skeletonizing
+    DIR/<plant_id>/extracted_tree.npz the extracted RootTree, exactly (``write_tree``), so
+                                    features can be recomputed (when FEATURES_VERSION
+                                    changes) and skeletons drawn without re-skeletonizing
 
-Both are written atomically; a plant is extracted exactly when extracted.json exists
-with the current ``EXTRACT_VERSION``. A scan that fails to skeletonize gets an
-extracted.json with an ``error`` field (so a rerun does not retry it unless asked)
-and no evidence.
+Both are written atomically. A cached record is reused when its ``EXTRACT_VERSION``
+matches and it was made by the same skeleton code: ``skeleton_fingerprint`` hashes the
+syntax trees (comments and docstrings stripped) of the modules the skeleton runs
+through, so an edited comment keeps the cache while a changed rule re-extracts.
+``reuse_stale=True`` reuses records of other code versions anyway (they are counted as
+stale). A scan that fails to skeletonize gets an extracted.json with an ``error`` field
+(so a rerun with the same code does not retry it) and no evidence.
 
 The skeleton runs like ``rootscope.evaluation.skeleton.run_own_method``: default W-LBC
 settings with ``GraphConfig(resolution=...)`` from truth.json's
@@ -32,13 +36,17 @@ import numpy as np
 from ..errors import RootscopeError
 from ..types import RootTree
 
-#: bump when the skeleton settings change (forces re-skeletonizing)
-EXTRACT_VERSION = 1
-#: bump when ``tree_features`` changes (recomputed from extracted.rsml, cheap)
+#: bump when the skeleton settings or the cache format change (forces re-skeletonizing)
+EXTRACT_VERSION = 2
+#: bump when ``tree_features`` changes (recomputed from the cached tree, cheap)
 FEATURES_VERSION = 1
 
+#: the modules whose code decides the extracted skeleton and traits
+SKELETON_MODULES = ("cleaning", "contraction", "directions", "graph", "roots", "pipeline",
+                    "traits", "types", "io.readers")
+
 EXTRACTED_JSON = "extracted.json"
-EXTRACTED_RSML = "extracted.rsml"
+EXTRACTED_TREE = "extracted_tree.npz"
 
 THIRDS = ("upper", "middle", "lower")
 
@@ -198,6 +206,80 @@ def traits_record(tree: RootTree) -> dict:
 
 # --------------------------------------------------------------------------- cache
 
+_FINGERPRINT: dict = {}
+
+
+def skeleton_fingerprint() -> str:
+    """Return 16 hex digits of sha256 over the skeleton modules' docstring-free syntax trees."""
+    if "fp" in _FINGERPRINT:
+        return _FINGERPRINT["fp"]
+    import hashlib
+    import importlib
+
+    h = hashlib.sha256()
+    for name in SKELETON_MODULES:
+        mod = importlib.import_module(f"rootscope.{name}")
+        h.update(name.encode() + b"\0" + code_key(Path(mod.__file__).read_text(encoding="utf-8")).encode())
+    _FINGERPRINT["fp"] = h.hexdigest()[:16]
+    return _FINGERPRINT["fp"]
+
+
+def code_key(source: str) -> str:
+    """Return the syntax tree of Python source as text, without comments and docstrings."""
+    import ast
+
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                and isinstance(getattr(body[0], "value", None), ast.Constant) \
+                and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False)
+
+
+
+def write_tree(tree: RootTree, path) -> None:
+    """Write the tree exactly (float64 polylines, ids, parents, orders) as compressed NPZ.
+
+    Not RSML: RSML readers re-attach a lateral to its parent's node, so a skeleton
+    lateral whose first point is off that node (after junction refinement) would read
+    back slightly longer; the cache must give back the very tree the traits came from.
+    """
+    from ..io import atomic_open
+
+    roots = tree.roots
+    pts = np.vstack([r.points for r in roots]) if roots else np.zeros((0, 3))
+    rad = np.concatenate([r.radii for r in roots]) if roots else np.zeros(0)
+    off = np.concatenate([[0], np.cumsum([len(r.points) for r in roots])]).astype(np.int64)
+    base = np.asarray(tree.base if tree.base is not None else np.full(3, np.nan), float)
+    with atomic_open(path, "wb") as f:
+        np.savez_compressed(
+            f, points=pts, radii=rad, offsets=off,
+            ids=np.array([r.id for r in roots], np.int64),
+            parents=np.array([r.parent for r in roots], np.int64),
+            parent_nodes=np.array([r.parent_node for r in roots], np.int64),
+            orders=np.array([r.order for r in roots], np.int64),
+            up=np.asarray(tree.up, float), base=base, units=np.array(tree.units or "unknown"))
+
+
+def read_tree(path) -> RootTree:
+    """Return the RootTree that ``write_tree`` wrote."""
+    from ..types import Root
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+    except (OSError, ValueError, KeyError) as e:
+        raise RootscopeError(f"cannot read the cached tree ({e})", path) from None
+    off = d["offsets"]
+    roots = [Root(int(d["ids"][k]), d["points"][off[k]:off[k + 1]], d["radii"][off[k]:off[k + 1]],
+                  parent=int(d["parents"][k]), parent_node=int(d["parent_nodes"][k]),
+                  order=int(d["orders"][k])) for k in range(len(off) - 1)]
+    base = d["base"] if np.isfinite(d["base"]).all() else None
+    return RootTree(roots, units=str(d["units"]), up=d["up"], base=base, source=str(path))
+
 
 def plant_resolution(plant_dir: Path) -> float:
     """Return the scanner resolution recorded in the plant's truth.json (0 when absent)."""
@@ -225,33 +307,35 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: bool = False,
-                  retry_failed: bool = False) -> dict:
+                  retry_failed: bool = False, reuse_stale: bool = False) -> dict:
     """Return the extracted record of one plant, computing and caching it when needed.
 
     The record is ``{"plant_id", "traits", "features", "resolution", "seconds", ...}``
     or ``{"plant_id", "error"}`` when the scan could not be skeletonized. A cached
-    record is reused when its versions are current; when only ``FEATURES_VERSION``
-    changed, features are recomputed from extracted.rsml.
+    record is reused when its versions and skeleton fingerprint are current (any
+    fingerprint with ``reuse_stale``); when only ``FEATURES_VERSION`` changed, features
+    are recomputed from the cached tree (extracted_tree.npz).
     """
     import dataclasses
 
     from .. import load
     from ..graph import GraphConfig
-    from ..io import read_rsml, write_rsml
     from ..pipeline import SkeletonConfig, skeletonize
 
     plant_dir = Path(dataset) / plant_id
-    jpath, rpath = plant_dir / EXTRACTED_JSON, plant_dir / EXTRACTED_RSML
+    jpath, rpath = plant_dir / EXTRACTED_JSON, plant_dir / EXTRACTED_TREE
     cached = None if force else _read_json(jpath)
-    if cached is not None and cached.get("extract_version") == EXTRACT_VERSION:
+    fp = skeleton_fingerprint()
+    if cached is not None and cached.get("extract_version") == EXTRACT_VERSION and (
+            reuse_stale or cached.get("skeleton_fingerprint") == fp):
         if "error" in cached:
             if not retry_failed:
                 return cached
         elif cached.get("features_version") == FEATURES_VERSION:
             return cached
         elif rpath.is_file():
-            tree = read_rsml(rpath)
-            rec = {**cached, **traits_record(tree)}
+            tree = read_tree(rpath)
+            rec = {**cached, **traits_record(tree)}  # the exact tree: same traits, new features
             _write_json(jpath, rec)
             return rec
     scan_path = Path(dataset) / (scan or f"{plant_id}/scan.ply")
@@ -262,17 +346,19 @@ def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: boo
         sk = skeletonize(load(scan_path), cfg)
         tree = sk.tree
     except RootscopeError as e:
-        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "error": str(e)}
+        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
+               "error": str(e)}
         _write_json(jpath, rec)
         return rec
     except Exception as e:  # noqa: BLE001 - one bad scan never stops the corpus
-        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION,
+        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
                "error": f"internal error ({type(e).__name__}: {' '.join(str(e).split())})"}
         _write_json(jpath, rec)
         return rec
     secs = time.perf_counter() - t0
-    write_rsml(tree, rpath, plant_label=plant_id, extra_metadata={"source": "rootscope skeletonize"})
-    rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "method": "wlbc",
+    write_tree(tree, rpath)
+    rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
+           "method": "wlbc",
            "resolution": res, "units": tree.units, "seconds": round(secs, 3),
            "n_input_points": len(sk.cloud), **traits_record(tree)}
     _write_json(jpath, rec)
@@ -280,11 +366,12 @@ def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: boo
 
 
 def _extract_job(args):
-    dataset, pid, scan, force = args
-    return pid, extract_plant(dataset, pid, scan, force=force)
+    dataset, pid, scan, force, reuse_stale = args
+    return pid, extract_plant(dataset, pid, scan, force=force, reuse_stale=reuse_stale)
 
 
 def extract_dataset(dataset, rows: list | None = None, *, workers: int = 1, force: bool = False,
+                    reuse_stale: bool = False,
                     progress: Callable[[str, dict], None] | None = None) -> dict:
     """Return {plant_id: extracted record} for the manifest rows (all when ``rows`` is None).
 
@@ -295,7 +382,7 @@ def extract_dataset(dataset, rows: list | None = None, *, workers: int = 1, forc
 
     dataset = Path(dataset)
     rows = read_manifest(dataset) if rows is None else rows
-    jobs = [(str(dataset), r["plant_id"], r.get("scan"), force) for r in rows]
+    jobs = [(str(dataset), r["plant_id"], r.get("scan"), force, reuse_stale) for r in rows]
     out: dict = {}
     if workers <= 1 or len(jobs) <= 1:
         for j in jobs:

@@ -169,12 +169,11 @@ def skeleton_png(plant_dir, path=None):
     """Return the path of a PNG of the plant's extracted skeleton (drawn once, cached)."""
     from pathlib import Path
 
-    from ..io import read_rsml
     from ..render import render_tree_png
-    from .extract import EXTRACTED_RSML
+    from .extract import EXTRACTED_TREE, read_tree
 
     plant_dir = Path(plant_dir)
     out = Path(path) if path else plant_dir / "extracted.png"
     if not out.is_file():
-        render_tree_png(read_rsml(plant_dir / EXTRACTED_RSML), out, title=plant_dir.name)
+        render_tree_png(read_tree(plant_dir / EXTRACTED_TREE), out, title=plant_dir.name)
     return out

@@ -9,9 +9,11 @@ Syntax (regular on purpose: the next issue's tokenizer makes every reference one
 ``name`` is a field of ``evidence.FIELDS``. Answers contain numbers only through
 references; the renderer substitutes the measured value and its unit.
 
-Number format: counts as integers; otherwise three significant digits, never
-scientific notation, trailing zeros dropped (312 cm, 23.4 cm, 1.5 cm, 0.0555 cm, 42 cm),
-percentages as "48 %", ratios and indices bare (0.44), angles in "deg".
+Number format: counts as integers; other values with three significant digits below
+100 and as whole numbers from 100 on (rounding 18263 to 18300 could make two different
+values of a comparison look equal), never scientific notation, trailing zeros dropped
+(18263 cm^3, 312 cm, 23.4 cm, 1.5 cm, 0.0555 cm, 42 cm), percentages as "48 %", ratios
+and indices bare (0.44), angles in "deg".
 """
 
 from __future__ import annotations

@@ -126,7 +126,7 @@ INFERENCE_Q = (
 SUPERLATIVES = {
     "root_count": ("the most roots", "the fewest roots"),
     "total_length": ("the greatest total root length", "the smallest total root length"),
-    "longest_root_length": ("the longest single root", "the shortest longest root"),
+    "longest_root_length": ("the longest single root", "the smallest longest-root length"),
     "depth": ("the longest base-to-tip path", "the shortest base-to-tip path"),
     "max_depth": ("the deepest root system", "the shallowest root system"),
     "width": ("the widest root system", "the narrowest root system"),
@@ -346,8 +346,11 @@ def class_answer(fields: dict, profile: dict, class_label: str, letter: str,
     cites = [cite(n, fields[n]["level"]) for n in names]
     typical = ", ".join(f"{FIELD_BY_NAME[n].label} typically {LEVELS[profile[n]]}"
                         for n in names if n in profile)
-    reason = (f"these levels are consistent with the profile of {class_label}"
-              + (f": {typical}." if typical else "."))
+    if profile:
+        reason = (f"these levels are consistent with the profile of {class_label}"
+                  + (f": {typical}." if typical else "."))
+    else:  # no reference profile (an unseen class): the levels are all there is
+        reason = f"of the options, {class_label} fits these levels best."
     if rationale:
         reason = f"{reason} Also, {rationale}."
     return (evidence_line(cites) + "\n" + f"Reasoning: {reason}\n" + f"Answer: {letter}")
