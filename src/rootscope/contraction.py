@@ -349,7 +349,10 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
         if cfg.weights != "uniform" or cfg.project_tangent:
             t = t_new
         anchor = _anchor(spread, h, cfg)
-        if len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
+        # energies at different alphas are not comparable: the rule applies once the
+        # schedule has reached alpha_max (otherwise a rise then fall can stop it early)
+        saturated = a1 >= cfg.alpha_max and a2 >= cfg.alpha_max
+        if saturated and len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break
         a1 = min(a1 * cfg.growth, cfg.alpha_max)
