@@ -67,10 +67,14 @@ def test_tangent_projection_keeps_the_root_from_shrinking(tube):
     assert span(full.points) > 0.95 * span(pts)
 
 
-def test_energy_is_recorded_and_the_stopping_rule_ends_iterations(tube):
+def test_stopping_rule_applies_once_alpha_has_saturated(tube):
     _, pts = tube
-    c = contract(pts, WLBCConfig(epsilon=1e9, max_iter=10))
-    assert c.converged and c.iterations == 2 and len(c.energy) == 2
+    cfg = WLBCConfig(epsilon=1e9, max_iter=20, alpha1=1.0, alpha2=1.0, alpha_max=8.0, growth=2.0)
+    c = contract(pts, cfg)
+    # alphas 1, 2, 4, 8: the energy test is first allowed at the 4th iteration
+    assert c.converged and c.iterations == 4 and len(c.energy) == 4
+    never = contract(pts, WLBCConfig(epsilon=0.0, max_iter=7))
+    assert not never.converged and never.iterations == 7
 
 
 def test_plain_lbc_option_uses_uniform_weights(tube):
