@@ -47,6 +47,8 @@ SPUR_MARGIN_RADII = 1.0
 # into a root); a surviving tip then goes to the end of its own points, up to FINAL_...
 TIP_EXTENSION_RADII = 1.5
 FINAL_EXTENSION_RADII = 4.0
+# gap reconnection only joins pieces with at least this many nodes
+MIN_PIECE_NODES = 4
 # the base is searched among end nodes in this top fraction of the height (see _choose_base)
 BASE_BAND = 0.05
 
@@ -166,12 +168,16 @@ def reconnect_gaps(nodes, edges, tangents, tau_c, tau_t):
     if ncomp <= 1:
         return edges
     deg = np.bincount(edges.ravel(), minlength=k)
-    tips = np.flatnonzero(deg <= 1)
+    # pieces of a node or two are outliers that survived cleaning: joined one after the
+    # other they would draw long straight "roots" across the scan, so they take no part
+    size = np.bincount(comp, minlength=ncomp)
+    real = size[comp] >= MIN_PIECE_NODES
+    tips = np.flatnonzero((deg <= 1) & real)
     tree = cKDTree(nodes)
     cand = []
     for u in tips:
         for v in tree.query_ball_point(nodes[u], tau_c):
-            if comp[v] == comp[u]:
+            if comp[v] == comp[u] or not real[v]:
                 continue
             g = nodes[v] - nodes[u]
             d = np.linalg.norm(g)
@@ -295,7 +301,8 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
                  max(VISIBILITY_RESOLUTIONS * resolution, cfg.min_root_length),
                  margin=cfg.spur_margin * spacing)
     for u in [u for u in T.order if T.alive[u] and T.degree(u) == 1]:
-        axis, ext = _tip_extension(T, nodes, members, original, u, n_back=8, cap=FINAL_EXTENSION_RADII)
+        axis, ext = _tip_extension(T, nodes, members, original, u, n_back=8, cap=FINAL_EXTENSION_RADII,
+                                   radii=radii)
         nodes[u] = nodes[u] + ext * axis
     # a junction's own points mix parent and child: give it the parent's radius
     junctions = [u for u in T.order if T.alive[u] and T.degree(u) >= 3]
@@ -328,7 +335,7 @@ def _smooth(T: _Tree, nodes, iterations):
         nodes[chain] = 0.5 * nodes[chain] + 0.25 * (nodes[par] + nodes[child])
 
 
-def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3, cap=None):
+def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3, cap=None, radii=None):
     """Return (unit axis, distance) that moves end node u to the end of its points.
 
     Contraction pulls the end of a tube inwards by about a radius, so the end node is
@@ -357,7 +364,9 @@ def _tip_extension(T: _Tree, nodes, members, original, u, n_back=3, cap=None):
     d = original[idx] - nodes[u]
     proj = d @ axis
     perp = np.linalg.norm(d - np.outer(proj, axis), axis=1)
-    r = max(np.median(perp), 1e-12)
+    # the radius comes from the nodes' own (median) estimates: an outlier pulled into
+    # the tip by contraction still has its far original position among the members
+    r = max(float(np.median(radii[chain])) if radii is not None else float(np.median(perp)), 1e-12)
     near = perp <= 2.0 * r
     ext = float(proj[near].max()) if near.any() else 0.0
     # contraction retracts an end by about its radius; more would be another root's points
@@ -386,10 +395,10 @@ def _upstream_radius(T: _Tree, radii, junction, n=3):
     return float(np.median(vals))
 
 
-def _branch_length(T, nodes, members, original, path, j):
+def _branch_length(T, nodes, members, original, path, j, radii=None):
     pts = nodes[path + [j]]
     return (float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-            + _tip_extension(T, nodes, members, original, path[0])[1])
+            + _tip_extension(T, nodes, members, original, path[0], radii=radii)[1])
 
 
 def _is_tip_fork(T, nodes, members, original, path, j, length, limit, radius):

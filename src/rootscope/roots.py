@@ -213,7 +213,10 @@ def _straighten_parent(p: Root, k: int, qa, d, inner: float, outer: float) -> No
     den = 1.0 - b * b
     if den > 1e-6:
         t = (b * (w @ d) - (w @ e)) / den
-        p.points[k] = c + t * e
+        new = c + t * e
+        # nearly parallel lines meet far away: then the junction stays where it was
+        if np.linalg.norm(new - p.points[k]) <= inner:
+            p.points[k] = new
 
 
 def _remap(index: int, first_kept: int, offset: int) -> int:
