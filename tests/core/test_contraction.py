@@ -83,3 +83,15 @@ def test_plain_lbc_option_uses_uniform_weights(tube):
     assert cfg.weights == "uniform" and not cfg.project_tangent
     c = contract(pts, cfg)
     assert c.iterations >= 1 and np.isfinite(c.points).all()
+
+
+def test_geometric_and_linearity_losses_are_zero_for_an_ideal_contraction(tube):
+    from rootscope.contraction import geometric_loss, linearity_loss
+
+    tree, pts = tube
+    axis = pts.copy()
+    axis[:, :2] = 0.0  # every surface point moved straight onto the axis
+    _, nbrs = knn(pts, 12)
+    assert geometric_loss(axis, pts, inside_radius=np.full(len(pts), 1.05)) == 0.0
+    assert geometric_loss(axis + [3.0, 0, 0], pts, inside_radius=np.full(len(pts), 1.05)) > 1.0
+    assert linearity_loss(axis, nbrs) < 0.05 < linearity_loss(pts, nbrs)
