@@ -92,6 +92,6 @@ def test_geometric_and_linearity_losses_are_zero_for_an_ideal_contraction(tube):
     axis = pts.copy()
     axis[:, :2] = 0.0  # every surface point moved straight onto the axis
     _, nbrs = knn(pts, 12)
-    assert geometric_loss(axis, pts, inside_radius=np.full(len(pts), 1.05)) == 0.0
-    assert geometric_loss(axis + [3.0, 0, 0], pts, inside_radius=np.full(len(pts), 1.05)) > 1.0
+    assert geometric_loss(axis, pts, inside_radius=np.full(len(pts), 1.2)) == 0.0  # radius 1 + 10 sd of noise
+    assert geometric_loss(axis + [3.0, 0, 0], pts, inside_radius=np.full(len(pts), 1.2)) > 1.0
     assert linearity_loss(axis, nbrs) < 0.05 < linearity_loss(pts, nbrs)
