@@ -128,14 +128,15 @@ def cmd_evaluate_skeleton(args) -> int:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     from .simulation.dataset import read_manifest
 
-    n_rows = len([r for r in read_manifest(args.dataset) if args.split == "all" or r["split"] == args.split])
+    manifest = read_manifest(args.dataset)
+    n_rows = len([r for r in manifest if args.split == "all" or r["split"] == args.split])
     n_jobs = len(methods) * (min(n_rows, args.limit) if args.limit else n_rows)
     bar = _bar(n_jobs, "evaluate")
     report = evaluate_skeleton(args.dataset, split=args.split, methods=methods, workers=args.workers,
                                limit=args.limit, progress=lambda s: bar.update(1), timeout=args.timeout)
     bar.close()
     if args.speed:
-        rows = [r for r in read_manifest(args.dataset) if r["split"] == args.split] or read_manifest(args.dataset)
+        rows = [r for r in manifest if r["split"] == args.split] or manifest
         big = max(rows, key=lambda r: r["n_points"])
         sizes = tuple(int(x) for x in args.speed_sizes.split(","))
         report["speed"] = speed_test(Path(args.dataset) / big["scan"], methods, sizes=sizes,

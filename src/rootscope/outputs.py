@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import RootscopeError
 from .pipeline import Skeleton
 
 
@@ -25,11 +24,9 @@ def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, de
     from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
     from .render import render_debug_png, render_tree_png
 
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise RootscopeError(f"cannot create output folder ({e.strerror})", out)
+    from .batch import check_writable_dir
+
+    out = check_writable_dir(out_dir)
     if stem is None:
         stem = Path(sk.cloud.source).stem if sk.cloud.source else "scan"
     paths = output_paths(out, stem)
