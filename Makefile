@@ -4,12 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-slow bench bench-peers clean
+.PHONY: setup demo test test-slow bench bench-peers vqa clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[sim,qa,test]"
+	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test]"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -36,6 +36,18 @@ bench-peers: setup
 	$(BIN)/rootscope evaluate skeleton data/benchmark --split test \
 		--methods wlbc,lbc,pc-skeletor,pytlidar --speed \
 		--json out/benchmarks.json --markdown out/benchmarks.md --plots out/benchmark_plots
+
+# The analyst of docs/vqa.md: corpus from the benchmark preset, the default model and the
+# no-evidence ablation trained from scratch, then every VQA ablation in one evaluation.
+vqa: setup
+	$(BIN)/rootscope simulate --preset benchmark --out data/benchmark --quiet
+	$(BIN)/rootscope qa build data/benchmark --out data/qa
+	$(BIN)/rootscope lm train-default --data data/qa --out out/lm/default
+	$(BIN)/rootscope lm train-default --data data/qa --out out/lm/no_evidence --no-evidence
+	$(BIN)/rootscope evaluate vqa data/qa --model out/lm/default/analyst \
+		--base-model out/lm/default/base --no-evidence-model out/lm/no_evidence/analyst \
+		--dataset data/benchmark --json out/vqa.json --markdown out/vqa.md
+	$(BIN)/python benchmarks/analyst_speed.py --model out/lm/default/analyst --json out/analyst_speed.json
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info

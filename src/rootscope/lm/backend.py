@@ -1,0 +1,196 @@
+"""Language-model backends behind one interface.
+
+A backend answers a corpus prompt (the ``[Evidence] ... [Question]`` text of
+``rootscope.corpus.build.prompt_text``) in two ways:
+
+- ``generate(prompt)`` streams the answer as text pieces (greedy unless a temperature is
+  given), stopping at the end of the answer or at a stop string;
+- ``choose(prompt, choices)`` lets the model write its Evidence and Reasoning lines, then
+  scores each choice as the continuation of ``Answer:`` by its log-likelihood (the MC
+  protocol of ``rootscope evaluate vqa``).
+
+``LocalBackend`` runs any Hugging Face causal LM directory (transformers) on the CPU or a
+GPU. ``rootscope.lm.openai_backend.OpenAIBackend`` talks to OpenAI or any
+OpenAI-compatible server. ``load_backend`` picks one from command-line style arguments.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import RootscopeError
+
+#: what a local model sees after the corpus prompt (``corpus.export.hf_record``)
+ANSWER_SUFFIX = "\n\n[Answer]\n"
+#: the line that holds the conclusion
+ANSWER_MARKER = "Answer:"
+#: the file in a model directory that records how rootscope prompts it
+MODEL_INFO = "rootscope.json"
+
+
+@dataclass
+class Choice:
+    """The result of ``choose``: the model's own lines up to ``Answer:``, and a score per choice."""
+
+    prefix: str  # generated Evidence/Reasoning text, ending in "Answer:"
+    scores: list  # log-likelihood of each choice after the prefix (higher is likelier)
+    best: int = field(init=False)
+
+    def __post_init__(self):
+        self.best = max(range(len(self.scores)), key=lambda i: self.scores[i]) if self.scores else -1
+
+
+class Backend:
+    """The interface: ``generate`` (streaming) and ``choose`` (MC by log-likelihood)."""
+
+    name = "backend"
+
+    def generate(self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None,
+                 temperature: float = 0.0) -> Iterator[str]:
+        raise NotImplementedError
+
+    def complete(self, prompt: str, **kw) -> str:
+        """Return the whole generated answer (``generate`` joined)."""
+        return "".join(self.generate(prompt, **kw))
+
+    def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
+        raise NotImplementedError
+
+
+def cut_at_marker(text: str) -> str:
+    """Return ``text`` up to and including its ``Answer:`` marker (appended if missing)."""
+    i = text.find(ANSWER_MARKER)
+    if i >= 0:
+        return text[:i + len(ANSWER_MARKER)]
+    return text.rstrip() + ("\n" if text.strip() else "") + ANSWER_MARKER
+
+
+class LocalBackend(Backend):
+    """A Hugging Face causal LM directory, run with transformers (CPU unless told otherwise)."""
+
+    name = "local"
+
+    def __init__(self, model_dir, device: str | None = None, *, model=None, tokenizer=None):
+        import torch
+
+        self.torch = torch
+        self.model_dir = Path(model_dir) if model_dir is not None else None
+        if model is None or tokenizer is None:
+            from transformers import AutoModelForCausalLM, AutoTokenizer
+
+            d = self.model_dir
+            if d is None or not d.is_dir():
+                raise RootscopeError(f"{d}: not a model directory")
+            if not (d / "config.json").is_file():
+                raise RootscopeError(f"{d}: no config.json, not a Hugging Face model directory")
+            try:
+                tokenizer = AutoTokenizer.from_pretrained(d)
+                model = AutoModelForCausalLM.from_pretrained(d, dtype=torch.float32)
+            except (OSError, ValueError) as e:
+                raise RootscopeError(f"{d}: cannot load the model: {e}") from e
+        self.tokenizer = tokenizer
+        self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        self.model = model.to(self.device).eval()
+        info = {}
+        if self.model_dir is not None and (self.model_dir / MODEL_INFO).is_file():
+            info = json.loads((self.model_dir / MODEL_INFO).read_text())
+        self.info = info
+        self.suffix = info.get("answer_suffix", ANSWER_SUFFIX)
+
+    # ------------------------------------------------------------------ tokens
+    def _ids(self, text: str) -> list:
+        return self.tokenizer(text, add_special_tokens=True)["input_ids"]
+
+    def format(self, prompt: str) -> str:
+        return prompt + self.suffix
+
+    def generate(self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None,
+                 temperature: float = 0.0, min_new_tokens: int = 0,
+                 _formatted: bool = False) -> Iterator[str]:
+        """Stream the answer; ``min_new_tokens`` holds the end of answer back (for timing)."""
+        torch = self.torch
+        text = prompt if _formatted else self.format(prompt)
+        ids = self._ids(text)
+        eos = self.tokenizer.eos_token_id
+        limit = getattr(self.model.config, "max_position_embeddings", None) or 1 << 30
+        gen: list = []
+        shown = ""
+        past = None
+        inp = torch.tensor([ids], device=self.device)
+        gen_rng = torch.Generator(device="cpu").manual_seed(0)
+        with torch.inference_mode():
+            for _ in range(max_new_tokens):
+                if len(ids) + len(gen) >= limit:
+                    break
+                out = self.model(input_ids=inp, cache=past, use_cache=True)
+                past = out.cache
+                logits = out.logits[0, -1].float()
+                if len(gen) < min_new_tokens:
+                    logits[eos] = -math.inf
+                if temperature and temperature > 0:
+                    p = torch.softmax(logits / temperature, -1).cpu()
+                    nxt = int(torch.multinomial(p, 1, generator=gen_rng))
+                else:
+                    nxt = int(torch.argmax(logits))
+                if nxt == eos:
+                    break
+                gen.append(nxt)
+                now = self.tokenizer.decode(gen, skip_special_tokens=True)
+                if stop:
+                    hit = min((now.find(s) + len(s) for s in stop if s in now), default=None)
+                    if hit is not None:
+                        if hit > len(shown):
+                            yield now[len(shown):hit]
+                        return
+                if now.endswith("\ufffd"):
+                    continue  # half a character: wait for the rest
+                if len(now) > len(shown):
+                    yield now[len(shown):]
+                    shown = now
+                inp = torch.tensor([[nxt]], device=self.device)
+
+    def loglik(self, context: str, continuation: str) -> float:
+        """Return log p(continuation, then end of answer | context), context already formatted."""
+        torch = self.torch
+        ctx = self._ids(context)
+        full = self._ids(context + continuation) + [self.tokenizer.eos_token_id]
+        n = 0
+        while n < min(len(ctx), len(full)) and ctx[n] == full[n]:
+            n += 1
+        n = max(n, 1)
+        with torch.inference_mode():
+            x = torch.tensor([full], device=self.device)
+            logp = torch.log_softmax(self.model(input_ids=x).logits[0].float(), -1)
+        tgt = x[0, n:]
+        return float(logp[n - 1:-1].gather(1, tgt[:, None]).sum())
+
+    def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
+        text = self.format(prompt)
+        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[ANSWER_MARKER],
+                                    _formatted=True))
+        prefix = cut_at_marker(own)
+        scores = [self.loglik(text + prefix, " " + str(c)) for c in choices]
+        return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
+
+
+def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,
+                 device: str | None = None) -> Backend:
+    """Return the backend a command line names: a local model directory (default: the
+    shipped analyst) or an OpenAI(-compatible) model by name."""
+    if backend == "openai":
+        from .openai_backend import OpenAIBackend
+
+        if not model:
+            raise RootscopeError("--backend openai needs --model NAME")
+        return OpenAIBackend(model, base_url=base_url)
+    if backend != "local":
+        raise RootscopeError(f"unknown backend {backend!r} (local or openai)")
+    if model is None:
+        from .default import default_model_dir
+
+        model = default_model_dir()
+    return LocalBackend(model, device=device)
