@@ -23,6 +23,11 @@ most basic first (empty list: consistent). Reasons:
 
 A pair is rejected when the list is not empty; ``tally`` counts rejections by their
 first reason and by every reason.
+
+An item without a label (``label`` None: a question asked in ``rootscope chat``) gets
+only the checks that need none: ``conclusion_not_label``, ``conclusion_unsupported``
+and the compare conclusion against the extreme plant (its field and direction come from
+the label) are skipped; a judgment's True/False is still checked against its threshold.
 """
 
 from __future__ import annotations
@@ -150,6 +155,7 @@ def verify(answer: str, item: dict) -> list:
     if not ev or not REF_RE.search(ev.group(1)):
         add("bad_format")
     kind = item["kind"]
+    labelled = item.get("label") is not None
     got = read_conclusion(kind, conclusion, item)
     if got is None:
         add("missing_conclusion")
@@ -194,13 +200,13 @@ def verify(answer: str, item: dict) -> list:
     # the conclusion against the evidence itself
     if got is not None and kind == "judgment" and item.get("threshold"):
         t = item["threshold"]
-        plant = item["label"].get("plant")
+        plant = item["label"].get("plant") if labelled else None
         e = lookup(item, plant if len(item["plants"]) > 1 else None, t["field"])
         if e is not None:
             holds = _compare(float(e["value"]), t["op"], float(t["value"]))
             if holds != got:
                 add("comparison_false")
-    if got is not None and kind == "compare":
+    if got is not None and kind == "compare" and labelled:
         name, direction = item["label"]["field"], item["label"]["direction"]
         vals = {}
         for k in range(1, len(item["plants"]) + 1):
@@ -213,9 +219,9 @@ def verify(answer: str, item: dict) -> list:
             strict = all(_compare(vals[got], ">" if direction == "max" else "<", v) for v in others)
             if vals[got] != best or not strict:
                 add("comparison_false")
-    if got is not None and got != label_conclusion(item):
+    if got is not None and labelled and got != label_conclusion(item):
         add("conclusion_not_label")
-    if got is not None and got == label_conclusion(item) and kind in (
+    if got is not None and labelled and got == label_conclusion(item) and kind in (
             "mc_species", "mc_system_type", "mc_condition", "inference") and not support(item):
         add("conclusion_unsupported")
     if kind.startswith("mc_") and got is not None and item.get("options") \

@@ -1,0 +1,348 @@
+"""The chat session: loading plants, items, streamed rendering, the checked retry, the loop.
+
+No real model: ``Scripted`` is a Backend that yields scripted answers in pieces. Plants
+come from a small synthetic scan run through the real pipeline and the real writers
+(``rootscope skeleton``'s outputs, ``rootscope traits``'s CSV rows).
+"""
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+from rootscope import synthetic
+from rootscope.batch import traits_row
+from rootscope.corpus.evidence import FIELDS, Reference, ReferenceSet, extracted_values
+from rootscope.corpus.extract import traits_record
+from rootscope.corpus.render import format_value, render
+from rootscope.corpus.verify import verify
+from rootscope.errors import RootscopeError
+from rootscope.io import write_point_cloud_ply, write_rsml, write_traits_csv
+from rootscope.lm.backend import Backend
+from rootscope.lm.chat import (
+    NO_OBSERVATION,
+    Analyst,
+    StreamRenderer,
+    run_chat,
+    skeleton_config,
+)
+from rootscope.outputs import write_skeleton_outputs
+from rootscope.pipeline import skeletonize
+from rootscope.types import PointCloud
+
+SHAPE_FIELDS = [f.name for f in FIELDS if f.source == "shape"]
+GOOD = ("Evidence: total root length [[total_length]].\n"
+        "Reasoning: the total root length is the summed length of all roots.\n"
+        "Answer: [[total_length]]")
+BAD = ("Evidence: horizontal width [[plant_9.width]].\n"
+       "Reasoning: the width is read from the skeleton.\n"
+       "Answer: [[plant_9.width]]")
+
+
+class Scripted(Backend):
+    """A backend that yields the next scripted answer, each a list of pieces (or a string)."""
+
+    name = "scripted"
+
+    def __init__(self, *answers):
+        self.answers = list(answers)
+        self.calls = []  # (prompt, temperature)
+
+    def generate(self, prompt, *, max_new_tokens=256, stop=None, temperature=0.0):
+        self.calls.append((prompt, temperature))
+        answer = self.answers.pop(0)
+        yield from ([answer[i:i + 4] for i in range(0, len(answer), 4)]
+                    if isinstance(answer, str) else answer)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """A scan, its ``rootscope skeleton`` outputs, and a traits CSV of two RSML trees."""
+    d = tmp_path_factory.mktemp("chat")
+    tree = synthetic.y_shape(units="cm")
+    pts = synthetic.sample_tube_surface(tree, density=3.0, noise=0.03, rng=0)
+    write_point_cloud_ply(pts, d / "y.ply", units="cm")
+    sk = skeletonize(PointCloud(pts, units="cm", source=str(d / "y.ply")), skeleton_config())
+    paths = write_skeleton_outputs(sk, d / "out", "y")
+    rows = []
+    for name, t in (("comb", synthetic.comb(3, units="cm")), ("second", synthetic.second_order(units="cm"))):
+        write_rsml(t, d / f"{name}.rsml")
+        rows.append(traits_row(str(d / f"{name}.rsml"), None, None))
+    write_traits_csv(rows, d / "traits.csv")
+    return {"dir": d, "scan": d / "y.ply", "sk": sk, "traits_json": paths["traits_json"],
+            "rsml": paths["rsml"], "csv": d / "traits.csv", "rows": rows}
+
+
+def analyst(*answers, reference=None):
+    return Analyst(Scripted(*answers), reference=reference)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def test_scan_runs_the_skeleton_pipeline_like_rootscope_skeleton(files):
+    from rootscope.cli import _config, build_parser
+
+    args = build_parser().parse_args(["skeleton", "x.ply", "--out", "o"])
+    assert _config(args) == skeleton_config()
+    a = analyst()
+    assert a.add(files["scan"]) == ["y"]
+    p = a.plants[0]
+    assert p.values == extracted_values(traits_record(files["sk"].tree))
+    assert all(p.values[f] is not None for f in SHAPE_FIELDS)
+    assert p.units == "cm" and "axial root" in p.observation
+
+
+def test_add_traits_json_reads_the_rsml_beside_it(files):
+    a = analyst()
+    assert a.add(files["traits_json"]) == ["y"]
+    p = a.plants[0]
+    assert p.values["root_count"] == files["sk"].traits.root_count
+    assert all(p.values[f] is not None for f in SHAPE_FIELDS)
+    assert p.observation != NO_OBSERVATION and p.source == str(files["traits_json"])
+
+
+def test_add_traits_json_alone_leaves_shape_fields_unmeasured(files, tmp_path):
+    import shutil
+
+    alone = tmp_path / "y.traits.json"
+    shutil.copyfile(files["traits_json"], alone)
+    a = analyst()
+    assert a.add(alone) == ["y"]
+    p, t = a.plants[0], files["sk"].traits
+    assert p.values["root_count"] == t.root_count
+    assert p.values["total_length"] == pytest.approx(t.total_length)
+    assert p.values["count_order_2"] == t.count_per_order[2]
+    assert all(p.values.get(f) is None for f in SHAPE_FIELDS)
+    assert p.observation == NO_OBSERVATION
+    ev = a.evidence_text()
+    assert ev.startswith("[Evidence]\nPlant. Species: not given.")
+    assert "- spread_ratio = n/a" in ev
+    assert f"- total_length = {format_value('total_length', t.total_length, 'cm')}" in ev
+
+
+def test_add_traits_csv_gives_one_plant_per_row(files):
+    a = analyst()
+    assert a.add(files["csv"]) == ["comb", "second"]
+    comb, second = a.plants
+    assert comb.values["root_count"] == files["rows"][0]["root_count"] == 4
+    assert comb.values["count_order_3"] == 0  # an empty cell: comb has no third-order root
+    assert second.values["count_order_3"] == files["rows"][1]["count_order_3"] == 8
+    assert second.values["width"] == pytest.approx(files["rows"][1]["width"])
+    assert "Plant 2." in a.evidence_text()
+
+
+def test_add_rsml_measures_shape_and_names_are_unique(files):
+    a = analyst()
+    a.add(files["scan"])
+    assert a.add(files["rsml"]) == ["y_2"]
+    assert a.plants[1].values["root_count"] == files["sk"].traits.root_count
+    assert all(a.plants[1].values[f] is not None for f in SHAPE_FIELDS)
+    a.remove("y")
+    assert [p.name for p in a.plants] == ["y_2"]
+    with pytest.raises(RootscopeError, match="no plant named 'nope'"):
+        a.remove("nope")
+
+
+def _bad_files(d):
+    (d / "broken.traits.json").write_text("{not json")
+    (d / "other.json").write_text(json.dumps({"name": "x"}))
+    (d / "bad.csv").write_text("file,root_count,total_length,units\n"
+                               "a.ply,3,12.5,cm\nb.ply,4,lots,cm\n")
+    (d / "notes.foo").write_text("hello")
+    (d / "garbage.ply").write_text("this is no ply\n")
+    (d / "mm.traits.json").write_text(json.dumps({"root_count": 1, "total_length": 5.0, "units": "mm"}))
+    return [(d / "missing.ply", "file does not exist"), (d / "broken.traits.json", "not valid JSON"),
+            (d / "other.json", "no root_count"), (d / "bad.csv", "line 3: total_length is not a number"),
+            (d / "notes.foo", "unknown file type .foo"), (d / "garbage.ply", "garbage.ply"),
+            (d / "mm.traits.json", "different length units")]
+
+
+def test_a_bad_file_is_a_clear_error_and_changes_nothing(files, tmp_path):
+    a = analyst()
+    a.add(files["csv"])
+    before = [(p.name, p.values) for p in a.plants]
+    for path, problem in _bad_files(tmp_path):
+        with pytest.raises(RootscopeError) as e:
+            a.add(path)
+        assert str(path) in str(e.value) and problem in str(e.value)
+        assert [(p.name, p.values) for p in a.plants] == before
+
+
+# --------------------------------------------------------------------------- items
+
+
+@pytest.mark.parametrize("question, kind", [
+    ("What is the total root length of plant 2?", "value"),
+    ("Would you say the root count is large?", "judgment"),
+    ("Which plant has the most roots?", "compare"),
+    ("Compare the plants: which has the deepest root system?", "compare"),
+    ("Which species is this? A) maize B) wheat C) rice", "mc_choice"),
+    ("What does the morphology suggest about the soil?", "inference"),
+])
+def test_item_kind_is_guessed_from_the_question(files, question, kind):
+    a = analyst()
+    a.add(files["csv"])
+    item = a.item(question)
+    assert item["kind"] == kind and item["label"] is None and len(item["plants"]) == 2
+    assert item["prompt"].endswith(item["question"] if kind != "mc_choice" else "C) rice")
+
+
+def test_items_read_options_and_thresholds(files):
+    a = analyst()
+    a.add(files["traits_json"])
+    assert a.item("Which plant has the most roots?")["kind"] == "value"  # one plant: nothing to compare
+    mc = a.item("Which root system type is this? Options: (A) tap, (B) fibrous")
+    assert mc["question"] == "Which root system type is this?" and mc["options"] == ["tap", "fibrous"]
+    assert "\nOptions:\nA) tap\nB) fibrous" in mc["prompt"]
+    a = analyst()
+    a.add(files["csv"])
+    j = a.item("True or false: the maximum depth of plant 1 is greater than 30 mm.")
+    assert j["kind"] == "judgment"
+    assert j["threshold"] == {"value": pytest.approx(3.0), "kind": "length", "field": "max_depth", "op": ">"}
+    assert a.item("Is the root count below 5?")["threshold"]["op"] == "<"
+
+
+def test_levels_come_from_the_reference_and_are_left_out_without_one(files, tmp_path):
+    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20))]
+    refs = ReferenceSet(Reference.from_values("all", "twenty test plants", rows))
+    a = analyst(reference=refs)
+    a.add(files["traits_json"])
+    ev = a.evidence_text()
+    assert "Levels against twenty test plants." in ev
+    level = refs.global_ref.level("total_length", files["sk"].traits.total_length)
+    assert f"({level})" in ev.split("- total_length = ")[1].splitlines()[0]
+    assert "(None)" not in ev and "width = " in ev
+    (tmp_path / "reference.json").write_text(json.dumps(refs.to_dict()))
+    backend = Scripted()
+    backend.model_dir = tmp_path
+    from_dir = Analyst(backend)
+    from_dir.add(files["traits_json"])
+    assert from_dir.evidence_text() == ev and from_dir.model_name == tmp_path.name
+    bare = analyst()
+    bare.add(files["traits_json"])
+    assert "Levels against no reference population." in bare.evidence_text()
+    assert not any("(" in line for line in bare.evidence_text().splitlines()[1:])
+
+
+def test_the_verifier_checks_label_free_items(files):
+    a = analyst()
+    a.add(files["csv"])
+    v = a.item("What is the total root length of plant 2?")
+    assert verify(GOOD.replace("[[total_length]]", "[[plant_2.total_length]]"), v) == []
+    c = a.item("Which plant has the most roots?")  # comb 4 roots, second_order 13
+    false = ("Evidence: root count of plant 1 [[plant_1.root_count]], plant 2 [[plant_2.root_count]].\n"
+             "Reasoning: [[plant_1.root_count]] > [[plant_2.root_count]].\nAnswer: plant 1")
+    assert verify(false, c) == ["comparison_false"]
+    assert verify(false.replace(" > ", " < ").replace("plant 1\n", "plant 2\n"), c) == []
+    j = Analyst(Scripted())
+    j.add(files["traits_json"])
+    item = j.item("True or false: the root count is greater than 5.")  # the skeleton has 2 roots
+    answer = ("Evidence: root count [[root_count]].\nReasoning: [[root_count]] < [[threshold]].\n"
+              "Answer: {}")
+    assert verify(answer.format("False"), item) == []
+    assert verify(answer.format("True"), item) == ["comparison_false"]
+
+
+# --------------------------------------------------------------------------- answers
+
+
+def test_the_stream_shows_rendered_values_and_never_half_a_reference(files):
+    cut = GOOD.index("length]]")
+    pieces = [GOOD[:cut], GOOD[cut:-len("[total_length]]")], "[total_length]", "]"]  # a reference in two
+    a = analyst(pieces)
+    a.add(files["traits_json"])
+    shown = []
+    reply = a.ask("What is the total root length?", on_text=shown.append)
+    assert pieces[0].endswith("[[total_") and pieces[1].endswith("Answer: [")
+    assert "".join(pieces) == GOOD == reply.raw
+    assert not any("[" in s for s in shown)
+    value = format_value("total_length", files["sk"].traits.total_length, "cm")
+    assert shown[0] == "Evidence: total root length " and shown[1].startswith(f"{value}.")
+    assert "".join(shown) == reply.text == render(GOOD, a.item("What is the total root length?"))
+    assert reply.text.endswith(f"Answer: {value}")
+    assert reply.reasons == [] and not reply.retried and reply.warning is None
+    assert [t for _, t in a.backend.calls] == [0.0]
+    assert a.backend.calls[0][0] == a.item("What is the total root length?")["prompt"]
+
+
+def test_stream_renderer_char_by_char():
+    item = {"units": "cm", "threshold": None,
+            "plants": [{"fields": {"width": {"value": 12.34, "level": None}}}]}
+    text = "a [[width]] b [[plant_1.width]] c [[nope]] [x] [[ not a ref ]] [[width]]"
+    sr = StreamRenderer(item)
+    out = [sr.feed(ch) for ch in text] + [sr.flush()]
+    assert "".join(out) == render(text, item)
+    assert "".join(out).count("12.3 cm") == 3 and "[[?nope]]" in "".join(out)
+    assert not any("[[w" in s or "[[p" in s or s.endswith("[") for s in out)
+    assert StreamRenderer(item).feed("so [[ not") == "so [[ not"  # cannot become a reference
+
+
+def test_an_unknown_reference_is_regenerated_once_then_warned(files):
+    a = analyst(BAD, BAD)
+    a.add(files["csv"])
+    shown = []
+    reply = a.ask("What is the horizontal width of plant 1?", on_text=shown.append)
+    assert reply.retried and reply.reasons == ["unknown_reference"] and reply.raw == BAD
+    assert "unknown_reference" in reply.warning
+    assert [t for _, t in a.backend.calls] == [0.0, 0.7]
+    text = "".join(shown)
+    assert text.count("[[?plant_9.width]]") == 4 and "answering again" in text
+
+
+def test_a_regenerated_answer_that_passes_has_no_warning(files):
+    a = analyst(BAD, GOOD)
+    a.add(files["traits_json"])
+    reply = a.ask("What is the total root length?")
+    assert reply.retried and reply.reasons == [] and reply.warning is None and reply.raw == GOOD
+
+
+# --------------------------------------------------------------------------- the loop
+
+
+def lines(*text):
+    todo = list(text)
+
+    def input_fn(prompt):
+        if not todo:
+            raise EOFError
+        return todo.pop(0)
+
+    return input_fn, todo
+
+
+def test_run_chat_handles_commands_and_questions(files):
+    a = analyst(GOOD)
+    out = io.StringIO()
+    input_fn, todo = lines("/plants", "What is the total root length?", f"/add {files['traits_json']}",
+                           "/plants", "/evidence", "", "What is the total root length?", "/remove y",
+                           "/remove y", "/frobnicate", "/help", "/quit", "never read")
+    rc = run_chat(a, [files["dir"] / "missing.ply"], input_fn=input_fn, out=out)
+    text = out.getvalue()
+    assert rc == 0 and todo == ["never read"]
+    assert "error: " in text and "missing.ply: file does not exist" in text
+    assert "rootscope chat with scripted; no plants loaded." in text and "/evidence" in text
+    assert text.count("No plants loaded yet: /add FILE") == 2  # /plants, then the question
+    assert "added y from" in text and "y  (cm, from" in text
+    assert "[Evidence]\nPlant. Species: not given." in text
+    value = format_value("total_length", files["sk"].traits.total_length, "cm")
+    assert f"Answer: {value}\n" in text and "warning" not in text
+    assert "removed y" in text and "no plant named 'y'" in text
+    assert "unknown command /frobnicate" in text and "/remove NAME  drop a plant" in text
+    assert len(a.backend.calls) == 1
+
+
+def test_run_chat_warns_after_a_failed_retry_and_ends_on_eof_or_ctrl_c(files):
+    a = analyst(BAD, BAD)
+    out = io.StringIO()
+    input_fn, _ = lines("What is the width?")
+    assert run_chat(a, [files["traits_json"]], input_fn=input_fn, out=out) == 0
+    text = out.getvalue()
+    assert "1 plant(s) loaded: y." in text
+    assert "\nwarning: the answer failed the evidence check twice (unknown_reference)\n" in text
+
+    def interrupt(prompt):
+        raise KeyboardInterrupt
+
+    assert run_chat(analyst(), input_fn=interrupt, out=io.StringIO()) == 0
