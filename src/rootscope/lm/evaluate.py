@@ -1,0 +1,295 @@
+"""``rootscope evaluate vqa``: the paper's Tables II-V on the corpus test split.
+
+Protocol
+--------
+- **MC** (multiple choice): the kinds with a closed set of answers, ``mc_species``,
+  ``mc_system_type``, ``mc_condition`` (option letters) and ``judgment`` (True/False).
+  The model writes its Evidence and Reasoning lines, then every choice is scored as the
+  continuation of ``Answer:`` by its log-likelihood (``Backend.choose``); the likeliest
+  is the prediction.
+- **DA** (direct answer): ``value``, ``compare`` and ``inference``. The model generates
+  the whole answer greedily; the conclusion is rendered and compared with the truth:
+  a value within 10 % of the true value, ``plant k`` equal to the true plant, a
+  condition by normalised match of its name (the corpus's condition keywords).
+- **Traceable**: an answer whose every number comes from a cited evidence field (the
+  verifier finds no ``unknown_reference`` and no ``number_outside_reference``).
+
+Ablations (each optional but ``classical``, which needs only the corpus):
+``no_finetune`` (the model before fine-tuning), ``no_evidence`` (a model trained and
+tested without the Evidence block: its references cannot be rendered, so it can only
+get a value right by luck of a neighbouring reference -- it cannot), ``truth_evidence``
+(the same model, the evidence taken from the simulator's truth instead of the
+extracted traits), ``classical`` (gradient boosting on the evidence numbers).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+
+from ..corpus.render import REF_RE, lookup, parse_ref, render
+from ..corpus.verify import read_conclusion, verify
+from ..errors import RootscopeError
+from .backend import Backend
+
+MC_KINDS = ("mc_species", "mc_system_type", "mc_condition", "judgment")
+DA_KINDS = ("value", "compare", "inference")
+PARTS = ("regular", "fewshot", "zeroshot")
+VALUE_TOLERANCE = 0.10
+_ANSWER_LINE = re.compile(r"(?im)^\s*answer\s*:\s*(.*)$")
+
+
+def read_items(qa_dir, split: str = "test", limit: int | None = None) -> list:
+    """Return the rich corpus records of a split (``<split>.jsonl``)."""
+    path = Path(qa_dir) / f"{split}.jsonl"
+    if not path.is_file():
+        raise RootscopeError(f"{path}: not found (build the corpus with `rootscope qa build`)")
+    items = []
+    with path.open() as f:
+        for n, line in enumerate(f, 1):
+            if line.strip():
+                try:
+                    items.append(json.loads(line))
+                except json.JSONDecodeError as e:
+                    raise RootscopeError(f"{path}:{n}: not JSON ({e})") from e
+    return items[:limit] if limit else items
+
+
+def select(items: list, limit_per_kind: int | None) -> list:
+    """Return at most ``limit_per_kind`` items of each kind, in corpus order."""
+    if not limit_per_kind:
+        return items
+    seen: dict = defaultdict(int)
+    out = []
+    for it in items:
+        if seen[it["kind"]] < limit_per_kind:
+            seen[it["kind"]] += 1
+            out.append(it)
+    return out
+
+
+# --------------------------------------------------------------------------- scoring
+
+
+def choices_of(item: dict) -> list:
+    """Return the answer choices of an MC item (option letters, or True/False)."""
+    if item["kind"] == "judgment":
+        return ["True", "False"]
+    from ..corpus.templates import LETTERS
+
+    return [LETTERS[i] for i in range(len(item["options"]))]
+
+
+def truth_choice(item: dict) -> int:
+    """Return the index of the correct choice of an MC item."""
+    if item["kind"] == "judgment":
+        return 0 if item["label"]["answer"] else 1
+    return choices_of(item).index(item["label"]["letter"])
+
+
+def conclusion(answer: str) -> str | None:
+    m = _ANSWER_LINE.search(answer or "")
+    return m.group(1).strip() if m else None
+
+
+def _number(text: str) -> float | None:
+    m = re.search(r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?", text.replace(",", ""))
+    return float(m.group(0)) if m else None
+
+
+def da_correct(item: dict, answer: str) -> bool:
+    """Is the conclusion of a generated ``answer`` right (see the module docstring)?"""
+    concl = conclusion(answer)
+    if concl is None:
+        return False
+    kind, lab = item["kind"], item["label"]
+    if kind == "value":
+        m = REF_RE.search(concl)
+        if m:
+            plant, name = parse_ref(m)
+            e = lookup(item, plant, name)
+            value = None if e is None else float(e["value"])
+        else:
+            value = _number(concl)
+        true = float(lab["true_value"])
+        if value is None or not math.isfinite(value):
+            return False
+        return abs(value - true) <= VALUE_TOLERANCE * max(abs(true), 1e-12)
+    got = read_conclusion(kind, concl, item)
+    if kind == "compare":
+        return got == int(lab["plant"])
+    if kind == "inference":
+        return got == lab["condition"]
+    if kind == "judgment":
+        return got == bool(lab["answer"])
+    if kind.startswith("mc_"):
+        return got == lab["letter"]
+    raise RootscopeError(f"unknown kind {kind!r}")
+
+
+def traceable(item: dict, answer: str) -> bool:
+    """True when every number of the rendered answer comes from a cited evidence field."""
+    reasons = verify(answer, item)
+    return "unknown_reference" not in reasons and "number_outside_reference" not in reasons
+
+
+def without_evidence(item: dict) -> dict:
+    """Return a copy of ``item`` whose prompt and fields hold no evidence (``no_evidence``)."""
+    from .train import strip_evidence
+
+    it = copy.deepcopy(item)
+    it["prompt"] = strip_evidence(it["prompt"])
+    for p in it["plants"]:
+        p["fields"] = {}
+    return it
+
+
+def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192) -> dict:
+    """Answer one item and score it: the per-item record of the JSON report."""
+    rec = {"id": item["id"], "kind": item["kind"], "part": item["part"]}
+    t0 = time.perf_counter()
+    if item["kind"] in MC_KINDS:
+        ch = choices_of(item)
+        c = backend.choose(item["prompt"], ch, max_new_tokens=max_new_tokens)
+        answer = f"{c.prefix} {ch[c.best]}"
+        rec.update(mode="mc", prediction=ch[c.best], truth=ch[truth_choice(item)],
+                   correct=c.best == truth_choice(item),
+                   scores=[round(s, 3) if math.isfinite(s) else None for s in c.scores])
+    else:
+        answer = backend.complete(item["prompt"], max_new_tokens=max_new_tokens)
+        rec.update(mode="da", correct=da_correct(item, answer))
+    rec.update(answer=answer, rendered=render(answer, item), traceable=traceable(item, answer),
+               reasons=verify(answer, item), seconds=round(time.perf_counter() - t0, 3))
+    return rec
+
+
+def _acc(recs: list) -> float | None:
+    return round(sum(r["correct"] for r in recs) / len(recs), 4) if recs else None
+
+
+def summarize(records: list) -> dict:
+    """Return MC/DA accuracy overall, per part and per kind, with counts."""
+    mc = [r for r in records if r["mode"] == "mc"]
+    da = [r for r in records if r["mode"] == "da"]
+    out = {"mc": _acc(mc), "da": _acc(da), "n_mc": len(mc), "n_da": len(da)}
+    for part, key in (("fewshot", "fewshot"), ("zeroshot", "zeroshot"), ("regular", "regular")):
+        out[f"mc_{key}"] = _acc([r for r in mc if r["part"] == part])
+        out[f"da_{key}"] = _acc([r for r in da if r["part"] == part])
+        out[f"n_mc_{key}"] = sum(r["part"] == part for r in mc)
+        out[f"n_da_{key}"] = sum(r["part"] == part for r in da)
+    by_kind = {}
+    for kind in MC_KINDS + DA_KINDS:
+        rs = [r for r in records if r["kind"] == kind]
+        if rs:
+            mode = "mc" if kind in MC_KINDS else "da"
+            by_kind[kind] = {mode: _acc(rs), "n": len(rs),
+                             **{p: _acc([r for r in rs if r["part"] == p]) for p in PARTS}}
+    out["by_kind"] = by_kind
+    out["traceable"] = _acc([{"correct": r["traceable"]} for r in records])
+    out["verifier_pass"] = _acc([{"correct": not r["reasons"]} for r in records])
+    out["seconds_per_item"] = round(sum(r["seconds"] for r in records) / max(len(records), 1), 3)
+    return out
+
+
+def run_items(backend: Backend, items: list, progress: Callable | None = None, label: str = "") -> list:
+    records = []
+    t0 = time.perf_counter()
+    for i, it in enumerate(items, 1):
+        records.append(answer_item(backend, it))
+        if progress and (i % 50 == 0 or i == len(items)):
+            acc = _acc(records)
+            progress(f"{label} {i}/{len(items)}  accuracy so far {acc:.3f}  "
+                     f"{time.perf_counter() - t0:.0f} s")
+    return records
+
+
+def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = None,
+                 no_evidence_backend: Backend | None = None, dataset=None,
+                 limit_per_kind: int | None = None, progress: Callable | None = None,
+                 model_name: str = "") -> dict:
+    """Evaluate ``backend`` on the corpus test split with the ablations it is given."""
+    from . import ablations
+
+    items = select(read_items(qa_dir, "test"), limit_per_kind)
+    t0 = time.perf_counter()
+    records = run_items(backend, items, progress, "model")
+    report = {"model": model_name, "qa_dir": str(qa_dir), "n_items": len(items),
+              "limit_per_kind": limit_per_kind, **summarize(records), "ablations": {}}
+    abl = report["ablations"]
+    if base_backend is not None:
+        abl["no_finetune"] = summarize(run_items(base_backend, items, progress, "no_finetune"))
+    if no_evidence_backend is not None:
+        ne = [without_evidence(it) for it in items]
+        abl["no_evidence"] = summarize(run_items(no_evidence_backend, ne, progress, "no_evidence"))
+    if dataset is not None:
+        truth = ablations.truth_evidence_items(items, dataset, Path(qa_dir) / "reference.json")
+        abl["truth_evidence"] = summarize(run_items(backend, truth, progress, "truth_evidence"))
+    train = read_items(qa_dir, "train")
+    cl = ablations.classical_mc(train, items)
+    same = [r for r in records if r["kind"] in cl.get("kinds", [])]
+    abl["classical"] = {"mc": cl["mc"], "da": None, "n": cl["n"], "kinds": cl.get("kinds"),
+                        "by_kind": cl.get("by_kind"), "by_part": cl.get("by_part"),
+                        "model_mc_same_kinds": _acc(same)}
+    report["seconds"] = round(time.perf_counter() - t0, 1)
+    report["items"] = records
+    return report
+
+
+# --------------------------------------------------------------------------- markdown
+
+
+def _f(v) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def markdown_report(report: dict, command: str = "") -> str:
+    """Return the report's tables in the layout of the paper's Tables II-V."""
+    a = report.get("ablations", {})
+    lines = ["# VQA evaluation", ""]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    lines += [(f"Model: `{report.get('model')}`; corpus `{report.get('qa_dir')}`; "
+              f"{report['n_items']} test items ({report['n_mc']} MC, {report['n_da']} DA)."), "",
+              "## Accuracy (Table II layout)", "",
+              "| model | MC | DA | MC few-shot | DA few-shot | MC zero-shot | DA zero-shot |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+
+    def row(name, s):
+        return (f"| {name} | {_f(s.get('mc'))} | {_f(s.get('da'))} | {_f(s.get('mc_fewshot'))} | "
+                f"{_f(s.get('da_fewshot'))} | {_f(s.get('mc_zeroshot'))} | {_f(s.get('da_zeroshot'))} |")
+
+    lines.append(row("rootscope analyst", report))
+    for name in ("no_finetune", "no_evidence", "truth_evidence"):
+        if name in a:
+            lines.append(row(name, a[name]))
+    if "classical" in a:
+        c = a["classical"]
+        lines.append(f"| classical (gradient boosting, {', '.join(c.get('kinds') or [])}) | "
+                     f"{_f(c.get('mc'))} | - | - | - | - | - |")
+        lines += ["", (f"On the same kinds the analyst's MC is {_f(c.get('model_mc_same_kinds'))} "
+                      f"({c.get('n')} items).")]
+    lines += ["", "## Ablations (Tables IV-V layout)", "", "| variant | MC | DA | ΔMC | ΔDA |",
+              "|---|---:|---:|---:|---:|"]
+    for name in ("no_finetune", "no_evidence", "truth_evidence"):
+        if name in a:
+            s = a[name]
+            dm = None if s["mc"] is None or report["mc"] is None else s["mc"] - report["mc"]
+            dd = None if s["da"] is None or report["da"] is None else s["da"] - report["da"]
+            lines.append(f"| {name} | {_f(s['mc'])} | {_f(s['da'])} | "
+                         f"{'-' if dm is None else f'{dm:+.2f}'} | {'-' if dd is None else f'{dd:+.2f}'} |")
+    lines += ["", "## Per kind (Table III layout)", "", "| kind | mode | n | accuracy | regular | few-shot | zero-shot |",
+              "|---|---|---:|---:|---:|---:|---:|"]
+    for kind, s in report["by_kind"].items():
+        mode = "mc" if "mc" in s else "da"
+        lines.append(f"| {kind} | {mode.upper()} | {s['n']} | {_f(s[mode])} | {_f(s.get('regular'))} | "
+                     f"{_f(s.get('fewshot'))} | {_f(s.get('zeroshot'))} |")
+    lines += ["", (f"Answers whose every number is a cited evidence field: {_f(report.get('traceable'))}; "
+                  f"answers passing the whole verifier: {_f(report.get('verifier_pass'))}; "
+                  f"{report.get('seconds_per_item')} s per item."), ""]
+    return "\n".join(lines)

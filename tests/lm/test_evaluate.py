@@ -1,0 +1,135 @@
+"""The VQA protocol on real corpus-shaped items with scripted backends (no model needed)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rootscope.lm.backend import Backend, Choice, cut_at_marker
+from rootscope.lm.evaluate import (
+    choices_of,
+    da_correct,
+    evaluate_vqa,
+    markdown_report,
+    summarize,
+    traceable,
+    truth_choice,
+    without_evidence,
+)
+
+
+def _item(kind, part="regular", **kw):
+    fields = {"root_count": {"value": 61.0, "level": "high"},
+              "max_depth": {"value": 42.0, "level": "typical"}}
+    it = {"id": f"{kind}-{part}", "kind": kind, "part": part, "units": "cm",
+          "plants": [{"index": 1, "plant_id": "p", "species": "zea_mays", "reference": "all",
+                      "fields": fields, "observation": "Roots are straight."}],
+          "question": "Q?", "options": None, "threshold": None, "profile": None,
+          "prompt": "[Evidence]\n- root_count = 61 (high)\n\n[Observation]\nRoots are straight.\n\n[Question]\nQ?"}
+    it.update(kw)
+    return it
+
+
+ITEMS = [
+    _item("value", label={"field": "max_depth", "plant": None, "true_value": 40.0, "measured_value": 42.0}),
+    _item("value", "fewshot", label={"field": "max_depth", "plant": None, "true_value": 30.0,
+                                     "measured_value": 42.0}),
+    _item("judgment", "fewshot", threshold={"value": 35.0, "kind": "count", "field": "root_count", "op": "<"},
+          label={"answer": False, "field": "root_count", "true_value": 60.0, "measured_value": 61.0}),
+    _item("mc_species", "zeroshot", options=["maize", "wheat", "pea"],
+          label={"letter": "B", "class": "t", "option_keys": ["z", "t", "p"]}),
+    _item("inference", label={"condition": "drought"}),
+]
+
+
+class Scripted(Backend):
+    """Answers value/inference items by script and MC items by a fixed preference."""
+
+    def __init__(self, answers: dict, prefer: dict):
+        self.answers, self.prefer, self.prompts = answers, prefer, []
+
+    def generate(self, prompt, **kw):
+        self.prompts.append(prompt)
+        yield self.answers[prompt_kind(prompt)]
+
+    def choose(self, prompt, choices, **kw):
+        self.prompts.append(prompt)
+        want = self.prefer[len(choices)]
+        return Choice(cut_at_marker("Evidence: root count [[root_count]] (high).\nReasoning: high."),
+                      [0.0 if c == want else -5.0 for c in choices])
+
+
+def prompt_kind(prompt):
+    return "value" if "Q?" in prompt else "other"
+
+
+def test_da_scores_values_within_ten_percent_and_conditions_by_name():
+    value, value_far, *_ = ITEMS
+    good = "Evidence: maximum depth [[max_depth]] (typical).\nReasoning: read.\nAnswer: [[max_depth]]"
+    assert da_correct(value, good)  # 42 vs 40: 5 %
+    assert not da_correct(value_far, good)  # 42 vs 30: 40 %
+    assert not da_correct(value, good.replace("Answer: [[max_depth]]", "Answer: [[root_count]]"))
+    assert not da_correct(value, "Evidence: nothing")  # no conclusion
+    inf = ITEMS[4]
+    assert da_correct(inf, "Evidence: [[max_depth]] (typical).\nAnswer: water deficit (drought)")
+    assert not da_correct(inf, "Evidence: [[max_depth]] (typical).\nAnswer: nitrogen deficiency")
+
+
+def test_mc_choices_and_truth():
+    judg, mc = ITEMS[2], ITEMS[3]
+    assert choices_of(judg) == ["True", "False"] and truth_choice(judg) == 1
+    assert choices_of(mc) == ["A", "B", "C"] and truth_choice(mc) == 1
+
+
+def test_traceable_rejects_a_written_number_and_an_unknown_reference():
+    it = ITEMS[0]
+    assert traceable(it, "Evidence: [[max_depth]] (typical).\nAnswer: [[max_depth]]")
+    assert not traceable(it, "Evidence: [[max_depth]] (typical).\nAnswer: 42 cm")
+    assert not traceable(it, "Evidence: [[plant_3.max_depth]] (typical).\nAnswer: [[max_depth]]")
+
+
+def test_without_evidence_cannot_render_references():
+    it = without_evidence(ITEMS[0])
+    assert "[Evidence]" not in it["prompt"] and it["prompt"].startswith("[Observation]")
+    assert not da_correct(it, "Evidence: [[max_depth]] (typical).\nAnswer: [[max_depth]]")
+    assert ITEMS[0]["plants"][0]["fields"]  # the original is untouched
+
+
+def test_evaluate_reports_every_key_and_part(tmp_path):
+    qa = tmp_path / "qa"
+    qa.mkdir()
+    train = []
+    for i in range(6):
+        it = json.loads(json.dumps(ITEMS[3]))
+        it.update(id=f"tr{i}", split="train")
+        it["plants"][0].update(plant_id=f"p{i}", species=("zea_mays", "triticum")[i % 2])
+        it["plants"][0]["fields"]["root_count"]["value"] = 10.0 + 50 * (i % 2)
+        train.append(it)
+    (qa / "test.jsonl").write_text("".join(json.dumps(i) + "\n" for i in ITEMS))
+    (qa / "train.jsonl").write_text("".join(json.dumps(i) + "\n" for i in train))
+    good_value = "Evidence: maximum depth [[max_depth]] (typical).\nReasoning: read.\nAnswer: [[max_depth]]"
+    model = Scripted({"value": good_value, "other": good_value}, prefer={2: "False", 3: "B"})
+    base = Scripted({"value": "no answer", "other": "no answer"}, prefer={2: "True", 3: "A"})
+    rep = evaluate_vqa(qa, model, base_backend=base, no_evidence_backend=model)
+    for key in ("mc", "da", "mc_fewshot", "da_fewshot", "mc_zeroshot", "da_zeroshot", "by_kind"):
+        assert key in rep
+    assert rep["mc"] == 1.0 and rep["n_mc"] == 2  # judgment False, species B
+    assert rep["da"] == pytest.approx(1 / 3, abs=1e-3)  # value 42 vs 40 right, vs 30 wrong, inference unreadable
+    assert rep["mc_zeroshot"] == 1.0 and rep["da_fewshot"] == 0.0
+    assert rep["ablations"]["no_finetune"]["mc"] == 0.0 and rep["ablations"]["no_finetune"]["da"] == 0.0
+    assert rep["ablations"]["no_evidence"]["da"] == 0.0  # its references render to nothing
+    assert rep["by_kind"]["judgment"]["mc"] == 1.0
+    assert "classical" in rep["ablations"]
+    assert all("[Evidence]" not in p for p in model.prompts[-len(ITEMS):])  # no_evidence prompts
+    md = markdown_report(rep, "rootscope evaluate vqa qa")
+    assert "| rootscope analyst | 1.00 | 0.33 |" in md and "no_finetune" in md
+
+
+def test_summarize_counts_traceable_answers():
+    recs = [{"mode": "mc", "part": "regular", "kind": "judgment", "correct": True, "traceable": True,
+             "reasons": [], "seconds": 0.1},
+            {"mode": "da", "part": "zeroshot", "kind": "value", "correct": False, "traceable": False,
+             "reasons": ["number_outside_reference"], "seconds": 0.3}]
+    s = summarize(recs)
+    assert s["traceable"] == 0.5 and s["verifier_pass"] == 0.5 and s["da_zeroshot"] == 0.0
