@@ -226,6 +226,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--limit", type=int, help="only the first N scans of the split")
     e.add_argument("--timeout", type=float, default=900.0, help="seconds before a peer run is abandoned")
     e.set_defaults(func=cmd_evaluate_skeleton)
+    from .lm.cli import register as register_lm
+    from .lm.cli import register_evaluate as register_evaluate_vqa
+
+    register_evaluate_vqa(esub)
 
     from .simulation.cli import register as register_simulate
 
@@ -233,6 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .corpus.cli import register as register_qa
 
     register_qa(sub)
+    register_lm(sub)
     return parser
 
 

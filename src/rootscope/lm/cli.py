@@ -1,0 +1,218 @@
+"""Command line of the analyst: ``rootscope lm ...``, ``rootscope chat``, ``rootscope evaluate vqa``.
+
+torch and transformers are imported only when one of these commands runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import shutil
+import sys
+from pathlib import Path
+
+from ..errors import RootscopeError
+
+
+def _command() -> str:
+    return "rootscope " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def _need_lm() -> None:
+    missing = []
+    for mod in ("torch", "transformers", "trl", "peft", "tokenizers"):
+        try:
+            __import__(mod)
+        except ImportError:
+            missing.append(mod)
+    if missing:
+        raise RootscopeError(f"the analyst needs {', '.join(missing)}: pip install 'rootscope[lm]'")
+
+
+def _add_backend_options(p: argparse.ArgumentParser, model_help: str) -> None:
+    p.add_argument("--model", metavar="DIR|NAME", help=model_help)
+    p.add_argument("--backend", choices=["local", "openai"], default="local",
+                   help="local: a Hugging Face model directory (default); openai: OpenAI's API or "
+                        "any OpenAI-compatible server (key from OPENAI_API_KEY)")
+    p.add_argument("--base-url", metavar="URL",
+                   help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1 (vLLM, Ollama, "
+                        "llama.cpp server)")
+    p.add_argument("--device", help="torch device for a local model (default: cuda if present, else cpu)")
+
+
+def register(sub) -> None:
+    """Add ``lm`` and ``chat`` to the top-level subcommands."""
+    p = sub.add_parser("lm", help="train and fine-tune the analyst language model",
+                       description="Train rootscope's default analyst from scratch, or fine-tune a "
+                                   "model (local with TRL, or OpenAI's fine-tuning API).")
+    lsub = p.add_subparsers(dest="what", metavar="WHAT")
+    lsub.required = True
+
+    t = lsub.add_parser(
+        "train-default", help="train the shipped analyst from scratch on a corpus",
+        description="Train a tokenizer, pretrain a small Llama model on the corpus prompts and "
+                    "fine-tune it on the answers. Writes OUT/base (before fine-tuning) and "
+                    "OUT/analyst (the model `rootscope chat` uses).")
+    t.add_argument("--data", required=True, metavar="QA_DIR", help="folder made by `rootscope qa build`")
+    t.add_argument("--out", required=True, metavar="DIR")
+    t.add_argument("--no-evidence", action="store_true",
+                   help="train without the Evidence block (the no_evidence ablation)")
+    t.add_argument("--install", action="store_true",
+                   help="copy OUT/analyst into the package as the default model")
+    t.add_argument("--pretrain-epochs", type=float, default=None)
+    t.add_argument("--finetune-epochs", type=float, default=None)
+    t.add_argument("--limit", type=int, help="only the first N training pairs (quick runs)")
+    t.set_defaults(func=cmd_train_default)
+
+    f = lsub.add_parser(
+        "finetune", help="supervised fine-tuning on a corpus (TRL locally, or OpenAI)",
+        description="Local: TRL SFTTrainer on the corpus prompt/completion pairs, loss on answer "
+                    "tokens only, optional LoRA; saves model, tokenizer and model card to OUT. "
+                    "--backend openai: uploads the corpus JSONL, creates a supervised fine-tuning "
+                    "job, polls it and records the fine-tuned model id in OUT (a JSON file).")
+    f.add_argument("--data", required=True, metavar="QA_DIR")
+    f.add_argument("--base", metavar="MODEL_DIR", help="local model directory to fine-tune")
+    f.add_argument("--out", metavar="DIR|JSON", help="output folder (local) or job record (openai)")
+    f.add_argument("--backend", choices=["local", "openai"], default="local")
+    f.add_argument("--model", metavar="NAME", help="OpenAI base model, e.g. gpt-4o-2024-08-06")
+    f.add_argument("--base-url", metavar="URL")
+    f.add_argument("--lora", action="store_true", help="train a PEFT LoRA adapter and merge it")
+    f.add_argument("--epochs", type=float, help="epochs (default 2 locally; OpenAI's default)")
+    f.add_argument("--lr", type=float, help="learning rate (default 1e-3)")
+    f.add_argument("--batch-size", type=int, help="batch size (default 8)")
+    f.add_argument("--max-steps", type=int, help="stop after N optimiser steps")
+    f.add_argument("--limit", type=int, help="only the first N training pairs")
+    f.add_argument("--no-evidence", action="store_true", help="strip the Evidence block from prompts")
+    f.set_defaults(func=cmd_finetune)
+
+    c = sub.add_parser(
+        "chat", help="ask the analyst about scans, traits files or RSML",
+        description="A terminal session with the analyst. Scans are skeletonized first; several "
+                    "plants can be held at once. Answers stream with references rendered to "
+                    "values; each answer passes the corpus verifier (regenerated once if not). "
+                    "Commands: /evidence, /add FILE, /plants, /remove NAME, /help, /quit.")
+    c.add_argument("files", nargs="*", metavar="FILE", help="scan, NAME.traits.json, traits.csv or .rsml")
+    _add_backend_options(c, "model directory (default: the shipped analyst) or OpenAI model name")
+    c.add_argument("--reference", metavar="reference.json",
+                   help="reference populations for the levels (default: the model's own)")
+    c.set_defaults(func=cmd_chat)
+
+
+def register_evaluate(esub) -> None:
+    """Add ``vqa`` under ``rootscope evaluate``."""
+    e = esub.add_parser(
+        "vqa", help="MC and DA accuracy of the analyst, few-shot, zero-shot, ablations",
+        description="Evaluate a model on the corpus test split: MC by the log-likelihood of each "
+                    "option, DA by generating and comparing with the truth (values within 10 %%), "
+                    "overall, few-shot, zero-shot and per kind, with the ablations whose inputs "
+                    "are given (classical always).")
+    e.add_argument("qa_dir", metavar="QA_DIR")
+    _add_backend_options(e, "model directory (default: the shipped analyst) or OpenAI model name")
+    e.add_argument("--json", required=True, metavar="OUT.json")
+    e.add_argument("--markdown", metavar="OUT.md")
+    e.add_argument("--base-model", metavar="DIR", help="the model before fine-tuning (no_finetune)")
+    e.add_argument("--no-evidence-model", metavar="DIR",
+                   help="a model trained without the Evidence block (no_evidence)")
+    e.add_argument("--dataset", metavar="DATASET",
+                   help="the simulated data set of the corpus, for the truth_evidence ablation")
+    e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N test items per kind")
+    e.set_defaults(func=cmd_evaluate_vqa)
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def cmd_train_default(args) -> int:
+    _need_lm()
+    from .default import DEFAULT_DIR
+    from .train import Schedule, train_default
+
+    sched = Schedule()
+    if args.pretrain_epochs is not None:
+        sched.pretrain_epochs = args.pretrain_epochs
+    if args.finetune_epochs is not None:
+        sched.finetune_epochs = args.finetune_epochs
+    info = train_default(args.data, args.out, evidence=not args.no_evidence, sched=sched,
+                         limit=args.limit, command=_command())
+    print(f"trained in {info['total_seconds']:.0f} s; validation answer loss "
+          f"{info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']}")
+    src = Path(args.out) / "analyst"
+    if args.install:
+        tmp = DEFAULT_DIR.with_name(DEFAULT_DIR.name + ".new")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(src, tmp)
+        shutil.rmtree(DEFAULT_DIR, ignore_errors=True)
+        tmp.rename(DEFAULT_DIR)
+        print(f"installed {DEFAULT_DIR}")
+    print(f"model card: {src / 'README.md'}")
+    return 0
+
+
+def cmd_finetune(args) -> int:
+    if args.backend == "openai":
+        from .openai_backend import openai_finetune
+
+        if not args.model:
+            raise RootscopeError("--backend openai needs --model, e.g. gpt-4o-2024-08-06")
+        out = args.out or str(Path(args.data) / "openai_job.json")
+        rec = openai_finetune(args.data, args.model, out, base_url=args.base_url, n_epochs=args.epochs)
+        print(f"fine-tuned model: {rec.get('fine_tuned_model')} (record: {out})")
+        return 0
+    _need_lm()
+    from .train import Schedule, finetune
+
+    if not args.base or not args.out:
+        raise RootscopeError("local fine-tuning needs --base MODEL_DIR and --out DIR")
+    sched = Schedule()
+    if args.epochs is not None:
+        sched.finetune_epochs = args.epochs
+    if args.lr is not None:
+        sched.finetune_lr = args.lr
+    if args.batch_size is not None:
+        sched.batch_size = args.batch_size
+    info = finetune(args.base, args.data, args.out, lora=args.lora, evidence=not args.no_evidence,
+                    sched=sched, limit=args.limit, max_steps=args.max_steps, command=_command())
+    print(f"model card: {Path(args.out) / 'README.md'} "
+          f"(answer loss {info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']})")
+    return 0
+
+
+def _backend(args):
+    if args.backend == "local":
+        _need_lm()
+    from .backend import load_backend
+
+    return load_backend(args.model, backend=args.backend, base_url=args.base_url, device=args.device)
+
+
+def cmd_chat(args) -> int:
+    from .chat import Analyst, run_chat
+
+    analyst = Analyst(backend=_backend(args), reference=args.reference)
+    return run_chat(analyst, args.files)
+
+
+def cmd_evaluate_vqa(args) -> int:
+    from ..io import atomic_open
+    from .backend import LocalBackend
+    from .evaluate import evaluate_vqa, markdown_report
+
+    backend = _backend(args)
+    base = LocalBackend(args.base_model, device=args.device) if args.base_model else None
+    noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None
+    name = args.model or (str(backend.model_dir) if hasattr(backend, "model_dir") else "default")
+    report = evaluate_vqa(args.qa_dir, backend, base_backend=base, no_evidence_backend=noev,
+                          dataset=args.dataset, limit_per_kind=args.limit_per_kind,
+                          progress=lambda s: print(s, flush=True), model_name=name)
+    report["command"] = _command()
+    with atomic_open(args.json) as f:
+        json.dump(report, f, indent=2)
+    print(f"wrote {args.json}")
+    if args.markdown:
+        with atomic_open(args.markdown) as f:
+            f.write(markdown_report(report, report["command"]))
+        print(f"wrote {args.markdown}")
+    print(f"MC {report['mc']}  DA {report['da']}  (few-shot {report['mc_fewshot']} / {report['da_fewshot']}, "
+          f"zero-shot {report['mc_zeroshot']} / {report['da_zeroshot']})")
+    return 0
