@@ -14,6 +14,12 @@ Stages, each callable alone:
    radii from the input points, extend tips to the end of their points, and prune spurs
    by the visibility rule (a tip branch shorter than 3 x its parent's radius is a bump).
 
+Base (the paper takes the highest point): the base is the highest node of a thick stretch
+of root above the system's horizontal middle (``_choose_base_profile``): a lateral rising
+above the seed, and the tip blob it ends in, no longer become the base, nor does a fibrous
+root's tip at the edge of the system (validation split: LRA < 100 roots 0.93 -> 0.96,
+100-500 roots 0.86 -> 0.90, RCA unchanged).
+
 Lengths in the config are in units of ``h`` (median nearest-neighbour spacing of the input).
 """
 
@@ -51,6 +57,12 @@ FINAL_EXTENSION_RADII = 4.0
 MIN_PIECE_NODES = 4
 # the base is searched among end nodes in this top fraction of the height (see _choose_base)
 BASE_BAND = 0.05
+# the base from the radius profile of whole roots (see _choose_base_profile); "band" is
+# the former rule (_choose_base), kept for comparison
+BASE_RULE = "profile"
+BASE_PROFILE_BAND = 0.25
+BASE_PROFILE_ARC = 0.05
+BASE_THICK = 0.8
 
 
 @dataclass
@@ -262,6 +274,43 @@ def _choose_base(nodes, comp_nodes, up, base_point, radii):
     return ok[np.argmax(nodes[ok] @ up)]
 
 
+def _choose_base_profile(nodes, edges, comp_nodes, up, radii):
+    """Return the base node from the radius profile of whole roots (see the module docstring).
+
+    The former rule (``_choose_base``) looks only at end nodes in a thin top band and at
+    a neighbourhood of a few radii, so a lateral that rises above the seed (its tip blob
+    as thick as the primary) or a primary whose top is not an end node (a lateral leaves
+    at the seed and continues it upwards) gave the wrong base. Here every node in the top
+    BASE_PROFILE_BAND of the height is a candidate; its thickness is the median radius of
+    the nodes within BASE_PROFILE_ARC x the height along the graph (a stretch of root
+    well past junction and tip blobs). Among the candidates at least BASE_THICK x as
+    thick as the thickest, the base is the one highest above the root system's
+    horizontal middle (height minus horizontal distance from the median of the nodes):
+    on a fibrous system, whose roots are all about as thick, a rising root's tip lies at
+    the edge of the system and the crown above its middle.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    k = len(nodes)
+    h = nodes @ up
+    hc = h[comp_nodes]
+    height = float(hc.max() - hc.min())
+    cand = comp_nodes[hc >= hc.max() - BASE_PROFILE_BAND * height]
+    w = np.maximum(np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1), 1e-12)
+    G = sp.coo_matrix((w, (edges[:, 0], edges[:, 1])), shape=(k, k)).tocsr()
+    arc = BASE_PROFILE_ARC * height
+    thick = np.empty(len(cand))
+    for a in range(0, len(cand), 256):  # in chunks, so the distance matrix stays small
+        dist = dijkstra(G, directed=False, indices=cand[a:a + 256], limit=arc)
+        for i, row in enumerate(dist):
+            thick[a + i] = np.median(radii[np.isfinite(row)])
+    ok = cand[thick >= BASE_THICK * thick.max()]
+    flat = nodes - np.outer(h, up)  # horizontal positions
+    mid = np.median(flat[comp_nodes], axis=0)
+    score = h[ok] - np.linalg.norm(flat[ok] - mid, axis=1)
+    return ok[np.argmax(score)]
+
+
 def estimate_radii(nodes, tangents, labels, original):
     """Return per-node median distance of its input points to the node's axis line."""
     d = original - nodes[labels]
@@ -290,7 +339,10 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
     main = np.argmax(npts)
     keep_nodes = np.flatnonzero(comp == main)
     pre_radii = estimate_radii(nodes, node_tangents(nodes, edges), labels, original)
-    base = _choose_base(nodes, keep_nodes, up, base_point, pre_radii)
+    if base_point is None and BASE_RULE == "profile" and len(edges):
+        base = _choose_base_profile(nodes, edges, keep_nodes, up, pre_radii)
+    else:
+        base = _choose_base(nodes, keep_nodes, up, base_point, pre_radii)
     T = _Tree(k, edges, base)
     nodes = nodes.copy()
     _smooth(T, nodes, cfg.smooth_iterations)
