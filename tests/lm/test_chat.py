@@ -7,6 +7,8 @@ come from a small synthetic scan run through the real pipeline and the real writ
 
 import io
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -346,3 +348,41 @@ def test_run_chat_warns_after_a_failed_retry_and_ends_on_eof_or_ctrl_c(files):
         raise KeyboardInterrupt
 
     assert run_chat(analyst(), input_fn=interrupt, out=io.StringIO()) == 0
+
+
+# --------------------------------------------------------------------------- the shipped model
+
+
+def _shipped():
+    from rootscope.lm.default import DEFAULT_DIR
+
+    if not (DEFAULT_DIR / "config.json").is_file():
+        pytest.skip("the default analyst is not installed")
+    return DEFAULT_DIR
+
+
+def test_shipped_analyst_is_small_and_documented():
+    d = _shipped()
+    assert (d / "model.safetensors").stat().st_size <= 25 * 2**20
+    card = (d / "README.md").read_text()
+    assert "trained from" in card and "val_answer_loss_after" in card
+    assert (d / "reference.json").is_file() and (d / "tokenizer.json").is_file()
+
+
+def test_rootscope_chat_answers_about_the_demo_scan_with_the_shipped_model():
+    """The whole path a user types: rootscope chat SCAN, a question, /quit."""
+    import subprocess
+    import sys
+
+    _shipped()
+    demo = Path(__file__).resolve().parents[2] / "src" / "rootscope" / "data" / "demo_root.ply"
+    r = subprocess.run([sys.executable, "-m", "rootscope.cli", "chat", str(demo)], check=False,
+                       input="/plants\nWhat is the total root length of this plant?\n/quit\n",
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    assert "demo_root" in out
+    assert "Evidence:" in out and "Answer:" in out
+    assert re.search(r"\d mm", out)  # references rendered to values with the scan's unit
+    if "[[" in out:  # a malformed or unknown reference is never passed silently
+        assert "warning: the answer failed the evidence check" in out

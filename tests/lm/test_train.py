@@ -29,16 +29,18 @@ def trained(tiny_corpus, tiny_size, tmp_path_factory):
     return out, info
 
 
-def test_tokenizer_keeps_references_whole_and_splits_digits(tiny_corpus):
+def test_tokenizer_shares_field_tokens_and_splits_digits(tiny_corpus):
     rows = read_pairs(tiny_corpus, "train")
     tok = train_tokenizer((r["prompt"] + r["completion"] for r in rows), vocab_size=600)
-    toks = tok.convert_ids_to_tokens(tok("root count [[plant_2.width]] and 1234")["input_ids"])
-    assert "[[plant_2.width]]" in toks
-    assert [t.lstrip("Ġ") for t in toks if t.lstrip("Ġ").isdigit()] == ["1", "2", "3", "4"]
-    assert toks[0] == tok.bos_token
-    ids = tok("[[threshold]] [[root_count]]")["input_ids"]
-    assert tok.decode(ids, skip_special_tokens=True) == "[[threshold]] [[root_count]]"
-    assert set(reference_tokens()) <= set(tok.get_vocab())
+    line = tok.convert_ids_to_tokens(tok("- plant_2.width = 1234 cm")["input_ids"])
+    cite = tok.convert_ids_to_tokens(tok("width [[plant_2.width]] (high)")["input_ids"])
+    assert "plant_2.width" in line and "plant_2.width" in cite  # one token, the same in both
+    assert [t.lstrip("Ġ") for t in line if t.lstrip("Ġ").isdigit()] == ["1", "2", "3", "4"]
+    assert line[0] == tok.bos_token
+    assert "[[threshold]]" in tok.convert_ids_to_tokens(tok("x [[threshold]]")["input_ids"])
+    for text in ("[[threshold]] [[root_count]]", "Evidence: depth [[plant_3.max_depth]] (very low)."):
+        assert tok.decode(tok(text)["input_ids"], skip_special_tokens=True) == text
+    assert all(tok.decode(tok(r)["input_ids"], skip_special_tokens=True) == r for r in reference_tokens())
 
 
 def test_strip_evidence_removes_only_the_evidence_block():

@@ -2,8 +2,10 @@
 
 Two choices make a tiny model's job possible:
 
-- every field reference (``[[root_count]]``, ``[[plant_2.width]]``, ``[[threshold]]``) is
-  one token, so citing a measured value is one decision, not a spelling exercise;
+- every field name (``root_count``, ``plant_2.width``) is one token, the same token in the
+  evidence line that shows the value and in the reference that cites it
+  (``[[`` ``plant_2.width`` ``]]``), so citing a measured value is copying a token of
+  the prompt, not a spelling exercise (``[[threshold]]`` is one token too);
 - digits are split one per token, so comparing two numbers is a digit-by-digit pattern
   the model can learn, not a lookup over thousands of number tokens.
 
@@ -21,6 +23,7 @@ BOS, EOS, PAD, UNK = "<s>", "</s>", "<pad>", "<unk>"
 SPECIAL_TOKENS = (PAD, BOS, EOS, UNK)
 #: plants per prompt the reference tokens cover (the corpus uses at most 4)
 MAX_PLANTS = 6
+THRESHOLD = "[[threshold]]"
 
 
 def field_names(max_plants: int = MAX_PLANTS) -> list:
@@ -29,8 +32,8 @@ def field_names(max_plants: int = MAX_PLANTS) -> list:
 
 
 def reference_tokens(max_plants: int = MAX_PLANTS) -> list:
-    """Return every field reference the corpus can cite, each to become one token."""
-    return [f"[[{n}]]" for n in field_names(max_plants)] + ["[[threshold]]"]
+    """Return every field reference the corpus can cite."""
+    return [f"[[{n}]]" for n in field_names(max_plants)] + [THRESHOLD]
 
 
 def train_tokenizer(texts: Iterable[str], vocab_size: int = 4096, max_plants: int = MAX_PLANTS):
@@ -48,10 +51,10 @@ def train_tokenizer(texts: Iterable[str], vocab_size: int = 4096, max_plants: in
         vocab_size=vocab_size, min_frequency=2, special_tokens=list(SPECIAL_TOKENS),
         initial_alphabet=pre_tokenizers.ByteLevel.alphabet(), show_progress=False)
     tok.train_from_iterator(texts, trainer=trainer)
-    # references, then the bare names of the evidence lines ("- plant_2.width = ..."): a
-    # line and the reference that cites it are then one token each
-    tok.add_tokens([AddedToken(r, single_word=False, normalized=False, special=False)
-                    for r in reference_tokens(max_plants)])
+    # every field name is one token, the same in the evidence line ("- plant_2.width = ...")
+    # and in the reference that cites it ("[[" "plant_2.width" "]]"): citing a field is
+    # copying a token of the prompt, the easiest thing a small transformer learns
+    tok.add_tokens([AddedToken(THRESHOLD, single_word=False, normalized=False, special=False)])
     tok.add_tokens([AddedToken(n, single_word=True, normalized=False, special=False)
                     for n in field_names(max_plants)])
     bos, eos = tok.token_to_id(BOS), tok.token_to_id(EOS)

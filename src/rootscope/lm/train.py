@@ -53,8 +53,8 @@ class ModelSize:
 class Schedule:
     """Epochs, batch and learning rates of the two training stages."""
 
-    pretrain_epochs: float = 1.0
-    finetune_epochs: float = 2.0
+    pretrain_epochs: float = 0.15  # the prompts are templated: a short pass learns them
+    finetune_epochs: float = 1.75  # with pretraining, about 32 min on 2 cores (bf16)
     batch_size: int = 8
     pretrain_lr: float = 2e-3
     finetune_lr: float = 1e-3
