@@ -119,7 +119,7 @@ def test_bad_inputs_are_clear_errors(tmp_path):
     with pytest.raises(RootscopeError, match="hf_train.jsonl"):
         read_pairs(tmp_path, "train")
     (tmp_path / "hf_train.jsonl").write_text('{"prompt": "x"}\n')
-    with pytest.raises(RootscopeError, match="hf_train.jsonl:1"):
+    with pytest.raises(RootscopeError, match="record 1 has no prompt"):
         read_pairs(tmp_path, "train")
     with pytest.raises(RootscopeError, match="config.json"):
         LocalBackend(tmp_path, device="cpu")

@@ -25,7 +25,6 @@ extracted traits), ``classical`` (gradient boosting on the evidence numbers).
 from __future__ import annotations
 
 import copy
-import json
 import math
 import re
 import time
@@ -47,17 +46,12 @@ _ANSWER_LINE = re.compile(r"(?im)^\s*answer\s*:\s*(.*)$")
 
 def read_items(qa_dir, split: str = "test", limit: int | None = None) -> list:
     """Return the rich corpus records of a split (``<split>.jsonl``)."""
+    from ..corpus.export import read_jsonl
+
     path = Path(qa_dir) / f"{split}.jsonl"
     if not path.is_file():
         raise RootscopeError(f"{path}: not found (build the corpus with `rootscope qa build`)")
-    items = []
-    with path.open() as f:
-        for n, line in enumerate(f, 1):
-            if line.strip():
-                try:
-                    items.append(json.loads(line))
-                except json.JSONDecodeError as e:
-                    raise RootscopeError(f"{path}:{n}: not JSON ({e})") from e
+    items = read_jsonl(path)
     return items[:limit] if limit else items
 
 

@@ -38,7 +38,15 @@ def reference_tokens(max_plants: int = MAX_PLANTS) -> list:
 
 def train_tokenizer(texts: Iterable[str], vocab_size: int = 4096, max_plants: int = MAX_PLANTS):
     """Train the BPE tokenizer on ``texts`` and return it as a PreTrainedTokenizerFast."""
-    from tokenizers import AddedToken, Tokenizer, decoders, models, pre_tokenizers, processors, trainers
+    from tokenizers import (
+        AddedToken,
+        Tokenizer,
+        decoders,
+        models,
+        pre_tokenizers,
+        processors,
+        trainers,
+    )
     from transformers import PreTrainedTokenizerFast
 
     tok = Tokenizer(models.BPE(unk_token=None, byte_fallback=False))

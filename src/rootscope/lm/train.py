@@ -77,24 +77,20 @@ def strip_evidence(prompt: str) -> str:
 
 def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None = None) -> list:
     """Return the prompt/completion records of ``hf_<split>.jsonl`` in a corpus folder."""
+    from ..corpus.export import read_jsonl
+
     path = Path(qa_dir) / f"hf_{split}.jsonl"
     if not path.is_file():
         raise RootscopeError(f"{path}: not found (build the corpus with `rootscope qa build`)")
     rows = []
-    with path.open() as f:
-        for n, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                r = json.loads(line)
-                rec = {"prompt": r["prompt"], "completion": r["completion"]}
-            except (json.JSONDecodeError, KeyError, TypeError) as e:
-                raise RootscopeError(f"{path}:{n}: not a prompt/completion record ({e})") from e
-            if not evidence:
-                rec["prompt"] = strip_evidence(rec["prompt"])
-            rows.append(rec)
-            if limit and len(rows) >= limit:
-                break
+    for n, r in enumerate(read_jsonl(path)[:limit] if limit else read_jsonl(path), 1):
+        try:
+            rec = {"prompt": r["prompt"], "completion": r["completion"]}
+        except (KeyError, TypeError):
+            raise RootscopeError(f"{path}: record {n} has no prompt and completion") from None
+        if not evidence:
+            rec["prompt"] = strip_evidence(rec["prompt"])
+        rows.append(rec)
     if not rows:
         raise RootscopeError(f"{path}: no records")
     return rows
