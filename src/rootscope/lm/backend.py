@@ -61,6 +61,28 @@ class Backend:
         raise NotImplementedError
 
 
+def continuation_nll(model, tokenizer, context: str, continuation: str) -> tuple:
+    """Return (sum of -log p, token count) of ``continuation`` and the end of answer after
+    ``context``: the answer tokens alone, the context's tokens carry nothing.
+
+    The continuation starts where the tokens of ``context`` and of ``context +
+    continuation`` first differ (a merge across the boundary moves it left).
+    """
+    import torch
+
+    ctx = tokenizer(context)["input_ids"]
+    full = tokenizer(context + continuation)["input_ids"] + [tokenizer.eos_token_id]
+    n = 0
+    while n < min(len(ctx), len(full)) and ctx[n] == full[n]:
+        n += 1
+    n = max(n, 1)
+    with torch.inference_mode():
+        x = torch.tensor([full], device=next(model.parameters()).device)
+        logits = model(input_ids=x).logits[0, n - 1:-1].float()
+        nll = torch.nn.functional.cross_entropy(logits, x[0, n:], reduction="sum")
+    return float(nll), len(full) - n
+
+
 def cut_at_marker(text: str) -> str:
     """Return ``text`` up to and including its ``Answer:`` marker (appended if missing)."""
     i = text.find(ANSWER_MARKER)
@@ -155,18 +177,8 @@ class LocalBackend(Backend):
 
     def loglik(self, context: str, continuation: str) -> float:
         """Return log p(continuation, then end of answer | context), context already formatted."""
-        torch = self.torch
-        ctx = self._ids(context)
-        full = self._ids(context + continuation) + [self.tokenizer.eos_token_id]
-        n = 0
-        while n < min(len(ctx), len(full)) and ctx[n] == full[n]:
-            n += 1
-        n = max(n, 1)
-        with torch.inference_mode():
-            x = torch.tensor([full], device=self.device)
-            logp = torch.log_softmax(self.model(input_ids=x).logits[0].float(), -1)
-        tgt = x[0, n:]
-        return float(logp[n - 1:-1].gather(1, tgt[:, None]).sum())
+        nll, _ = continuation_nll(self.model, self.tokenizer, context, continuation)
+        return -nll
 
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
         text = self.format(prompt)

@@ -20,12 +20,10 @@ def _command() -> str:
 
 
 def _need_lm() -> None:
-    missing = []
-    for mod in ("torch", "transformers", "trl", "peft", "tokenizers"):
-        try:
-            __import__(mod)
-        except ImportError:
-            missing.append(mod)
+    from importlib.util import find_spec
+
+    # find_spec looks the packages up without importing them (trl alone takes seconds)
+    missing = [m for m in ("torch", "transformers", "trl", "peft", "tokenizers") if find_spec(m) is None]
     if missing:
         raise RootscopeError(f"the analyst needs {', '.join(missing)}: pip install 'rootscope[lm]'")
 

@@ -129,7 +129,10 @@ def da_correct(item: dict, answer: str) -> bool:
 
 def traceable(item: dict, answer: str) -> bool:
     """True when every number of the rendered answer comes from a cited evidence field."""
-    reasons = verify(answer, item)
+    return _traceable(verify(answer, item))
+
+
+def _traceable(reasons: list) -> bool:
     return "unknown_reference" not in reasons and "number_outside_reference" not in reasons
 
 
@@ -158,8 +161,9 @@ def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192) -> dict
     else:
         answer = backend.complete(item["prompt"], max_new_tokens=max_new_tokens)
         rec.update(mode="da", correct=da_correct(item, answer))
-    rec.update(answer=answer, rendered=render(answer, item), traceable=traceable(item, answer),
-               reasons=verify(answer, item), seconds=round(time.perf_counter() - t0, 3))
+    reasons = verify(answer, item)
+    rec.update(answer=answer, rendered=render(answer, item), traceable=_traceable(reasons),
+               reasons=reasons, seconds=round(time.perf_counter() - t0, 3))
     return rec
 
 

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..errors import RootscopeError
-from .backend import ANSWER_SUFFIX, MODEL_INFO
+from .backend import ANSWER_SUFFIX, MODEL_INFO, continuation_nll
 
 _EVIDENCE_HEAD = "[Evidence]\n"
 _OBSERVATION_HEAD = "[Observation]\n"
@@ -120,26 +120,14 @@ def n_parameters(model) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-def answer_loss(model, tokenizer, pairs: list, batch_size: int = 8) -> float:
+def answer_loss(model, tokenizer, pairs: list) -> float:
     """Mean cross-entropy per answer token of ``pairs`` (prompt tokens carry no loss)."""
-    import torch
-
     model.eval()
-    dev = next(model.parameters()).device
     total, count = 0.0, 0
-    with torch.inference_mode():
-        for r in pairs:
-            p = tokenizer(r["prompt"])["input_ids"]
-            full = tokenizer(r["prompt"] + r["completion"])["input_ids"] + [tokenizer.eos_token_id]
-            n = 0
-            while n < min(len(p), len(full)) and p[n] == full[n]:
-                n += 1
-            x = torch.tensor([full], device=dev)
-            logits = model(input_ids=x).logits[0, :-1].float()
-            tgt = x[0, 1:]
-            nll = torch.nn.functional.cross_entropy(logits, tgt, reduction="none")[n - 1:]
-            total += float(nll.sum())
-            count += int(nll.numel())
+    for r in pairs:
+        nll, n = continuation_nll(model, tokenizer, r["prompt"], r["completion"])
+        total += nll
+        count += n
     return total / max(count, 1)
 
 
