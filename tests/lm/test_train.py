@@ -81,6 +81,10 @@ def test_finetuning_lowers_the_answer_loss(trained, tiny_corpus):
     assert "val_answer_loss_after" in card and "training pairs" in card
     saved = json.loads((out / "analyst" / "rootscope.json").read_text())
     assert saved["stage"].startswith("pretrained") and saved["train_pairs"] == 96
+    # trained on compact prompts, and the backend prompts it so
+    assert saved["prompt_format"] == "compact"
+    be = LocalBackend(out / "analyst", device="cpu")
+    assert be.format(read_pairs(tiny_corpus, "val", limit=1)[0]["prompt"]).startswith("[Question]\n")
 
 
 def test_finetuned_model_answers_in_the_corpus_format(trained, tiny_corpus):
@@ -112,6 +116,7 @@ def test_lora_finetune_merges_and_saves(trained, tiny_corpus, tmp_path):
     info = finetune(out / "base", tiny_corpus, tmp_path / "lora", lora=True, max_steps=4,
                     sched=Schedule(batch_size=4, max_length=512), progress=None, val_limit=4)
     assert info["lora"] and (tmp_path / "lora" / "adapter" / "adapter_config.json").is_file()
+    assert info["prompt_format"] == "compact"  # the base's format, unless told
     LocalBackend(tmp_path / "lora", device="cpu")  # loads as a plain model
 
 

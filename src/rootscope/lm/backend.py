@@ -23,9 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import RootscopeError
+from .prompting import ANSWER_SUFFIX, format_prompt
 
-#: what a local model sees after the corpus prompt (``corpus.export.hf_record``)
-ANSWER_SUFFIX = "\n\n[Answer]\n"
 #: the line that holds the conclusion
 ANSWER_MARKER = "Answer:"
 #: the file in a model directory that records how rootscope prompts it
@@ -122,13 +121,15 @@ class LocalBackend(Backend):
             info = json.loads((self.model_dir / MODEL_INFO).read_text())
         self.info = info
         self.suffix = info.get("answer_suffix", ANSWER_SUFFIX)
+        self.prompt_format = info.get("prompt_format", "corpus")
 
     # ------------------------------------------------------------------ tokens
     def _ids(self, text: str) -> list:
         return self.tokenizer(text, add_special_tokens=True)["input_ids"]
 
     def format(self, prompt: str) -> str:
-        return prompt + self.suffix
+        """Return what the model sees for a corpus prompt (its ``prompt_format``, then the suffix)."""
+        return format_prompt(prompt, self.prompt_format, self.suffix)
 
     def generate(self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None,
                  temperature: float = 0.0, min_new_tokens: int = 0,

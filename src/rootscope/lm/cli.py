@@ -61,6 +61,9 @@ def register(sub) -> None:
     t.add_argument("--pretrain-epochs", type=float, default=None)
     t.add_argument("--finetune-epochs", type=float, default=None)
     t.add_argument("--limit", type=int, help="only the first N training pairs (quick runs)")
+    t.add_argument("--prompt-format", choices=["compact", "corpus"], default="compact",
+                   help="how the model sees a prompt (default compact: the question first, the "
+                        "evidence in half the tokens; corpus: the prompt as written)")
     t.set_defaults(func=cmd_train_default)
 
     f = lsub.add_parser(
@@ -82,6 +85,9 @@ def register(sub) -> None:
     f.add_argument("--max-steps", type=int, help="stop after N optimiser steps")
     f.add_argument("--limit", type=int, help="only the first N training pairs")
     f.add_argument("--no-evidence", action="store_true", help="strip the Evidence block from prompts")
+    f.add_argument("--prompt-format", choices=["compact", "corpus"],
+                   help="how the model sees a prompt (default: what the base's rootscope.json "
+                        "records, else corpus)")
     f.set_defaults(func=cmd_finetune)
 
     c = sub.add_parser(
@@ -132,7 +138,7 @@ def cmd_train_default(args) -> int:
     if args.finetune_epochs is not None:
         sched.finetune_epochs = args.finetune_epochs
     info = train_default(args.data, args.out, evidence=not args.no_evidence, sched=sched,
-                         limit=args.limit, command=_command())
+                         limit=args.limit, command=_command(), prompt_format=args.prompt_format)
     print(f"trained in {info['total_seconds']:.0f} s; validation answer loss "
           f"{info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']}")
     src = Path(args.out) / "analyst"
@@ -170,7 +176,8 @@ def cmd_finetune(args) -> int:
     if args.batch_size is not None:
         sched.batch_size = args.batch_size
     info = finetune(args.base, args.data, args.out, lora=args.lora, evidence=not args.no_evidence,
-                    sched=sched, limit=args.limit, max_steps=args.max_steps, command=_command())
+                    sched=sched, limit=args.limit, max_steps=args.max_steps, command=_command(),
+                    prompt_format=args.prompt_format)
     print(f"model card: {Path(args.out) / 'README.md'} "
           f"(answer loss {info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']})")
     return 0

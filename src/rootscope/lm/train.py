@@ -32,6 +32,7 @@ from pathlib import Path
 
 from ..errors import RootscopeError
 from .backend import ANSWER_SUFFIX, MODEL_INFO, continuation_nll
+from .prompting import check_format, format_prompt
 
 _EVIDENCE_HEAD = "[Evidence]\n"
 _OBSERVATION_HEAD = "[Observation]\n"
@@ -75,8 +76,10 @@ def strip_evidence(prompt: str) -> str:
     return prompt[:i] + prompt[j:]
 
 
-def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None = None) -> list:
-    """Return the prompt/completion records of ``hf_<split>.jsonl`` in a corpus folder."""
+def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None = None,
+               prompt_format: str = "corpus") -> list:
+    """Return the prompt/completion records of ``hf_<split>.jsonl`` in a corpus folder,
+    each prompt in ``prompt_format`` (``lm.prompting``) and ending in the answer suffix."""
     from ..corpus.export import read_jsonl
 
     path = Path(qa_dir) / f"hf_{split}.jsonl"
@@ -90,6 +93,10 @@ def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None =
             raise RootscopeError(f"{path}: record {n} has no prompt and completion") from None
         if not evidence:
             rec["prompt"] = strip_evidence(rec["prompt"])
+        try:
+            rec["prompt"] = format_prompt(rec["prompt"], prompt_format)
+        except RootscopeError as e:
+            raise RootscopeError(f"{path}: record {n}: {e}") from None
         rows.append(rec)
     if not rows:
         raise RootscopeError(f"{path}: no records")
@@ -228,8 +235,12 @@ def _torch_threads() -> None:
 
 def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
              sched: Schedule | None = None, limit: int | None = None, max_steps: int | None = None,
-             progress: Callable | None = print, command: str | None = None, val_limit: int = 200) -> dict:
+             progress: Callable | None = print, command: str | None = None, val_limit: int = 200,
+             prompt_format: str | None = None) -> dict:
     """Fine-tune the causal LM directory ``base`` on a corpus; save it with its card to ``out``.
+
+    Prompts are given to the model in ``prompt_format`` (``lm.prompting``): by default the
+    one the base's ``rootscope.json`` records, else the corpus prompt as written.
 
     The loss is on answer tokens only (TRL ``completion_only_loss``). With ``lora`` a PEFT
     LoRA adapter (r=16 on the attention projections) is trained and merged into the saved
@@ -248,8 +259,12 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
     if tokenizer.pad_token is None:
         tokenizer.pad_token = tokenizer.eos_token
     model = AutoModelForCausalLM.from_pretrained(base)
-    train = read_pairs(qa_dir, "train", evidence=evidence, limit=limit)
-    val = read_pairs(qa_dir, "val", evidence=evidence, limit=val_limit)
+    base_info = {}
+    if (base / MODEL_INFO).is_file():
+        base_info = json.loads((base / MODEL_INFO).read_text())
+    fmt = check_format(prompt_format or base_info.get("prompt_format", "corpus"))
+    train = read_pairs(qa_dir, "train", evidence=evidence, limit=limit, prompt_format=fmt)
+    val = read_pairs(qa_dir, "val", evidence=evidence, limit=val_limit, prompt_format=fmt)
     before = answer_loss(model, tokenizer, val)
     if progress:
         progress(f"fine-tuning {base} on {len(train)} pairs; validation answer loss before {before:.4f}")
@@ -267,12 +282,10 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
         model.save_pretrained(out / "adapter")
         model = model.merge_and_unload()
     after = answer_loss(model, tokenizer, val)
-    base_info = {}
-    if (base / MODEL_INFO).is_file():
-        base_info = json.loads((base / MODEL_INFO).read_text())
     info = {
         "name": base_info.get("name", base.name) + ("-lora" if lora else "") + "-sft",
         "answer_suffix": base_info.get("answer_suffix", ANSWER_SUFFIX),
+        "prompt_format": fmt,
         "evidence": evidence,
         "stage": "fine-tuned",
         "base": str(base),
@@ -296,8 +309,12 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
 
 def train_default(qa_dir, out, *, evidence: bool = True, size: ModelSize | None = None,
                   sched: Schedule | None = None, limit: int | None = None,
-                  progress: Callable | None = print, command: str | None = None) -> dict:
+                  progress: Callable | None = print, command: str | None = None,
+                  prompt_format: str = "compact") -> dict:
     """Train the default analyst from nothing: tokenizer, pretrained base, fine-tuned model.
+
+    The model learns prompts in ``prompt_format``, ``compact`` unless told (about half the
+    tokens of the corpus prompt: ``lm.prompting``), and records it in ``rootscope.json``.
 
     Writes ``out/base`` (the model before fine-tuning) and ``out/analyst`` (the model
     ``rootscope chat`` ships). Returns the fine-tuned model's info.
@@ -308,8 +325,9 @@ def train_default(qa_dir, out, *, evidence: bool = True, size: ModelSize | None 
     size = size or ModelSize()
     sched = sched or Schedule()
     out = _check_out(out)
+    fmt = check_format(prompt_format)
     t0 = time.perf_counter()
-    train = read_pairs(qa_dir, "train", evidence=evidence, limit=limit)
+    train = read_pairs(qa_dir, "train", evidence=evidence, limit=limit, prompt_format=fmt)
     tokenizer = train_tokenizer((r["prompt"] + r["completion"] for r in train), size.vocab_size)
     model = new_model(tokenizer, size, seed=sched.seed)
     if progress:
@@ -320,7 +338,7 @@ def train_default(qa_dir, out, *, evidence: bool = True, size: ModelSize | None 
                                    progress=progress, label="pretrain")
     name = "rootscope-analyst" + ("" if evidence else "-no-evidence")
     base_info = {
-        "name": name + "-base", "answer_suffix": ANSWER_SUFFIX, "evidence": evidence,
+        "name": name + "-base", "answer_suffix": ANSWER_SUFFIX, "prompt_format": fmt, "evidence": evidence,
         "stage": "pretrained on the training prompts (no answers); not fine-tuned",
         "data": str(qa_dir), "train_pairs": len(train), "size": asdict(size), "schedule": asdict(sched),
         "command": command or " ".join(sys.argv), "parameters": n_parameters(model),
@@ -359,6 +377,7 @@ def model_card(info: dict) -> str:
     lines += [
         f"- stage: {info.get('stage')}",
         f"- evidence block in prompts: {'yes' if info.get('evidence', True) else 'no (ablation)'}",
+        f"- prompt format: {info.get('prompt_format', 'corpus')} (rootscope.lm.prompting)",
         f"- parameters: {info.get('parameters', 0) / 1e6:.2f} M",
         f"- data: `{info.get('data')}` ({info.get('train_pairs')} training pairs)",
         f"- command: `{info.get('command')}`",
