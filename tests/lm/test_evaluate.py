@@ -8,6 +8,7 @@ import pytest
 
 from rootscope.lm.backend import Backend, Choice, cut_at_marker
 from rootscope.lm.evaluate import (
+    ceiling,
     choices_of,
     da_correct,
     evaluate_vqa,
@@ -124,6 +125,16 @@ def test_evaluate_reports_every_key_and_part(tmp_path):
     assert all("[Evidence]" not in p for p in model.prompts[-len(ITEMS):])  # no_evidence prompts
     md = markdown_report(rep, "rootscope evaluate vqa qa")
     assert "| rootscope analyst | 1.00 | 0.33 |" in md and "no_finetune" in md
+    assert rep["ceiling"] is None  # these items carry no reference answers
+
+
+def test_ceiling_scores_the_corpus_answers_like_a_model():
+    good = "Evidence: maximum depth [[max_depth]] (typical).\nReasoning: read.\nAnswer: [[max_depth]]"
+    items = [dict(ITEMS[0], answer=good), dict(ITEMS[1], answer=good),
+             dict(ITEMS[2], answer="Evidence: root count [[root_count]] (high).\nReasoning: above.\nAnswer: False")]
+    c = ceiling(items)
+    # the skeleton's 42 is within 10 % of a true 40, not of a true 30: the reader cannot do better
+    assert c["da"] == 0.5 and c["mc"] == 1.0 and c["by_kind"]["value"]["n"] == 2
 
 
 def test_summarize_counts_traceable_answers():

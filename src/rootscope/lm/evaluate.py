@@ -20,6 +20,10 @@ tested without the Evidence block: its references cannot be rendered, so it can 
 get a value right by luck of a neighbouring reference -- it cannot), ``truth_evidence``
 (the same model, the evidence taken from the simulator's truth instead of the
 extracted traits), ``classical`` (gradient boosting on the evidence numbers).
+
+``ceiling`` scores the corpus's own reference answers with the same protocol: on DA it
+is what a perfect reader of the extracted evidence gets, so it shows the share of the
+miss that belongs to the skeleton, not to the language model.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from pathlib import Path
 from ..corpus.render import REF_RE, lookup, parse_ref, render
 from ..corpus.verify import read_conclusion, verify
 from ..errors import RootscopeError
-from .backend import Backend
+from .backend import Backend, Choice, cut_at_marker
 
 MC_KINDS = ("mc_species", "mc_system_type", "mc_condition", "judgment")
 DA_KINDS = ("value", "compare", "inference")
@@ -207,6 +211,36 @@ def run_items(backend: Backend, items: list, progress: Callable | None = None, l
     return records
 
 
+class ReferenceAnswer(Backend):
+    """The corpus's own answer to an item, scored like a model's: the ceiling.
+
+    A DA reference answer reads the *extracted* evidence perfectly, so it misses only
+    where the skeleton's value is more than 10 % off the truth. (An MC reference answer
+    is written from the label, so its MC is 1 by construction.)
+    """
+
+    name = "reference"
+
+    def __init__(self, answer: str):
+        self.answer = answer
+
+    def generate(self, prompt, **kw):
+        yield self.answer
+
+    def choose(self, prompt, choices, **kw):
+        answer = self.answer
+        prefix = cut_at_marker(answer)
+        got = answer[len(prefix):].strip()
+        return Choice(prefix, [0.0 if str(c) == got else -math.inf for c in choices])
+
+
+def ceiling(items: list) -> dict | None:
+    """Return the summary of the corpus's reference answers (None when items have none)."""
+    if not items or any("answer" not in it for it in items):
+        return None
+    return summarize([answer_item(ReferenceAnswer(it["answer"]), it) for it in items])
+
+
 def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = None,
                  no_evidence_backend: Backend | None = None, dataset=None,
                  limit_per_kind: int | None = None, progress: Callable | None = None,
@@ -218,7 +252,8 @@ def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = Non
     t0 = time.perf_counter()
     records = run_items(backend, items, progress, "model")
     report = {"model": model_name, "qa_dir": str(qa_dir), "n_items": len(items),
-              "limit_per_kind": limit_per_kind, **summarize(records), "ablations": {}}
+              "limit_per_kind": limit_per_kind, **summarize(records), "ablations": {},
+              "ceiling": ceiling(items)}
     abl = report["ablations"]
     if base_backend is not None:
         abl["no_finetune"] = summarize(run_items(base_backend, items, progress, "no_finetune"))
@@ -263,6 +298,8 @@ def markdown_report(report: dict, command: str = "") -> str:
                 f"{_f(s.get('da_fewshot'))} | {_f(s.get('mc_zeroshot'))} | {_f(s.get('da_zeroshot'))} |")
 
     lines.append(row("rootscope analyst", report))
+    if report.get("ceiling"):
+        lines.append(row("ceiling: the corpus's reference answers", report["ceiling"]))
     for name in ("no_finetune", "no_evidence", "truth_evidence"):
         if name in a:
             lines.append(row(name, a[name]))
@@ -272,6 +309,11 @@ def markdown_report(report: dict, command: str = "") -> str:
                      f"{_f(c.get('mc'))} | - | - | - | - | - |")
         lines += ["", (f"On the same kinds the analyst's MC is {_f(c.get('model_mc_same_kinds'))} "
                       f"({c.get('n')} items).")]
+    if report.get("ceiling"):
+        v = report["ceiling"]["by_kind"].get("value", {}).get("da")
+        lines += ["", ("The ceiling row scores the corpus's own answers: DA below 1 is where the skeleton's "
+                       f"value is more than 10 % off the truth (value items: {_f(v)}); MC reference "
+                       "answers are written from the label.")]
     lines += ["", "## Ablations (Tables IV-V layout)", "", "| variant | MC | DA | ΔMC | ΔDA |",
               "|---|---:|---:|---:|---:|"]
     for name in ("no_finetune", "no_evidence", "truth_evidence"):
