@@ -79,7 +79,7 @@ def register(sub) -> None:
     f.add_argument("--model", metavar="NAME", help="OpenAI base model, e.g. gpt-4o-2024-08-06")
     f.add_argument("--base-url", metavar="URL")
     f.add_argument("--lora", action="store_true", help="train a PEFT LoRA adapter and merge it")
-    f.add_argument("--epochs", type=float, help="epochs (default 1.75 locally; OpenAI's default)")
+    f.add_argument("--epochs", type=float, help="epochs (default 3 locally; OpenAI's default)")
     f.add_argument("--lr", type=float, help="learning rate (default 1e-3)")
     f.add_argument("--batch-size", type=int, help="batch size (default 8)")
     f.add_argument("--max-steps", type=int, help="stop after N optimiser steps")

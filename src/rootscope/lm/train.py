@@ -55,7 +55,7 @@ class Schedule:
     """Epochs, batch and learning rates of the two training stages."""
 
     pretrain_epochs: float = 0.15  # the prompts are templated: a short pass learns them
-    finetune_epochs: float = 1.75  # with pretraining, about 32 min on 2 cores (bf16)
+    finetune_epochs: float = 3.0  # compact prompts: about 23 min on 2 cores with pretraining (bf16)
     batch_size: int = 8
     pretrain_lr: float = 2e-3
     finetune_lr: float = 1e-3
