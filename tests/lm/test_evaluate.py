@@ -126,6 +126,10 @@ def test_evaluate_reports_every_key_and_part(tmp_path):
     md = markdown_report(rep, "rootscope evaluate vqa qa")
     assert "| rootscope analyst | 1.00 | 0.33 |" in md and "no_finetune" in md
     assert rep["ceiling"] is None  # these items carry no reference answers
+    # the train split: the model's own data, with no classifier scored on what it learned
+    tr = evaluate_vqa(qa, model, split="train")
+    assert tr["split"] == "train" and tr["n_items"] == 6 and "classical" not in tr["ablations"]
+    assert "6 train items" in markdown_report(tr)
 
 
 def test_ceiling_scores_the_corpus_answers_like_a_model():

@@ -120,7 +120,9 @@ def register_evaluate(esub) -> None:
                    help="a model trained without the Evidence block (no_evidence)")
     e.add_argument("--dataset", metavar="DATASET",
                    help="the simulated data set of the corpus, for the truth_evidence ablation")
-    e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N test items per kind")
+    e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N items per kind")
+    e.add_argument("--split", choices=["test", "val", "train"], default="test",
+                   help="corpus split to answer (default test; train shows what the model learned)")
     e.set_defaults(func=cmd_evaluate_vqa)
 
 
@@ -208,7 +210,7 @@ def cmd_evaluate_vqa(args) -> int:
     noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None
     name = args.model or (str(backend.model_dir) if hasattr(backend, "model_dir") else "default")
     report = evaluate_vqa(args.qa_dir, backend, base_backend=base, no_evidence_backend=noev,
-                          dataset=args.dataset, limit_per_kind=args.limit_per_kind,
+                          dataset=args.dataset, limit_per_kind=args.limit_per_kind, split=args.split,
                           progress=lambda s: print(s, flush=True), model_name=name)
     report["command"] = _command()
     with atomic_open(args.json) as f:

@@ -244,14 +244,15 @@ def ceiling(items: list) -> dict | None:
 def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = None,
                  no_evidence_backend: Backend | None = None, dataset=None,
                  limit_per_kind: int | None = None, progress: Callable | None = None,
-                 model_name: str = "") -> dict:
-    """Evaluate ``backend`` on the corpus test split with the ablations it is given."""
+                 model_name: str = "", split: str = "test") -> dict:
+    """Evaluate ``backend`` on a corpus split (the test split unless told) with the
+    ablations it is given; ``split="train"`` shows what the model learned of its own data."""
     from . import ablations
 
-    items = select(read_items(qa_dir, "test"), limit_per_kind)
+    items = select(read_items(qa_dir, split), limit_per_kind)
     t0 = time.perf_counter()
     records = run_items(backend, items, progress, "model")
-    report = {"model": model_name, "qa_dir": str(qa_dir), "n_items": len(items),
+    report = {"model": model_name, "qa_dir": str(qa_dir), "split": split, "n_items": len(items),
               "limit_per_kind": limit_per_kind, **summarize(records), "ablations": {},
               "ceiling": ceiling(items)}
     abl = report["ablations"]
@@ -263,12 +264,13 @@ def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = Non
     if dataset is not None:
         truth = ablations.truth_evidence_items(items, dataset, Path(qa_dir) / "reference.json")
         abl["truth_evidence"] = summarize(run_items(backend, truth, progress, "truth_evidence"))
-    train = read_items(qa_dir, "train")
-    cl = ablations.classical_mc(train, items)
-    same = [r for r in records if r["kind"] in cl.get("kinds", [])]
-    abl["classical"] = {"mc": cl["mc"], "da": None, "n": cl["n"], "kinds": cl.get("kinds"),
-                        "by_kind": cl.get("by_kind"), "by_part": cl.get("by_part"),
-                        "model_mc_same_kinds": _acc(same)}
+    if split != "train":  # the classifier learns the train split: scored on it, it says nothing
+        train = read_items(qa_dir, "train")
+        cl = ablations.classical_mc(train, items)
+        same = [r for r in records if r["kind"] in cl.get("kinds", [])]
+        abl["classical"] = {"mc": cl["mc"], "da": None, "n": cl["n"], "kinds": cl.get("kinds"),
+                            "by_kind": cl.get("by_kind"), "by_part": cl.get("by_part"),
+                            "model_mc_same_kinds": _acc(same)}
     report["seconds"] = round(time.perf_counter() - t0, 1)
     report["items"] = records
     return report
@@ -288,7 +290,8 @@ def markdown_report(report: dict, command: str = "") -> str:
     if command:
         lines += [f"Command: `{command}`", ""]
     lines += [(f"Model: `{report.get('model')}`; corpus `{report.get('qa_dir')}`; "
-              f"{report['n_items']} test items ({report['n_mc']} MC, {report['n_da']} DA)."), "",
+              f"{report['n_items']} {report.get('split', 'test')} items ({report['n_mc']} MC, "
+              f"{report['n_da']} DA)."), "",
               "## Accuracy (Table II layout)", "",
               "| model | MC | DA | MC few-shot | DA few-shot | MC zero-shot | DA zero-shot |",
               "|---|---:|---:|---:|---:|---:|---:|"]
