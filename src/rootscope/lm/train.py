@@ -5,9 +5,9 @@ Face artefact:
 
 1. a byte-level BPE tokenizer trained on the corpus (``tokenizer.train_tokenizer``);
 2. a small Llama-architecture model from a config, *pretrained* as a causal LM on the
-   training prompts alone (evidence, observation, question: the language of the
-   domain, with no answer in it) -- this is the "model before fine-tuning" of the
-   ``no_finetune`` ablation;
+   training prompts alone (question and evidence in the ``compact`` prompt format of
+   ``lm.prompting``: the language of the domain, with no answer in it) -- this is the
+   "model before fine-tuning" of the ``no_finetune`` ablation;
 3. supervised fine-tuning on the prompt/completion pairs with TRL's ``SFTTrainer``, the
    loss on answer tokens only (``finetune``).
 
