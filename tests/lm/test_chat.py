@@ -228,6 +228,27 @@ def test_levels_come_from_the_reference_and_are_left_out_without_one(files, tmp_
     assert not any("(" in line for line in bare.evidence_text().splitlines()[1:])
 
 
+def test_a_plant_in_mm_is_levelled_against_a_reference_in_cm(files, tmp_path):
+    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20))]
+    refs = ReferenceSet(Reference.from_values("all", "twenty test plants", rows), units="cm")
+    refs = ReferenceSet.from_dict(json.loads(json.dumps(refs.to_dict())))  # the unit survives the file
+    assert refs.units == "cm"
+    tree = synthetic.second_order(units="mm")  # 160 mm primary: 63 cm of roots in all
+    write_rsml(tree, tmp_path / "mm.rsml")
+    a = analyst(reference=refs)
+    a.add(tmp_path / "mm.rsml")
+    item = a.item("")
+    cm = item["plants"][0]["fields"]["total_length"]["value"]
+    assert item["units"] == "cm" and cm == pytest.approx(a.plants[0].values["total_length"] / 10)
+    line = a.evidence_text().split("- total_length = ")[1].splitlines()[0]
+    assert line == f"{format_value('total_length', cm, 'cm')} ({refs.global_ref.level('total_length', cm)})"
+    assert refs.global_ref.level("total_length", cm) != refs.global_ref.level("total_length", cm * 10)
+    assert item["plants"][0]["fields"]["root_count"]["value"] == a.plants[0].values["root_count"]
+    bare = analyst()  # no reference: the plant keeps its own unit
+    bare.add(tmp_path / "mm.rsml")
+    assert bare.item("")["units"] == "mm"
+
+
 def test_the_verifier_checks_label_free_items(files):
     a = analyst()
     a.add(files["csv"])
@@ -383,6 +404,7 @@ def test_rootscope_chat_answers_about_the_demo_scan_with_the_shipped_model():
     out = r.stdout
     assert "demo_root" in out
     assert "Evidence:" in out and "Answer:" in out
-    assert re.search(r"\d mm", out)  # references rendered to values with the scan's unit
+    # references rendered to values; the mm scan is read in the analyst's cm (its reference.json)
+    assert re.search(r"\d cm", out)
     if "[[" in out:  # a malformed or unknown reference is never passed silently
         assert "warning: the answer failed the evidence check" in out

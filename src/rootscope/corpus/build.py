@@ -243,7 +243,8 @@ class CorpusBuilder:
             raise RootscopeError("no train plants to build the reference population from")
         names = {p.species: p.species_label for p in plants.values()}
         self.refs: ReferenceSet = build_references(
-            ref_plants, {pid: plants[pid].species for pid in ref_plants}, names)
+            ref_plants, {pid: plants[pid].species for pid in ref_plants}, names,
+            units=self.units if self.units != "unknown" else None)
         self.species_labels = names
         self._blocks: dict = {}
         self.species_profiles = self._profiles(lambda p: p.species)

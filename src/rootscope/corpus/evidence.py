@@ -178,6 +178,7 @@ class ReferenceSet:
 
     global_ref: Reference
     species: dict = field(default_factory=dict)  # species key -> Reference
+    units: str | None = None  # length unit of the reference values ("cm"); None: not recorded
 
     def for_species(self, species: str | None) -> Reference:
         """Return the species' reference when there is one, else the global one."""
@@ -186,17 +187,17 @@ class ReferenceSet:
         return self.global_ref
 
     def to_dict(self) -> dict:
-        return {"global": self.global_ref.to_dict(),
+        return {"global": self.global_ref.to_dict(), "units": self.units,
                 "species": {k: v.to_dict() for k, v in self.species.items()}}
 
     @classmethod
     def from_dict(cls, d: dict) -> ReferenceSet:
         return cls(Reference.from_dict(d["global"]),
-                   {k: Reference.from_dict(v) for k, v in d["species"].items()})
+                   {k: Reference.from_dict(v) for k, v in d["species"].items()}, d.get("units"))
 
 
 def build_references(values_by_plant: dict, species_of: dict, species_names: dict,
-                     min_species: int = MIN_SPECIES_REFERENCE) -> ReferenceSet:
+                     min_species: int = MIN_SPECIES_REFERENCE, units: str | None = None) -> ReferenceSet:
     """Return the ReferenceSet of the given plants' extracted values.
 
     ``values_by_plant`` maps plant id -> {field: value}; ``species_of`` plant id ->
@@ -210,7 +211,7 @@ def build_references(values_by_plant: dict, species_of: dict, species_names: dic
         per.setdefault(species_of[pid], []).append(v)
     sp = {k: Reference.from_values(k, f"{species_names.get(k, k)} ({len(v)} train plants)", v)
           for k, v in sorted(per.items()) if len(v) >= min_species}
-    return ReferenceSet(g, sp)
+    return ReferenceSet(g, sp, units)
 
 
 # --------------------------------------------------------------------------- blocks

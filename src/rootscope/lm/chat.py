@@ -24,7 +24,9 @@ Levels are against a reference population: the one given, else the ``reference.j
 of the backend's model directory (the corpus' train plants), else none, and the
 evidence then shows values without levels. The species of a user's plant is not known,
 so levels are against the reference's global population. A session's plants share one
-length unit.
+length unit; when the reference records its own (``reference.json`` ``units``), a plant
+measured in another unit (a scan in mm against a corpus in cm) is converted to it, so
+that its levels are right and the model reads numbers of the size it was trained on.
 
 ``run_chat`` is the terminal loop around a session.
 """
@@ -268,6 +270,20 @@ _METRES = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 _UNIT_POWER = {"length": 1, "volume": 3, "density": -2, "per_length": -1}
 
 
+def in_units(values: dict, units: str, to: str | None) -> dict:
+    """Return field values converted from length unit ``units`` to ``to`` (mm, cm, m);
+    unchanged when either unit is unknown or they are the same."""
+    from ..corpus.evidence import FIELD_BY_NAME
+
+    if not to or units == to or units not in _METRES or to not in _METRES:
+        return dict(values)
+    out = {}
+    for name, v in values.items():
+        power = _UNIT_POWER.get(FIELD_BY_NAME[name].kind) if name in FIELD_BY_NAME else None
+        out[name] = v if v is None or power is None else v * (_METRES[units] / _METRES[to]) ** power
+    return out
+
+
 def split_options(question: str) -> tuple:
     """Return (question, options) of a line like ``Which type? A) tap B) fibrous``.
 
@@ -489,11 +505,12 @@ class Analyst:
 
     # ---- items
 
-    def _entry(self, plant: ChatPlant, index: int, ref: Reference | None) -> dict:
+    def _entry(self, plant: ChatPlant, index: int, ref: Reference | None, units: str) -> dict:
+        values = in_units(plant.values, plant.units, units)
         if ref is None:
-            fields = {f: {"value": plant.values.get(f), "level": None} for f in FIELD_NAMES}
+            fields = {f: {"value": values.get(f), "level": None} for f in FIELD_NAMES}
         else:
-            fields = evidence_block(plant.values, ref)
+            fields = evidence_block(values, ref)
         return {"index": index, "plant_id": plant.name, "species": None, "species_label": None,
                 "reference": ref.name if ref else None,
                 "reference_label": ref.label if ref else NO_REFERENCE,
@@ -506,7 +523,9 @@ class Analyst:
         refs = self.reference()
         ref = refs.global_ref if refs is not None else None
         units = self._plants[0].units
-        plants = [self._entry(p, i + 1, ref) for i, p in enumerate(self._plants)]
+        if refs is not None and refs.units in _METRES and units in _METRES:
+            units = refs.units  # the model reads numbers in the unit it was trained on
+        plants = [self._entry(p, i + 1, ref, units) for i, p in enumerate(self._plants)]
         question, options = split_options(question.strip())
         threshold = parse_threshold(question, units) if not options else None
         kind = guess_kind(question, len(plants), options, threshold)
