@@ -270,18 +270,19 @@ _METRES = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 _UNIT_POWER = {"length": 1, "volume": 3, "density": -2, "per_length": -1}
 
 
-def in_units(values: dict, units: str, to: str | None) -> dict:
-    """Return field values converted from length unit ``units`` to ``to`` (mm, cm, m);
-    unchanged when either unit is unknown or they are the same."""
-    from ..corpus.evidence import FIELD_BY_NAME
+def unit_factor(kind: str, units: str | None, to: str | None) -> float:
+    """Return the factor that takes a value of field kind ``kind`` from length unit
+    ``units`` to ``to`` (mm, cm, m); 1 when either unit is unknown or the kind has none."""
+    if units in _METRES and to in _METRES and kind in _UNIT_POWER:
+        return (_METRES[units] / _METRES[to]) ** _UNIT_POWER[kind]
+    return 1.0
 
-    if not to or units == to or units not in _METRES or to not in _METRES:
-        return dict(values)
-    out = {}
-    for name, v in values.items():
-        power = _UNIT_POWER.get(FIELD_BY_NAME[name].kind) if name in FIELD_BY_NAME else None
-        out[name] = v if v is None or power is None else v * (_METRES[units] / _METRES[to]) ** power
-    return out
+
+def in_units(values: dict, units: str, to: str | None) -> dict:
+    """Return field values converted from length unit ``units`` to ``to`` (see ``unit_factor``)."""
+    return {name: v if v is None or name not in FIELD_BY_NAME
+            else v * unit_factor(FIELD_BY_NAME[name].kind, units, to)
+            for name, v in values.items()}
 
 
 def split_options(question: str) -> tuple:
@@ -334,9 +335,7 @@ def parse_threshold(question: str, units: str) -> dict | None:
         return None
     kind = FIELD_BY_NAME[name].kind
     value = float(num.group(1))
-    unit = (num.group(2) or "").lower()
-    if unit in _METRES and units in _METRES and kind in _UNIT_POWER:
-        value *= (_METRES[unit] / _METRES[units]) ** _UNIT_POWER[kind]
+    value *= unit_factor(kind, (num.group(2) or "").lower(), units)
     return {"value": value, "kind": kind, "field": name, "op": min(hits)[1]}
 
 

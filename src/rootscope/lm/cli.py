@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import RootscopeError
+from .prompting import FORMATS
 
 
 def _command() -> str:
@@ -61,7 +62,7 @@ def register(sub) -> None:
     t.add_argument("--pretrain-epochs", type=float, default=None)
     t.add_argument("--finetune-epochs", type=float, default=None)
     t.add_argument("--limit", type=int, help="only the first N training pairs (quick runs)")
-    t.add_argument("--prompt-format", choices=["compact", "corpus"], default="compact",
+    t.add_argument("--prompt-format", choices=FORMATS, default="compact",
                    help="how the model sees a prompt (default compact: the question first, the "
                         "evidence in half the tokens; corpus: the prompt as written)")
     t.set_defaults(func=cmd_train_default)
@@ -85,7 +86,7 @@ def register(sub) -> None:
     f.add_argument("--max-steps", type=int, help="stop after N optimiser steps")
     f.add_argument("--limit", type=int, help="only the first N training pairs")
     f.add_argument("--no-evidence", action="store_true", help="strip the Evidence block from prompts")
-    f.add_argument("--prompt-format", choices=["compact", "corpus"],
+    f.add_argument("--prompt-format", choices=FORMATS,
                    help="how the model sees a prompt (default: what the base's rootscope.json "
                         "records, else corpus)")
     f.set_defaults(func=cmd_finetune)
