@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from rootscope.errors import RootscopeError
 from rootscope.lm.backend import Backend, Choice, cut_at_marker
 from rootscope.lm.evaluate import (
     ceiling,
@@ -97,9 +98,8 @@ def test_without_evidence_cannot_render_references():
     assert ITEMS[0]["plants"][0]["fields"]  # the original is untouched
 
 
-def test_evaluate_reports_every_key_and_part(tmp_path):
-    qa = tmp_path / "qa"
-    qa.mkdir()
+def _train_items():
+    """Six species items of two species, enough for the classical baseline."""
     train = []
     for i in range(6):
         it = json.loads(json.dumps(ITEMS[3]))
@@ -107,12 +107,18 @@ def test_evaluate_reports_every_key_and_part(tmp_path):
         it["plants"][0].update(plant_id=f"p{i}", species=("zea_mays", "triticum")[i % 2])
         it["plants"][0]["fields"]["root_count"]["value"] = 10.0 + 50 * (i % 2)
         train.append(it)
+    return train
+
+
+def test_evaluate_reports_every_key_and_part(tmp_path):
+    qa = tmp_path / "qa"
+    qa.mkdir()
     (qa / "test.jsonl").write_text("".join(json.dumps(i) + "\n" for i in ITEMS))
-    (qa / "train.jsonl").write_text("".join(json.dumps(i) + "\n" for i in train))
+    (qa / "train.jsonl").write_text("".join(json.dumps(i) + "\n" for i in _train_items()))
     good_value = "Evidence: maximum depth [[max_depth]] (typical).\nReasoning: read.\nAnswer: [[max_depth]]"
     model = Scripted({"value": good_value, "other": good_value}, prefer={2: "False", 3: "B"})
     base = Scripted({"value": "no answer", "other": "no answer"}, prefer={2: "True", 3: "A"})
-    rep = evaluate_vqa(qa, model, base_backend=base, no_evidence_backend=model)
+    rep = evaluate_vqa(qa, model, base_backend=base, no_evidence_backend=model, mc_protocol="letter")
     for key in ("mc", "da", "mc_fewshot", "da_fewshot", "mc_zeroshot", "da_zeroshot", "by_kind"):
         assert key in rep
     assert rep["mc"] == 1.0 and rep["n_mc"] == 2  # judgment False, species B
@@ -127,7 +133,7 @@ def test_evaluate_reports_every_key_and_part(tmp_path):
     assert "| rootscope analyst | 1.00 | 0.33 |" in md and "no_finetune" in md
     assert rep["ceiling"] is None  # these items carry no reference answers
     # the train split: the model's own data, with no classifier scored on what it learned
-    tr = evaluate_vqa(qa, model, split="train")
+    tr = evaluate_vqa(qa, model, split="train", mc_protocol="letter")
     assert tr["split"] == "train" and tr["n_items"] == 6 and "classical" not in tr["ablations"]
     assert "6 train items" in markdown_report(tr)
 
@@ -148,3 +154,55 @@ def test_summarize_counts_traceable_answers():
              "reasons": ["number_outside_reference"], "seconds": 0.3}]
     s = summarize(recs)
     assert s["traceable"] == 0.5 and s["verifier_pass"] == 0.5 and s["da_zeroshot"] == 0.0
+
+
+class ScoresAnswers(Scripted):
+    """Scores whole answers by a keyword; the letter protocol would pick option A."""
+
+    def __init__(self, keyword):
+        super().__init__({"value": "x", "other": "x"}, prefer={2: "True", 3: "A"})
+        self.keyword, self.scored = keyword, []
+
+    def score_answers(self, prompt, answers):
+        self.scored.append(answers)
+        return [0.0 if self.keyword in a else -1.0 for a in answers]
+
+
+def _qa_with_reference(tmp_path, items):
+    from rootscope.corpus.evidence import Reference, ReferenceSet
+
+    qa = tmp_path / "qa"
+    qa.mkdir()
+    (qa / "test.jsonl").write_text("".join(json.dumps(i) + "\n" for i in items))
+    (qa / "train.jsonl").write_text("".join(json.dumps(i) + "\n" for i in _train_items()))
+    g = Reference("all", "all reference plants (3 train plants of every species)", 3,
+                  {"root_count": [10.0, 20.0, 30.0]})
+    (qa / "reference.json").write_text(json.dumps(ReferenceSet(g, {}).to_dict()))
+    return qa
+
+
+def test_answers_protocol_scores_each_options_whole_answer(tmp_path):
+    items = [ITEMS[2], dict(ITEMS[3], options=["Zea mays (maize)", "Triticum aestivum (wheat)", "Pisum sativum (pea)"])]
+    qa = _qa_with_reference(tmp_path, items)
+    model = ScoresAnswers("wheat")
+    rep = evaluate_vqa(qa, model)
+    assert rep["mc_protocol"] == "answers"
+    species = next(r for r in rep["items"] if r["kind"] == "mc_species")
+    assert species["protocol"] == "answers" and species["prediction"] == "B" and species["correct"]
+    assert species["answer"].endswith("Answer: B") and "wheat" in species["answer"]
+    # the judgment's two answers conclude True and False; neither says "wheat", so the first wins
+    judgment = next(r for r in rep["items"] if r["kind"] == "judgment")
+    assert judgment["prediction"] == "True" and not judgment["correct"]
+    assert [a.rsplit("Answer: ", 1)[1] for a in model.scored[0]] == ["True", "False"]
+    assert "MC protocol: each option's whole answer" in markdown_report(rep)
+
+
+def test_answers_protocol_falls_back_to_the_letter_and_needs_the_reference(tmp_path):
+    qa = _qa_with_reference(tmp_path, [ITEMS[2]])
+    rep = evaluate_vqa(qa, Scripted({"value": "x", "other": "x"}, prefer={2: "False"}))
+    assert rep["items"][0]["protocol"] == "letter" and rep["mc"] == 1.0  # no score_answers: choose
+    (qa / "reference.json").unlink()
+    with pytest.raises(RootscopeError, match="reference.json: missing"):
+        evaluate_vqa(qa, Scripted({}, prefer={}))
+    with pytest.raises(RootscopeError, match="unknown MC protocol"):
+        evaluate_vqa(qa, Scripted({}, prefer={}), mc_protocol="best")

@@ -106,9 +106,14 @@ def test_mc_scoring_picks_a_planted_answer(planted_corpus, tiny_size, tmp_path):
     be = LocalBackend(tmp_path / "analyst", device="cpu")
     rows = read_pairs(planted_corpus, "val", limit=6)
     for r in rows:
-        c = be.choose(r["prompt"].removesuffix("\n\n[Answer]\n"), list("ABCD"), max_new_tokens=40)
+        prompt = r["prompt"].removesuffix("\n\n[Answer]\n")
+        c = be.choose(prompt, list("ABCD"), max_new_tokens=40)
         assert c.best == 2, c
         assert c.prefix.endswith("Answer:")
+        # whole answers that differ only in the letter: the planted one is likeliest
+        answers = [r["completion"].rsplit("Answer: ", 1)[0] + f"Answer: {x}" for x in "ABCD"]
+        scores = be.score_answers(prompt, answers)
+        assert max(range(4), key=lambda i: scores[i]) == 2, scores
 
 
 def test_lora_finetune_merges_and_saves(trained, tiny_corpus, tmp_path):

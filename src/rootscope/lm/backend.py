@@ -6,8 +6,11 @@ A backend answers a corpus prompt (the ``[Evidence] ... [Question]`` text of
 - ``generate(prompt)`` streams the answer as text pieces (greedy unless a temperature is
   given), stopping at the end of the answer or at a stop string;
 - ``choose(prompt, choices)`` lets the model write its Evidence and Reasoning lines, then
-  scores each choice as the continuation of ``Answer:`` by its log-likelihood (the MC
-  protocol of ``rootscope evaluate vqa``).
+  scores each choice as the continuation of ``Answer:`` by its log-likelihood;
+- ``score_answers(prompt, answers)`` scores whole answers, one per option (the MC protocol
+  of ``rootscope evaluate vqa`` for backends that give the likelihood of any text; the
+  answers come from ``rootscope.corpus.options``). Backends that cannot return None and
+  are scored by ``choose``.
 
 ``LocalBackend`` runs any Hugging Face causal LM directory (transformers) on the CPU or a
 GPU. ``rootscope.lm.openai_backend.OpenAIBackend`` talks to OpenAI or any
@@ -58,6 +61,11 @@ class Backend:
 
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
         raise NotImplementedError
+
+    def score_answers(self, prompt: str, answers: list) -> list | None:
+        """Return a score per whole answer (higher is likelier), or None when the backend
+        cannot score arbitrary text (then MC falls back to ``choose``)."""
+        return None
 
 
 def continuation_nll(model, tokenizer, context: str, continuation: str) -> tuple:
@@ -188,6 +196,20 @@ class LocalBackend(Backend):
         prefix = cut_at_marker(own)
         scores = [self.loglik(text + prefix, " " + str(c)) for c in choices]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
+
+    def score_answers(self, prompt: str, answers: list) -> list:
+        """Return each answer's mean log-likelihood per token (with the end of answer).
+
+        The mean, not the sum: option answers differ in length (a condition's rationale
+        is one to three sentences), and the sum favours the shortest. On the validation
+        split the mean chose better for both MC kinds there (see docs/vqa.md).
+        """
+        text = self.format(prompt)
+        out = []
+        for a in answers:
+            nll, n = continuation_nll(self.model, self.tokenizer, text, a)
+            out.append(-nll / max(n, 1) if math.isfinite(nll) else -math.inf)
+        return out
 
 
 def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,

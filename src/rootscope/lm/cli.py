@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import RootscopeError
+from .evaluate import MC_PROTOCOLS
 from .prompting import FORMATS
 
 
@@ -124,6 +125,9 @@ def register_evaluate(esub) -> None:
     e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N items per kind")
     e.add_argument("--split", choices=["test", "val", "train"], default="test",
                    help="corpus split to answer (default test; train shows what the model learned)")
+    e.add_argument("--mc-protocol", choices=list(MC_PROTOCOLS), default="answers",
+                   help="answers: score each option's whole Evidence-First answer (default); "
+                        "letter: score the option letter after the model's own reasoning")
     e.set_defaults(func=cmd_evaluate_vqa)
 
 
@@ -212,6 +216,7 @@ def cmd_evaluate_vqa(args) -> int:
     name = args.model or (str(backend.model_dir) if hasattr(backend, "model_dir") else "default")
     report = evaluate_vqa(args.qa_dir, backend, base_backend=base, no_evidence_backend=noev,
                           dataset=args.dataset, limit_per_kind=args.limit_per_kind, split=args.split,
+                          mc_protocol=args.mc_protocol,
                           progress=lambda s: print(s, flush=True), model_name=name)
     report["command"] = _command()
     with atomic_open(args.json) as f:
