@@ -9,6 +9,7 @@ import pytest
 from rootscope.errors import RootscopeError
 from rootscope.lm.backend import Backend, Choice, cut_at_marker
 from rootscope.lm.evaluate import (
+    answer_item,
     ceiling,
     choices_of,
     da_correct,
@@ -156,53 +157,58 @@ def test_summarize_counts_traceable_answers():
     assert s["traceable"] == 0.5 and s["verifier_pass"] == 0.5 and s["da_zeroshot"] == 0.0
 
 
-class ScoresAnswers(Scripted):
-    """Scores whole answers by a keyword; the letter protocol would pick option A."""
+class Cloze(Scripted):
+    """Scores option texts by a keyword; the letter protocol would pick option A."""
 
     def __init__(self, keyword):
-        super().__init__({"value": "x", "other": "x"}, prefer={2: "True", 3: "A"})
-        self.keyword, self.scored = keyword, []
+        super().__init__({"value": "x", "other": "x"}, prefer={2: "True", 3: "A", 5: "A"})
+        self.keyword, self.calls = keyword, []
 
-    def score_answers(self, prompt, answers):
-        self.scored.append(answers)
-        return [0.0 if self.keyword in a else -1.0 for a in answers]
+    def cloze(self, prompt, stop, head, continuations, **kw):
+        self.calls.append((stop, head, continuations))
+        prefix = "Evidence: root count [[root_count]] (high).\n" + head
+        return Choice(prefix, [0.0 if self.keyword in c else -1.0 for c in continuations])
 
 
-def _qa_with_reference(tmp_path, items):
-    from rootscope.corpus.evidence import Reference, ReferenceSet
-
+def _qa(tmp_path, items):
     qa = tmp_path / "qa"
-    qa.mkdir()
+    qa.mkdir(parents=True)
     (qa / "test.jsonl").write_text("".join(json.dumps(i) + "\n" for i in items))
     (qa / "train.jsonl").write_text("".join(json.dumps(i) + "\n" for i in _train_items()))
-    g = Reference("all", "all reference plants (3 train plants of every species)", 3,
-                  {"root_count": [10.0, 20.0, 30.0]})
-    (qa / "reference.json").write_text(json.dumps(ReferenceSet(g, {}).to_dict()))
     return qa
 
 
-def test_answers_protocol_scores_each_options_whole_answer(tmp_path):
-    items = [ITEMS[2], dict(ITEMS[3], options=["Zea mays (maize)", "Triticum aestivum (wheat)", "Pisum sativum (pea)"])]
-    qa = _qa_with_reference(tmp_path, items)
-    model = ScoresAnswers("wheat")
-    rep = evaluate_vqa(qa, model)
-    assert rep["mc_protocol"] == "answers"
-    species = next(r for r in rep["items"] if r["kind"] == "mc_species")
-    assert species["protocol"] == "answers" and species["prediction"] == "B" and species["correct"]
-    assert species["answer"].endswith("Answer: B") and "wheat" in species["answer"]
-    # the judgment's two answers conclude True and False; neither says "wheat", so the first wins
-    judgment = next(r for r in rep["items"] if r["kind"] == "judgment")
-    assert judgment["prediction"] == "True" and not judgment["correct"]
-    assert [a.rsplit("Answer: ", 1)[1] for a in model.scored[0]] == ["True", "False"]
-    assert "MC protocol: each option's whole answer" in markdown_report(rep)
+def test_cloze_protocol_scores_the_option_names_where_the_answer_names_the_class(tmp_path):
+    from rootscope.corpus.templates import CONDITION_OPTIONS, SYSTEM_OPTIONS
+
+    species = dict(ITEMS[3], id="sp", options=["Zea mays (maize)", "Triticum aestivum (wheat)", "Pisum sativum (pea)"])
+    system = dict(ITEMS[3], id="sy", kind="mc_system_type", options=[SYSTEM_OPTIONS[k] for k in ("heart", "tap", "fibrous")],
+                  label={"letter": "B", "class": "tap", "option_keys": ["heart", "tap", "fibrous"]})
+    condition = dict(ITEMS[3], id="co", kind="mc_condition", options=list(CONDITION_OPTIONS.values()),
+                     label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)})
+    model = Cloze("wheat")
+    rep = evaluate_vqa(_qa(tmp_path, [species, system, ITEMS[2]]), model, mc_protocol="cloze")
+    assert rep["mc_protocol"] == "cloze"
+    recs = {r["id"]: r for r in rep["items"]}
+    assert recs["sp"]["protocol"] == "cloze" and recs["sp"]["prediction"] == "B" and recs["sp"]["correct"]
+    assert recs["sp"]["answer"].endswith("consistent with the profile of Triticum aestivum (wheat)\nAnswer: B")
+    stop, head, conts = model.calls[1]
+    assert stop == "\n" and head == "Reasoning: these levels are consistent with the profile of "
+    assert conts == ["a heart root system", "a tap root system", "a fibrous root system"]
+    assert recs["sy"]["prediction"] == "A"  # no option says "wheat": the first of the tied scores
+    # conditions and judgments keep the letter
+    co = answer_item(model, condition)
+    assert co["protocol"] == "letter" and co["prediction"] == "A" and len(model.calls) == 2
+    assert recs[ITEMS[2]["id"]]["protocol"] == "letter"
+    assert "MC protocol: species and root system types" in markdown_report(rep)
+    letter = evaluate_vqa(_qa(tmp_path / "b", [species]), Cloze("wheat"))  # the default
+    assert letter["mc_protocol"] == "letter" and letter["items"][0]["protocol"] == "letter"
+    assert letter["items"][0]["prediction"] == "A"
 
 
-def test_answers_protocol_falls_back_to_the_letter_and_needs_the_reference(tmp_path):
-    qa = _qa_with_reference(tmp_path, [ITEMS[2]])
-    rep = evaluate_vqa(qa, Scripted({"value": "x", "other": "x"}, prefer={2: "False"}))
-    assert rep["items"][0]["protocol"] == "letter" and rep["mc"] == 1.0  # no score_answers: choose
-    (qa / "reference.json").unlink()
-    with pytest.raises(RootscopeError, match="reference.json: missing"):
-        evaluate_vqa(qa, Scripted({}, prefer={}))
+def test_a_backend_that_cannot_score_text_is_scored_by_the_letter(tmp_path):
+    qa = _qa(tmp_path, [ITEMS[3]])
+    rep = evaluate_vqa(qa, Scripted({"value": "x", "other": "x"}, prefer={3: "B"}), mc_protocol="cloze")
+    assert rep["items"][0]["protocol"] == "letter" and rep["mc"] == 1.0
     with pytest.raises(RootscopeError, match="unknown MC protocol"):
         evaluate_vqa(qa, Scripted({}, prefer={}), mc_protocol="best")

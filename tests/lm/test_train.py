@@ -110,10 +110,10 @@ def test_mc_scoring_picks_a_planted_answer(planted_corpus, tiny_size, tmp_path):
         c = be.choose(prompt, list("ABCD"), max_new_tokens=40)
         assert c.best == 2, c
         assert c.prefix.endswith("Answer:")
-        # whole answers that differ only in the letter: the planted one is likeliest
-        answers = [r["completion"].rsplit("Answer: ", 1)[0] + f"Answer: {x}" for x in "ABCD"]
-        scores = be.score_answers(prompt, answers)
-        assert max(range(4), key=lambda i: scores[i]) == 2, scores
+        # the cloze protocol: the model's own text up to a stop, a fixed head, then each option
+        cz = be.cloze(prompt, "Answer:", " ", list("ABCD"), max_new_tokens=40)
+        assert cz.best == 2, cz
+        assert cz.prefix.startswith("Evidence: root count [[root_count]]") and cz.prefix.endswith("Answer: ")
 
 
 def test_lora_finetune_merges_and_saves(trained, tiny_corpus, tmp_path):

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -78,7 +79,6 @@ from .evidence import (
     extracted_values,
     traits_values,
 )
-from .options import level_profile, species_label
 from .render import format_value, render
 from .verify import tally, verify
 
@@ -283,10 +283,18 @@ class CorpusBuilder:
         for p in self.plants.values():
             if p.split == "train" and p.species not in self.parts.zero_species:
                 groups.setdefault(key(p), []).append(p)
-        return {g: level_profile({f: [LEVELS.index(self.block(p, False)[0][f]["level"]) for p in ps
-                                      if self.block(p, False)[0][f]["level"] is not None]
-                                  for f in FIELD_NAMES})
-                for g, ps in groups.items()}
+        out = {}
+        for g, ps in groups.items():
+            prof = {}
+            for f in FIELD_NAMES:
+                idx = [LEVELS.index(self.block(p, False)[0][f]["level"]) for p in ps
+                       if self.block(p, False)[0][f]["level"] is not None]
+                if len(idx) >= 3:
+                    med = math.floor(float(np.median(idx)) + 0.5)
+                    if abs(med - 2) >= 1:
+                        prof[f] = med
+            out[g] = prof
+        return out
 
     def plant_entry(self, p: Plant, index: int, species_given: bool) -> dict:
         fields, ref, label = self.block(p, species_given)
@@ -360,7 +368,7 @@ class CorpusBuilder:
         distract = [others[i] for i in rng.permutation(len(others))[:n_opt - 1]]
         k = pos.next(len(distract) + 1)
         keys = T.options_with_answer(p.species, distract, k)
-        options = [self.species_labels.get(s) or species_label(s) for s in keys]
+        options = [self.species_labels.get(s) or _species_label(s) for s in keys]
         letter = T.LETTERS[k]
         prof = self.species_profiles.get(p.species, {})
         ans = T.class_answer(entry["fields"], prof, p.species_label, letter)
@@ -427,6 +435,16 @@ class CorpusBuilder:
         return self._item("compare", entries, q, ans,
                           {"plant": order[0], "field": name, "direction": direction,
                            "true_values": {str(k): v for k, v in truth.items()}})
+
+
+def _species_label(key: str) -> str:
+    try:
+        from ..simulation.species import SPECIES
+
+        s = SPECIES[key]
+        return f"{s.name} ({s.common_name})"
+    except Exception:  # noqa: BLE001 - any other key shows as it is
+        return key.replace("_", " ")
 
 
 def prompt_text(item: dict) -> str:
@@ -663,8 +681,7 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
                            "species": {k: v.n for k, v in b.refs.species.items()}},
             "seconds": {"extract": round(t_extract, 1)}, "system_prompt": SYSTEM_PROMPT,
             "units": b.units}
-    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info,
-                                      profiles={"species": b.species_profiles, "system": b.system_profiles})
+    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info)
     stats["seconds"]["total"] = round(time.perf_counter() - t0, 1)
     from .export import write_stats
 

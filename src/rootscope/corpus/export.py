@@ -12,8 +12,7 @@ Files written into QA_DIR:
   completion records (``prompt`` ends with "[Answer]"; TRL's standard prompt-completion
   format, loadable with ``datasets.load_dataset("json", data_files=...)``), plus id,
   kind and part columns (and the label as JSON text in hf_test).
-- ``reference.json``: the reference populations (sorted extracted values per field) and
-  the class profiles that species and root-system answers cite.
+- ``reference.json``: the reference populations (sorted extracted values per field).
 - ``stats.json``: counts by split, kind, part and species, rejection counts by reason,
   lengths, token statistics, answer-position balance, timings.
 - ``card.md``: what the corpus is, for a person.
@@ -319,12 +318,8 @@ def corpus_stats(splits: dict) -> dict:
     return out
 
 
-def write_corpus_files(out: Path, splits: dict, refs, info: dict, profiles: dict | None = None) -> tuple:
-    """Write every corpus file (see module); return (paths, stats).
-
-    ``profiles`` ({"species": ..., "system": ...}, the class profiles the answers cite)
-    goes into reference.json, for ``rootscope.corpus.options``.
-    """
+def write_corpus_files(out: Path, splits: dict, refs, info: dict) -> tuple:
+    """Write every corpus file (see module); return (paths, stats)."""
     import time
 
     t0 = time.perf_counter()
@@ -342,7 +337,7 @@ def write_corpus_files(out: Path, splits: dict, refs, info: dict, profiles: dict
     from ..io import atomic_open
 
     with atomic_open(out / "reference.json") as f:
-        json.dump({**refs.to_dict(), **({"profiles": profiles} if profiles is not None else {})}, f)
+        json.dump(refs.to_dict(), f)
     files["reference"] = out / "reference.json"
     stats = {k: v for k, v in info.items() if k != "system_prompt"}
     stats.update(corpus_stats(splits))

@@ -231,6 +231,9 @@ DIRECTION_PHRASES = {
     "tortuosity": ("the roots are tortuous", "the roots are straight"),
 }
 
+#: how a species or root-system answer's reasoning names its class (``class_answer``)
+PROFILE_HEAD = "these levels are consistent with the profile of "
+
 SYSTEM_RATIONALE = {
     "tap": "a tap root system grows one dominant primary root from the seed, with laterals on it",
     "fibrous": "a fibrous system grows many seminal and crown roots of similar size from the base",
@@ -347,7 +350,7 @@ def class_answer(fields: dict, profile: dict, class_label: str, letter: str,
     typical = ", ".join(f"{FIELD_BY_NAME[n].label} typically {LEVELS[profile[n]]}"
                         for n in names if n in profile)
     if profile:
-        reason = (f"these levels are consistent with the profile of {class_label}"
+        reason = (f"{PROFILE_HEAD}{class_label}"
                   + (f": {typical}." if typical else "."))
     else:  # no reference profile (an unseen class): the levels are all there is
         reason = f"of the options, {class_label} fits these levels best."

@@ -7,10 +7,11 @@ A backend answers a corpus prompt (the ``[Evidence] ... [Question]`` text of
   given), stopping at the end of the answer or at a stop string;
 - ``choose(prompt, choices)`` lets the model write its Evidence and Reasoning lines, then
   scores each choice as the continuation of ``Answer:`` by its log-likelihood;
-- ``score_answers(prompt, answers)`` scores whole answers, one per option (the MC protocol
-  of ``rootscope evaluate vqa`` for backends that give the likelihood of any text; the
-  answers come from ``rootscope.corpus.options``). Backends that cannot return None and
-  are scored by ``choose``.
+- ``cloze(prompt, stop, head, continuations)`` lets the model write its answer up to
+  ``stop``, appends the fixed ``head`` of the answer template, and scores each option's
+  own text (the class name, a condition's rationale) as the continuation (the MC protocol
+  of ``rootscope evaluate vqa`` for backends that give the likelihood of any text;
+  backends that cannot return None and are scored by ``choose``).
 
 ``LocalBackend`` runs any Hugging Face causal LM directory (transformers) on the CPU or a
 GPU. ``rootscope.lm.openai_backend.OpenAIBackend`` talks to OpenAI or any
@@ -62,15 +63,17 @@ class Backend:
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
         raise NotImplementedError
 
-    def score_answers(self, prompt: str, answers: list) -> list | None:
-        """Return a score per whole answer (higher is likelier), or None when the backend
-        cannot score arbitrary text (then MC falls back to ``choose``)."""
+    def cloze(self, prompt: str, stop: str, head: str, continuations: list, *,
+              max_new_tokens: int = 256) -> Choice | None:
+        """Return the model's own text up to ``stop`` plus ``head`` as the prefix, and the
+        log-likelihood of each continuation after it; None when the backend cannot score
+        arbitrary text (then MC falls back to ``choose``)."""
         return None
 
 
-def continuation_nll(model, tokenizer, context: str, continuation: str) -> tuple:
-    """Return (sum of -log p, token count) of ``continuation`` and the end of answer after
-    ``context``: the answer tokens alone, the context's tokens carry nothing.
+def continuation_nll(model, tokenizer, context: str, continuation: str, end: bool = True) -> tuple:
+    """Return (sum of -log p, token count) of ``continuation`` and (``end``) the end of
+    answer after ``context``: the answer tokens alone, the context's tokens carry nothing.
 
     The continuation starts where the tokens of ``context`` and of ``context +
     continuation`` first differ (a merge across the boundary moves it left).
@@ -78,7 +81,7 @@ def continuation_nll(model, tokenizer, context: str, continuation: str) -> tuple
     import torch
 
     ctx = tokenizer(context)["input_ids"]
-    full = tokenizer(context + continuation)["input_ids"] + [tokenizer.eos_token_id]
+    full = tokenizer(context + continuation)["input_ids"] + ([tokenizer.eos_token_id] if end else [])
     n = 0
     while n < min(len(ctx), len(full)) and ctx[n] == full[n]:
         n += 1
@@ -197,19 +200,16 @@ class LocalBackend(Backend):
         scores = [self.loglik(text + prefix, " " + str(c)) for c in choices]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
-    def score_answers(self, prompt: str, answers: list) -> list:
-        """Return each answer's mean log-likelihood per token (with the end of answer).
-
-        The mean, not the sum: option answers differ in length (a condition's rationale
-        is one to three sentences), and the sum favours the shortest. On the validation
-        split the mean chose better for both MC kinds there (see docs/vqa.md).
-        """
+    def cloze(self, prompt: str, stop: str, head: str, continuations: list, *,
+              max_new_tokens: int = 256) -> Choice:
         text = self.format(prompt)
-        out = []
-        for a in answers:
-            nll, n = continuation_nll(self.model, self.tokenizer, text, a)
-            out.append(-nll / max(n, 1) if math.isfinite(nll) else -math.inf)
-        return out
+        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[stop], _formatted=True))
+        prefix = own + head
+        scores = []
+        for c in continuations:
+            nll, _ = continuation_nll(self.model, self.tokenizer, text + prefix, c, end=False)
+            scores.append(-nll if math.isfinite(nll) else -math.inf)
+        return Choice(prefix, scores)
 
 
 def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,

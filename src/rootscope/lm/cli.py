@@ -125,9 +125,9 @@ def register_evaluate(esub) -> None:
     e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N items per kind")
     e.add_argument("--split", choices=["test", "val", "train"], default="test",
                    help="corpus split to answer (default test; train shows what the model learned)")
-    e.add_argument("--mc-protocol", choices=list(MC_PROTOCOLS), default="answers",
-                   help="answers: score each option's whole Evidence-First answer (default); "
-                        "letter: score the option letter after the model's own reasoning")
+    e.add_argument("--mc-protocol", choices=list(MC_PROTOCOLS), default="letter",
+                   help="letter: score the option letter after the model's own reasoning (default); "
+                        "cloze: score species and root-system names where the answer names its class")
     e.set_defaults(func=cmd_evaluate_vqa)
 
 

@@ -4,13 +4,17 @@ Protocol
 --------
 - **MC** (multiple choice): the kinds with a closed set of answers, ``mc_species``,
   ``mc_system_type``, ``mc_condition`` (option letters) and ``judgment`` (True/False).
-  Protocol ``answers`` (the default): each option's whole Evidence-First answer, as the
-  corpus would write it had that option been right (``rootscope.corpus.options``), is
-  scored by its mean log-likelihood per token (``Backend.score_answers``), as evaluation
-  harnesses score each option's continuation; the likeliest is the prediction and its
-  answer is the model's. Protocol ``letter`` (and any backend that cannot score text,
-  such as the OpenAI API): the model writes its own Evidence and Reasoning lines, then
-  every choice is scored as the continuation of ``Answer:`` (``Backend.choose``).
+  Protocol ``letter`` (the default): the model writes its own Evidence and Reasoning
+  lines, then every choice is scored as the continuation of ``Answer:`` by its
+  log-likelihood (``Backend.choose``); the likeliest is the prediction. Protocol
+  ``cloze`` (the "cloze formulation" of evaluation harnesses): for species and root
+  system types the model writes its Evidence line, the fixed words with which the
+  corpus answer names its class follow ("these levels are consistent with the profile
+  of"), and each option's own name is scored there (``Backend.cloze``); conditions and
+  judgments keep the letter (``cloze_options``). It is not the default: for the shipped
+  model it measures the names' prior, not the reading of the evidence (the model before
+  fine-tuning scores the same; ``docs/vqa.md``). Backends that cannot score text, such
+  as the OpenAI API, are scored by the letter.
 - **DA** (direct answer): ``value``, ``compare`` and ``inference``. The model generates
   the whole answer greedily; the conclusion is rendered and compared with the truth:
   a value within 10 % of the true value, ``plant k`` equal to the true plant, a
@@ -49,7 +53,7 @@ MC_KINDS = ("mc_species", "mc_system_type", "mc_condition", "judgment")
 DA_KINDS = ("value", "compare", "inference")
 PARTS = ("regular", "fewshot", "zeroshot")
 VALUE_TOLERANCE = 0.10
-MC_PROTOCOLS = ("answers", "letter")
+MC_PROTOCOLS = ("letter", "cloze")
 _ANSWER_LINE = re.compile(r"(?im)^\s*answer\s*:\s*(.*)$")
 
 
@@ -156,29 +160,48 @@ def without_evidence(item: dict) -> dict:
     return it
 
 
-def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192,
-                options: Callable | None = None) -> dict:
+def cloze_options(item: dict) -> tuple | None:
+    """Return (stop, head, continuations) of an MC item for ``Backend.cloze``, or None for
+    a kind whose answer names no class (``judgment``, ``mc_condition``) or an option the
+    corpus answer does not name.
+
+    ``mc_condition`` answers name the condition only in its rationale sentence; scored
+    there (after the model's first reasoning sentence) the default model chose 0.20 of
+    the validation items right against 0.23 by the letter, so it keeps the letter.
+    """
+    from ..corpus import templates as T
+
+    kind, options = item["kind"], item.get("options") or []
+    if kind == "mc_species":
+        return "\n", f"Reasoning: {T.PROFILE_HEAD}", list(options)
+    if kind == "mc_system_type":
+        keys = {text: key for key, text in T.SYSTEM_OPTIONS.items()}
+        if not all(o in keys for o in options):
+            return None
+        return "\n", f"Reasoning: {T.PROFILE_HEAD}", [f"a {keys[o]} root system" for o in options]
+    return None
+
+
+def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192, protocol: str = "letter") -> dict:
     """Answer one item and score it: the per-item record of the JSON report.
 
-    ``options`` (an ``OptionAnswers``) writes each MC option's whole answer; without it,
-    or where it has none or the backend cannot score them, MC uses ``Backend.choose``.
+    MC uses ``protocol`` (see the module docstring), or ``letter`` where the kind has no
+    cloze form or the backend cannot score text; the record says which.
     """
     rec = {"id": item["id"], "kind": item["kind"], "part": item["part"]}
     t0 = time.perf_counter()
     if item["kind"] in MC_KINDS:
         ch = choices_of(item)
-        answers = options(item) if options is not None else None
-        scores = backend.score_answers(item["prompt"], answers) if answers else None
-        if scores is not None:
-            best = max(range(len(scores)), key=lambda i: scores[i])
-            answer, protocol = answers[best], "answers"
+        spec = cloze_options(item) if protocol == "cloze" else None
+        c = backend.cloze(item["prompt"], *spec, max_new_tokens=max_new_tokens) if spec else None
+        if c is not None:
+            answer, used = f"{c.prefix}{spec[2][c.best]}\nAnswer: {ch[c.best]}", "cloze"
         else:
             c = backend.choose(item["prompt"], ch, max_new_tokens=max_new_tokens)
-            best, scores = c.best, c.scores
-            answer, protocol = f"{c.prefix} {ch[c.best]}", "letter"
-        rec.update(mode="mc", protocol=protocol, prediction=ch[best], truth=ch[truth_choice(item)],
-                   correct=best == truth_choice(item),
-                   scores=[round(s, 3) if math.isfinite(s) else None for s in scores])
+            answer, used = f"{c.prefix} {ch[c.best]}", "letter"
+        rec.update(mode="mc", protocol=used, prediction=ch[c.best], truth=ch[truth_choice(item)],
+                   correct=c.best == truth_choice(item),
+                   scores=[round(s, 3) if math.isfinite(s) else None for s in c.scores])
     else:
         answer = backend.complete(item["prompt"], max_new_tokens=max_new_tokens)
         rec.update(mode="da", correct=da_correct(item, answer))
@@ -217,11 +240,11 @@ def summarize(records: list) -> dict:
 
 
 def run_items(backend: Backend, items: list, progress: Callable | None = None, label: str = "",
-              options: Callable | None = None) -> list:
+              protocol: str = "letter") -> list:
     records = []
     t0 = time.perf_counter()
     for i, it in enumerate(items, 1):
-        records.append(answer_item(backend, it, options=options))
+        records.append(answer_item(backend, it, protocol=protocol))
         if progress and (i % 50 == 0 or i == len(items)):
             acc = _acc(records)
             progress(f"{label} {i}/{len(items)}  accuracy so far {acc:.3f}  "
@@ -262,41 +285,31 @@ def ceiling(items: list) -> dict | None:
 def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = None,
                  no_evidence_backend: Backend | None = None, dataset=None,
                  limit_per_kind: int | None = None, progress: Callable | None = None,
-                 model_name: str = "", split: str = "test", mc_protocol: str = "answers") -> dict:
+                 model_name: str = "", split: str = "test", mc_protocol: str = "letter") -> dict:
     """Evaluate ``backend`` on a corpus split (the test split unless told) with the
     ablations it is given; ``split="train"`` shows what the model learned of its own data.
 
-    ``mc_protocol`` is ``answers`` (score each option's whole answer; needs the corpus'
-    ``reference.json`` for the class profiles) or ``letter`` (see the module docstring).
+    ``mc_protocol`` is ``letter`` or ``cloze`` (see the module docstring).
     """
     from . import ablations
 
     if mc_protocol not in MC_PROTOCOLS:
         raise RootscopeError(f"unknown MC protocol {mc_protocol!r} ({' or '.join(MC_PROTOCOLS)})")
     items = select(read_items(qa_dir, split), limit_per_kind)
-    options = None
-    if mc_protocol == "answers":
-        from ..corpus.options import OptionAnswers
-
-        ref = Path(qa_dir) / "reference.json"
-        if not ref.is_file():
-            raise RootscopeError(f"{ref}: missing; the answers MC protocol needs the corpus' "
-                                 "reference populations (or use --mc-protocol letter)")
-        options = OptionAnswers.from_reference_json(ref)
     t0 = time.perf_counter()
-    records = run_items(backend, items, progress, "model", options)
+    records = run_items(backend, items, progress, "model", mc_protocol)
     report = {"model": model_name, "qa_dir": str(qa_dir), "split": split, "n_items": len(items),
               "limit_per_kind": limit_per_kind, "mc_protocol": mc_protocol, **summarize(records),
               "ablations": {}, "ceiling": ceiling(items)}
     abl = report["ablations"]
     if base_backend is not None:
-        abl["no_finetune"] = summarize(run_items(base_backend, items, progress, "no_finetune", options))
+        abl["no_finetune"] = summarize(run_items(base_backend, items, progress, "no_finetune", mc_protocol))
     if no_evidence_backend is not None:
         ne = [without_evidence(it) for it in items]
-        abl["no_evidence"] = summarize(run_items(no_evidence_backend, ne, progress, "no_evidence", options))
+        abl["no_evidence"] = summarize(run_items(no_evidence_backend, ne, progress, "no_evidence", mc_protocol))
     if dataset is not None:
         truth = ablations.truth_evidence_items(items, dataset, Path(qa_dir) / "reference.json")
-        abl["truth_evidence"] = summarize(run_items(backend, truth, progress, "truth_evidence", options))
+        abl["truth_evidence"] = summarize(run_items(backend, truth, progress, "truth_evidence", mc_protocol))
     if split != "train":  # the classifier learns the train split: scored on it, it says nothing
         train = read_items(qa_dir, "train")
         cl = ablations.classical_mc(train, items)
@@ -322,7 +335,8 @@ def markdown_report(report: dict, command: str = "") -> str:
     lines = ["# VQA evaluation", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
-    protocol = {"answers": "each option's whole answer scored by its mean log-likelihood per token",
+    protocol = {"cloze": ("species and root system types: each option's name scored where the "
+                          "answer names its class; conditions and judgments: the letter"),
                 "letter": "the option letter scored after the model's own reasoning"}.get(
         report.get("mc_protocol", "letter"), report.get("mc_protocol"))
     lines += [(f"Model: `{report.get('model')}`; corpus `{report.get('qa_dir')}`; "
