@@ -9,9 +9,9 @@ A backend answers a corpus prompt (the ``[Evidence] ... [Question]`` text of
   scores each choice as the continuation of ``Answer:`` by its log-likelihood;
 - ``cloze(prompt, stop, head, continuations)`` lets the model write its answer up to
   ``stop``, appends the fixed ``head`` of the answer template, and scores each option's
-  own text (the class name, a condition's rationale) as the continuation (the MC protocol
-  of ``rootscope evaluate vqa`` for backends that give the likelihood of any text;
-  backends that cannot return None and are scored by ``choose``).
+  own text (a class name) as the continuation (``rootscope evaluate vqa --mc-protocol
+  cloze``; backends that cannot score arbitrary text return None and are scored by
+  ``choose``).
 
 ``LocalBackend`` runs any Hugging Face causal LM directory (transformers) on the CPU or a
 GPU. ``rootscope.lm.openai_backend.OpenAIBackend`` talks to OpenAI or any
