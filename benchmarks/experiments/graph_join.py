@@ -2,30 +2,22 @@
 a tip whose own direction points at a node of another piece within `jg` node spacings is
 joined to it whatever that node's direction (a lateral meets its parent at any angle).
 
-Usage: python benchmarks/experiments/graph_join.py NODE_SPACING TAU_D JOIN_GAP TAU_T [val|test|known]
-(the benchmark data set from ROOTSCOPE_BENCHMARK, default data/benchmark; results printed
-as one JSON line and written to the working folder). Measured results: docs/benchmarks.md.
+Usage: python benchmarks/experiments/graph_join.py NODE_SPACING TAU_D JOIN_GAP TAU_T [val|test|known|one P1,P2]
+(see _harness.py). Measured results: docs/benchmarks.md.
 """
-import dataclasses
-import json
-import os
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
+from _harness import run
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-import rootscope.evaluation.skeleton as S
 import rootscope.graph as G
-import rootscope.pipeline as P
-
-DATASET = os.environ.get("ROOTSCOPE_BENCHMARK", "data/benchmark")
 
 ns, td, jg, tt = (float(a) for a in sys.argv[1:5])
-split = sys.argv[5] if len(sys.argv) > 5 else "val"
+mode = sys.argv[5] if len(sys.argv) > 5 else "val"
+only = sys.argv[6] if len(sys.argv) > 6 else None
 
 def reconnect(nodes, edges, tangents, tau_c, tau_t, join_gap):
     k = len(nodes)
@@ -76,33 +68,6 @@ def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolut
     res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
     return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
 
-P.build_skeleton_graph = build
-def cfg(**kw):
-    return dataclasses.replace(G.GraphConfig(), node_spacing=ns, tau_d=td, **kw)
 
-def run_own_method(method, scan, resolution):
-    from rootscope import load
-    t0 = time.perf_counter()
-    sk = P.skeletonize(load(scan), P.SkeletonConfig(method=method, graph=cfg(resolution=resolution)))
-    return sk.tree, time.perf_counter() - t0
-S.run_own_method = run_own_method
-
-if split == "known":
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "core"))
-    import test_skeleton_known_answers as K
-
-    from rootscope.traits import compute_traits
-    for name, f in sorted(K.SHAPES.items()):
-        tree = f(); truth = compute_traits(tree)
-        got = P.skeletonize(K.scan(tree), P.SkeletonConfig(graph=cfg())).traits
-        print(name, got.root_count, truth.root_count, round(got.total_length / truth.total_length, 3),
-              round(got.longest_root_length / truth.longest_root_length, 3),
-              round(got.mean_branching_angle_deg - truth.mean_branching_angle_deg, 1))
-    sys.exit()
-t0 = time.perf_counter()
-rep = S.evaluate_skeleton(DATASET, split=split, methods=("wlbc",), workers=1)
-m = rep["methods"]["wlbc"]
-print(json.dumps({"ns": ns, "td": td, "jg": jg, "tt": tt, "split": split, "rca": m["rca"], "lra": m["lra"],
-                  "tla": m["tla"]["all"], "sec": m["seconds"]["all"], "wall": round(time.perf_counter() - t0)}))
-with open(f"join_{split}_{ns}_{td}_{jg}_{tt}.json", "w") as fh:
-    json.dump(rep, fh)
+if __name__ == "__main__":
+    run(build, mode, "join", {"ns": ns, "td": td, "jg": jg, "tt": tt}, only, node_spacing=ns, tau_d=td)

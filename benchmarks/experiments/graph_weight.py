@@ -4,28 +4,20 @@ primary is cut at 11.7 cm and rejoined through 2 cm of laterals). Weighting an e
 length over its support (the number of input-neighbour pairs joining the two nodes) ** p cuts
 loops at the weakest link instead.
 
-Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [val|test|known|one PLANT]
-(the benchmark data set from ROOTSCOPE_BENCHMARK, default data/benchmark; results printed
-as one JSON line and written to the working folder). Measured results: docs/benchmarks.md.
+Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [val|test|known|one P1,P2]
+(see _harness.py). Measured results: docs/benchmarks.md.
 """
-import dataclasses
-import json
-import os
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
+from _harness import run
 
-import rootscope.evaluation.skeleton as S
 import rootscope.graph as G
-import rootscope.pipeline as P
-
-DATASET = os.environ.get("ROOTSCOPE_BENCHMARK", "data/benchmark")
 
 ns, td, pw = float(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
-split = sys.argv[4] if len(sys.argv) > 4 else "val"
+mode = sys.argv[4] if len(sys.argv) > 4 else "val"
 only = sys.argv[5] if len(sys.argv) > 5 else None
+
 
 def candidate_edges(nodes, labels, pi, pj, max_len):
     a, b = labels[pi], labels[pj]
@@ -52,41 +44,6 @@ def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolut
     res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
     return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
 
-P.build_skeleton_graph = build
-def cfg(**kw):
-    return dataclasses.replace(G.GraphConfig(), node_spacing=ns, tau_d=td, **kw)
 
-def run_own_method(method, scan, resolution):
-    from rootscope import load
-    t0 = time.perf_counter()
-    sk = P.skeletonize(load(scan), P.SkeletonConfig(method=method, graph=cfg(resolution=resolution)))
-    return sk.tree, time.perf_counter() - t0
-S.run_own_method = run_own_method
-
-if split == "known":
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "core"))
-    import test_skeleton_known_answers as K
-
-    from rootscope.traits import compute_traits
-    for name, f in sorted(K.SHAPES.items()):
-        tree = f(); truth = compute_traits(tree)
-        got = P.skeletonize(K.scan(tree), P.SkeletonConfig(graph=cfg())).traits
-        print(name, got.root_count, truth.root_count, round(got.total_length / truth.total_length, 3),
-              round(got.longest_root_length / truth.longest_root_length, 3),
-              round(got.mean_branching_angle_deg - truth.mean_branching_angle_deg, 1))
-    sys.exit()
-if split == "one":
-    from rootscope import load
-    d = Path(DATASET) / only
-    truth, ttree, res = S.load_truth(d)
-    t = P.skeletonize(load(d / "scan.ply"), P.SkeletonConfig(graph=cfg(resolution=res))).traits
-    print(only, "longest", round(t.longest_root_length, 1), "true", round(truth["longest_root_length"], 1),
-          "count", t.root_count, "true", truth["root_count"])
-    sys.exit()
-t0 = time.perf_counter()
-rep = S.evaluate_skeleton(DATASET, split=split, methods=("wlbc",), workers=1)
-m = rep["methods"]["wlbc"]
-print(json.dumps({"ns": ns, "td": td, "pw": pw, "split": split, "rca": m["rca"], "lra": m["lra"],
-                  "tla": m["tla"]["all"], "sec": m["seconds"]["all"], "wall": round(time.perf_counter() - t0)}))
-with open(f"weight_{split}_{ns}_{td}_{pw}.json", "w") as fh:
-    json.dump(rep, fh)
+if __name__ == "__main__":
+    run(build, mode, "weight", {"ns": ns, "td": td, "pw": pw}, only, node_spacing=ns, tau_d=td)

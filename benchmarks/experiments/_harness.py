@@ -1,0 +1,69 @@
+"""Shared harness of the graph experiments: run a replacement graph builder on the
+known-answer shapes (``known``), on named plants (``one P1,P2``) or on a split of the
+benchmark data set (``val``, ``test``), with a replacement ``GraphConfig``.
+
+The data set is ``ROOTSCOPE_BENCHMARK`` (default ``data/benchmark``). A split's scores are
+printed as one JSON line and its report is written to ``<tag>_<split>_<params>.json`` in the
+working folder.
+"""
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import rootscope.evaluation.skeleton as S
+import rootscope.graph as G
+import rootscope.pipeline as P
+
+DATASET = os.environ.get("ROOTSCOPE_BENCHMARK", "data/benchmark")
+
+
+def run(build, mode: str, tag: str, params: dict, only: str | None = None, **config) -> None:
+    """Replace the pipeline's graph builder by ``build`` and the graph settings by ``config``."""
+    def cfg(**kw):
+        return dataclasses.replace(G.GraphConfig(), **config, **kw)
+
+    def run_own_method(method, scan, resolution):
+        from rootscope import load
+
+        t0 = time.perf_counter()
+        sk = P.skeletonize(load(scan), P.SkeletonConfig(method=method, graph=cfg(resolution=resolution)))
+        return sk.tree, time.perf_counter() - t0
+
+    P.build_skeleton_graph = build
+    S.run_own_method = run_own_method
+    if mode == "known":
+        sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "core"))
+        import test_skeleton_known_answers as K
+
+        from rootscope.traits import compute_traits
+
+        for name, f in sorted(K.SHAPES.items()):
+            tree = f()
+            truth = compute_traits(tree)
+            got = P.skeletonize(K.scan(tree), P.SkeletonConfig(graph=cfg())).traits
+            print(name, "roots", got.root_count, "of", truth.root_count,
+                  "total length ratio", round(got.total_length / truth.total_length, 3),
+                  "longest ratio", round(got.longest_root_length / truth.longest_root_length, 3),
+                  "angle error", round(got.mean_branching_angle_deg - truth.mean_branching_angle_deg, 1))
+        return
+    if mode == "one":
+        from rootscope import load
+
+        for plant in (only or "").split(","):
+            d = Path(DATASET) / plant
+            truth, _, res = S.load_truth(d)
+            t = P.skeletonize(load(d / "scan.ply"), P.SkeletonConfig(graph=cfg(resolution=res))).traits
+            print(plant, "longest", round(t.longest_root_length, 1), "true", round(truth["longest_root_length"], 1),
+                  "count", t.root_count, "true", truth["root_count"])
+        return
+    t0 = time.perf_counter()
+    rep = S.evaluate_skeleton(DATASET, split=mode, methods=("wlbc",), workers=1)
+    m = rep["methods"]["wlbc"]
+    print(json.dumps({**params, "split": mode, "rca": m["rca"], "lra": m["lra"], "tla": m["tla"]["all"],
+                      "sec": m["seconds"]["all"], "wall": round(time.perf_counter() - t0)}))
+    with open(f"{tag}_{mode}_{'_'.join(str(v) for v in params.values())}.json", "w") as fh:
+        json.dump(rep, fh)
