@@ -212,3 +212,18 @@ def test_a_backend_that_cannot_score_text_is_scored_by_the_letter(tmp_path):
     assert rep["items"][0]["protocol"] == "letter" and rep["mc"] == 1.0
     with pytest.raises(RootscopeError, match="unknown MC protocol"):
         evaluate_vqa(qa, Scripted({}, prefer={}), mc_protocol="best")
+
+
+def test_a_classical_baseline_that_cannot_train_does_not_lose_the_models_results(tmp_path):
+    """The train items hold no condition labels: the baseline is skipped, the rest is reported."""
+    from rootscope.corpus.templates import CONDITION_OPTIONS
+
+    condition = dict(ITEMS[3], id="co", kind="mc_condition", options=list(CONDITION_OPTIONS.values()),
+                     label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)})
+    said = []
+    rep = evaluate_vqa(_qa(tmp_path, [condition]), Scripted({}, prefer={5: "A"}), progress=said.append)
+    assert rep["mc"] == 1.0
+    assert rep["ablations"]["classical"]["mc"] is None
+    assert "fewer than two condition classes" in rep["ablations"]["classical"]["error"]
+    assert any("classical baseline not run" in s for s in said)
+    assert "The classical baseline was not run: classical baseline: the train items give fewer" in markdown_report(rep)

@@ -312,11 +312,17 @@ def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = Non
         abl["truth_evidence"] = summarize(run_items(backend, truth, progress, "truth_evidence", mc_protocol))
     if split != "train":  # the classifier learns the train split: scored on it, it says nothing
         train = read_items(qa_dir, "train")
-        cl = ablations.classical_mc(train, items)
-        same = [r for r in records if r["kind"] in cl.get("kinds", [])]
-        abl["classical"] = {"mc": cl["mc"], "da": None, "n": cl["n"], "kinds": cl.get("kinds"),
-                            "by_kind": cl.get("by_kind"), "by_part": cl.get("by_part"),
-                            "model_mc_same_kinds": _acc(same)}
+        try:
+            cl = ablations.classical_mc(train, items)
+        except RootscopeError as e:  # a corpus too small for it: the models' results still stand
+            abl["classical"] = {"mc": None, "da": None, "n": 0, "error": str(e)}
+            if progress:
+                progress(f"classical baseline not run: {e}")
+        else:
+            same = [r for r in records if r["kind"] in cl.get("kinds", [])]
+            abl["classical"] = {"mc": cl["mc"], "da": None, "n": cl["n"], "kinds": cl.get("kinds"),
+                                "by_kind": cl.get("by_kind"), "by_part": cl.get("by_part"),
+                                "model_mc_same_kinds": _acc(same)}
     report["seconds"] = round(time.perf_counter() - t0, 1)
     report["items"] = records
     return report
@@ -356,7 +362,9 @@ def markdown_report(report: dict, command: str = "") -> str:
     for name in ("no_finetune", "no_evidence", "truth_evidence"):
         if name in a:
             lines.append(row(name, a[name]))
-    if "classical" in a:
+    if "classical" in a and a["classical"].get("error"):
+        lines += ["", f"The classical baseline was not run: {a['classical']['error']}."]
+    elif "classical" in a:
         c = a["classical"]
         lines.append(f"| classical (gradient boosting, {', '.join(c.get('kinds') or [])}) | "
                      f"{_f(c.get('mc'))} | - | - | - | - | - |")
