@@ -1,0 +1,149 @@
+"""Experiment (issue 4): loop repair after the MST, for the tap roots the MST cuts where two
+laterals touch (docs/benchmarks.md, "Where the longest root breaks").
+
+A candidate edge the MST left out, no longer than 2 node spacings, is a broken axis when its
+tree path is a long detour (longer than R x the edge and than P node spacings) and the edge
+runs along the root at both ends (|t . e| >= C, t the node's axis from the contraction's
+point tangents). It then replaces the least supported edge of the detour (support: the
+number of input-neighbour pairs joining two nodes) when that one has under F x its support.
+Detours that share nodes are settled over up to 3 rounds.
+
+Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one P1,P2]
+(see _harness.py). Measured results: docs/benchmarks.md.
+"""
+import sys
+
+import numpy as np
+from _harness import run
+
+import rootscope.graph as G
+import rootscope.pipeline as P
+
+R, PS, C, F = (float(a) for a in sys.argv[1:5])
+mode = sys.argv[5] if len(sys.argv) > 5 else "val"
+only = sys.argv[6] if len(sys.argv) > 6 else None
+POINT_TANGENTS = {}
+_contract = P.contract
+
+
+def contract(*a, **k):
+    """The pipeline's contraction, keeping its point tangents for ``node_axes``."""
+    con = _contract(*a, **k)
+    POINT_TANGENTS["t"] = con.tangents
+    return con
+
+
+P.contract = contract
+
+
+def candidate_edges(nodes, labels, pi, pj, max_len):
+    """``graph.candidate_edges`` with each edge's support."""
+    a, b = labels[pi], labels[pj]
+    m = a != b
+    a, b = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
+    k = len(nodes)
+    key, cnt = np.unique(a.astype(np.int64) * k + b, return_counts=True)
+    e = np.stack([key // k, key % k], 1)
+    ln = np.linalg.norm(nodes[e[:, 0]] - nodes[e[:, 1]], axis=1)
+    ok = ln <= max_len
+    return e[ok], ln[ok], cnt[ok]
+
+
+def node_axes(labels, k):
+    """Per node, the principal direction of its points' (unsigned) tangents."""
+    t = POINT_TANGENTS["t"]
+    M = np.zeros((k, 3, 3))
+    for i in range(3):
+        for j in range(3):
+            M[:, i, j] = np.bincount(labels, t[:, i] * t[:, j], k)
+    return np.linalg.eigh(M)[1][:, :, 2]
+
+
+def _rooted(k, tree):
+    adj = [[] for _ in range(k)]
+    for a, b in tree:
+        adj[a].append(b)
+        adj[b].append(a)
+    par, dist, comp, depth = np.full(k, -1), np.zeros(k), np.full(k, -1), np.zeros(k, int)
+    for r in range(k):
+        if comp[r] >= 0:
+            continue
+        comp[r] = r
+        stack = [r]
+        while stack:
+            u = stack.pop()
+            for v in adj[u]:
+                if comp[v] < 0:
+                    comp[v], par[v], depth[v] = r, u, depth[u] + 1
+                    dist[v] = dist[u] + np.linalg.norm(nodes_[0][v] - nodes_[0][u])
+                    stack.append(v)
+    return par, dist, comp, depth
+
+
+nodes_ = [None]
+
+
+def _tree_path(par, depth, a, b):
+    u, v, pu, pv = a, b, [a], [b]
+    while depth[u] > depth[v]:
+        u = par[u]
+        pu.append(u)
+    while depth[v] > depth[u]:
+        v = par[v]
+        pv.append(v)
+    while u != v:
+        u, v = par[u], par[v]
+        pu.append(u)
+        pv.append(v)
+    return pu + pv[-2::-1], u
+
+
+def repair(nodes, labels, e, ln, sup, mst, spacing, rounds=3):
+    k = len(nodes)
+    nodes_[0] = nodes
+    support = {(int(a), int(b)): int(s) for (a, b), s in zip(e, sup)}
+    tree = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in mst}
+    axes = node_axes(labels, k)
+    for _ in range(rounds):
+        par, dist, comp, depth = _rooted(k, tree)
+        cand = []
+        for (a, b), length, s in zip(e, ln, sup):
+            a, b = int(a), int(b)
+            if (a, b) in tree or comp[a] != comp[b] or length > 2 * spacing:
+                continue
+            g = (nodes[b] - nodes[a]) / max(length, 1e-12)
+            if abs(axes[a] @ g) < C or abs(axes[b] @ g) < C:
+                continue
+            path, top = _tree_path(par, depth, a, b)
+            detour = dist[a] + dist[b] - 2 * dist[top]
+            if detour < R * length or detour < PS * spacing:
+                continue
+            steps = [(min(path[i], path[i + 1]), max(path[i], path[i + 1])) for i in range(len(path) - 1)]
+            weak = min(steps, key=lambda x: support.get(x, 1))
+            if support.get(weak, 1) < F * s:
+                cand.append((detour - length, (a, b), weak, set(path)))
+        used = set()
+        for _, add, cut, path in sorted(cand, key=lambda c: -c[0]):
+            if not path & used:
+                used |= path
+                tree.discard(cut)
+                tree.add(add)
+        if not cand:
+            break
+    return np.array(sorted(tree), dtype=np.int64).reshape(-1, 2)
+
+
+def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
+          tangents=None, debug=None):
+    cfg = cfg or G.GraphConfig()
+    spacing = cfg.node_spacing * h
+    nodes, labels = G.cluster_nodes(contracted, spacing)
+    e, ln, sup = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
+    mst = repair(nodes, labels, e, ln, sup, G.minimum_spanning_forest(len(nodes), e, ln), spacing)
+    mst = G.reconnect_gaps(nodes, mst, G.node_tangents(nodes, mst), cfg.tau_c * spacing, cfg.tau_t)
+    res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
+    return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
+
+
+if __name__ == "__main__":
+    run(build, mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only)
