@@ -14,11 +14,27 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 import rootscope.evaluation.skeleton as S
 import rootscope.graph as G
 import rootscope.pipeline as P
 
 DATASET = os.environ.get("ROOTSCOPE_BENCHMARK", "data/benchmark")
+
+
+def candidate_edges_with_support(nodes, labels, pi, pj, max_len):
+    """``graph.candidate_edges`` plus each edge's support: the number of input-neighbour
+    pairs that join its two nodes."""
+    a, b = labels[pi], labels[pj]
+    m = a != b
+    a, b = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
+    k = len(nodes)
+    key, cnt = np.unique(a.astype(np.int64) * k + b, return_counts=True)
+    e = np.stack([key // k, key % k], 1)
+    ln = np.linalg.norm(nodes[e[:, 0]] - nodes[e[:, 1]], axis=1)
+    ok = ln <= max_len
+    return e[ok], ln[ok], cnt[ok]
 
 
 def run(build, mode: str, tag: str, params: dict, only: str | None = None, **config) -> None:

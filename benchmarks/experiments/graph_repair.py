@@ -14,6 +14,7 @@ Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one
 import sys
 
 import numpy as np
+from _harness import candidate_edges_with_support as candidate_edges
 from _harness import run
 
 import rootscope.graph as G
@@ -34,19 +35,6 @@ def contract(*a, **k):
 
 
 P.contract = contract
-
-
-def candidate_edges(nodes, labels, pi, pj, max_len):
-    """``graph.candidate_edges`` with each edge's support."""
-    a, b = labels[pi], labels[pj]
-    m = a != b
-    a, b = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
-    k = len(nodes)
-    key, cnt = np.unique(a.astype(np.int64) * k + b, return_counts=True)
-    e = np.stack([key // k, key % k], 1)
-    ln = np.linalg.norm(nodes[e[:, 0]] - nodes[e[:, 1]], axis=1)
-    ok = ln <= max_len
-    return e[ok], ln[ok], cnt[ok]
 
 
 def node_axes(labels, k):

@@ -10,6 +10,7 @@ Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [v
 import sys
 
 import numpy as np
+from _harness import candidate_edges_with_support as candidate_edges
 from _harness import run
 
 import rootscope.graph as G
@@ -18,17 +19,6 @@ ns, td, pw = float(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
 mode = sys.argv[4] if len(sys.argv) > 4 else "val"
 only = sys.argv[5] if len(sys.argv) > 5 else None
 
-
-def candidate_edges(nodes, labels, pi, pj, max_len):
-    a, b = labels[pi], labels[pj]
-    m = a != b
-    a, b = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
-    k = len(nodes)
-    key, cnt = np.unique(a.astype(np.int64) * k + b, return_counts=True)
-    e = np.stack([key // k, key % k], 1)
-    ln = np.linalg.norm(nodes[e[:, 0]] - nodes[e[:, 1]], axis=1)
-    ok = ln <= max_len
-    return e[ok], ln[ok], cnt[ok]
 
 def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
           tangents=None, debug=None):
