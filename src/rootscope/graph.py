@@ -26,7 +26,6 @@ Lengths in the config are in units of ``h`` (median nearest-neighbour spacing of
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import scipy.sparse as sp
@@ -36,7 +35,6 @@ from scipy.spatial import cKDTree
 from .errors import RootscopeError
 from .traits import VISIBILITY_PARENT_RADII, VISIBILITY_RESOLUTIONS
 from .types import SkeletonGraph
-
 
 # Pruning and tip rules, in radii of the parent (or of the tip's own root) unless noted:
 # a root's unbranched apical zone, in multiples of the visibility limit (see _is_tip_fork)
@@ -95,7 +93,7 @@ class GraphConfig:
     tau_t: float = 0.7
     smooth_iterations: int = 10
     min_root_length: float = 0.0
-    resolution: Optional[float] = None
+    resolution: float | None = None
     spur_margin: float = 1.0
 
 
@@ -174,17 +172,9 @@ def reconnect_gaps(nodes, edges, tangents, tau_c, tau_t):
     where one end is a tip (degree <= 1) whose direction also points at the other node.
     Shortest candidates are taken first, union-find keeps the result a forest.
     """
-    k = len(nodes)
-    ncomp, comp = connected_components(
-        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
+    comp, ncomp, tips, real = gap_pieces(nodes, edges)
     if ncomp <= 1:
         return edges
-    deg = np.bincount(edges.ravel(), minlength=k)
-    # pieces of a node or two are outliers that survived cleaning: joined one after the
-    # other they would draw long straight "roots" across the scan, so they take no part
-    size = np.bincount(comp, minlength=ncomp)
-    real = size[comp] >= MIN_PIECE_NODES
-    tips = np.flatnonzero((deg <= 1) & real)
     tree = cKDTree(nodes)
     cand = []
     for u in tips:
@@ -200,6 +190,28 @@ def reconnect_gaps(nodes, edges, tangents, tau_c, tau_t):
             ok_gap = abs(tangents[u] @ g) / d > tau_t or not tangents[u].any()
             if ok_t and ok_gap:
                 cand.append((d, u, v))
+    return join_pieces(edges, comp, ncomp, cand)
+
+
+def gap_pieces(nodes, edges):
+    """Return (piece of each node, number of pieces, tips that may be joined, real-piece mask).
+
+    Pieces of a node or two (fewer than MIN_PIECE_NODES) are outliers that survived
+    cleaning: joined one after the other they would draw long straight "roots" across
+    the scan, so they take no part; a tip is a node of degree <= 1 of a real piece.
+    """
+    k = len(nodes)
+    ncomp, comp = connected_components(
+        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
+    deg = np.bincount(edges.ravel(), minlength=k)
+    size = np.bincount(comp, minlength=ncomp)
+    real = size[comp] >= MIN_PIECE_NODES
+    return comp, ncomp, np.flatnonzero((deg <= 1) & real), real
+
+
+def join_pieces(edges, comp, ncomp, cand):
+    """Return edges plus the candidate ``(distance, u, v)`` pairs, shortest first, that
+    join two pieces not yet joined (union-find: the result stays a forest)."""
     parent = np.arange(ncomp)
 
     def find(a):
