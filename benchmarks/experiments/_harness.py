@@ -37,6 +37,34 @@ def candidate_edges_with_support(nodes, labels, pi, pj, max_len):
     return e[ok], ln[ok], cnt[ok]
 
 
+def paper_mst(nodes, labels, pairs, cfg, spacing):
+    """The pipeline's MST: candidate edges up to tau_d node spacings, weighted by length."""
+    e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
+    return G.minimum_spanning_forest(len(nodes), e, ln)
+
+
+def paper_reconnect(nodes, mst, tangents, cfg, spacing):
+    """The pipeline's gap reconnection (``graph.reconnect_gaps``)."""
+    return G.reconnect_gaps(nodes, mst, tangents, cfg.tau_c * spacing, cfg.tau_t)
+
+
+def builder(make_mst=paper_mst, reconnect=paper_reconnect):
+    """Return a replacement of ``graph.build_skeleton_graph`` that differs from it only in
+    ``make_mst(nodes, labels, pairs, cfg, spacing)`` (the tree before the gap
+    reconnection) and ``reconnect(nodes, mst, tangents, cfg, spacing)``."""
+    def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
+              tangents=None, debug=None):
+        cfg = cfg or G.GraphConfig()
+        spacing = cfg.node_spacing * h
+        nodes, labels = G.cluster_nodes(contracted, spacing)
+        mst = make_mst(nodes, labels, pairs, cfg, spacing)
+        mst = reconnect(nodes, mst, G.node_tangents(nodes, mst), cfg, spacing)
+        res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
+        return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
+
+    return build
+
+
 def run(build, mode: str, tag: str, params: dict, only: str | None = None, **config) -> None:
     """Replace the pipeline's graph builder by ``build`` and the graph settings by ``config``."""
     def cfg(**kw):

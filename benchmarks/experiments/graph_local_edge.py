@@ -8,7 +8,7 @@ Usage: python benchmarks/experiments/graph_local_edge.py NODE_SPACING TAU_SHORT 
 import sys
 
 import numpy as np
-from _harness import run
+from _harness import builder, run
 
 import rootscope.graph as G
 
@@ -16,11 +16,7 @@ ns, ts, tl, c = (float(a) for a in sys.argv[1:5])
 mode = sys.argv[5] if len(sys.argv) > 5 else "val"
 rule = sys.argv[6] if len(sys.argv) > 6 else "both"  # both: drop if both ends run across
 
-def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
-          tangents=None, debug=None):
-    cfg = cfg or G.GraphConfig()
-    spacing = cfg.node_spacing * h
-    nodes, labels = G.cluster_nodes(contracted, spacing)
+def local_limit_mst(nodes, labels, pairs, cfg, spacing):
     e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], tl * spacing)
     short = ln <= ts * spacing
     t0 = G.node_tangents(nodes, G.minimum_spanning_forest(len(nodes), e[short], ln[short]))
@@ -30,12 +26,8 @@ def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolut
     av = np.abs((t0[e[:, 1]] * g).sum(1))
     along = (np.maximum(au, av) >= c) if rule == "both" else (np.minimum(au, av) >= c)
     keep = short | along
-    mst = G.minimum_spanning_forest(len(nodes), e[keep], ln[keep])
-    tang = G.node_tangents(nodes, mst)
-    mst = G.reconnect_gaps(nodes, mst, tang, cfg.tau_c * spacing, cfg.tau_t)
-    res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-    return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
+    return G.minimum_spanning_forest(len(nodes), e[keep], ln[keep])
 
 
 if __name__ == "__main__":
-    run(build, mode, "local", {"ns": ns, "ts": ts, "tl": tl, "c": c, "rule": rule}, None, node_spacing=ns)
+    run(builder(local_limit_mst), mode, "local", {"ns": ns, "ts": ts, "tl": tl, "c": c, "rule": rule}, None, node_spacing=ns)

@@ -14,8 +14,8 @@ Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one
 import sys
 
 import numpy as np
+from _harness import builder, run
 from _harness import candidate_edges_with_support as candidate_edges
-from _harness import run
 
 import rootscope.graph as G
 import rootscope.pipeline as P
@@ -47,7 +47,8 @@ def node_axes(labels, k):
     return np.linalg.eigh(M)[1][:, :, 2]
 
 
-def _rooted(k, tree):
+def _rooted(nodes, tree):
+    k = len(nodes)
     adj = [[] for _ in range(k)]
     for a, b in tree:
         adj[a].append(b)
@@ -63,12 +64,10 @@ def _rooted(k, tree):
             for v in adj[u]:
                 if comp[v] < 0:
                     comp[v], par[v], depth[v] = r, u, depth[u] + 1
-                    dist[v] = dist[u] + np.linalg.norm(nodes_[0][v] - nodes_[0][u])
+                    dist[v] = dist[u] + np.linalg.norm(nodes[v] - nodes[u])
                     stack.append(v)
     return par, dist, comp, depth
 
-
-nodes_ = [None]
 
 
 def _tree_path(par, depth, a, b):
@@ -88,12 +87,11 @@ def _tree_path(par, depth, a, b):
 
 def repair(nodes, labels, e, ln, sup, mst, spacing, rounds=3):
     k = len(nodes)
-    nodes_[0] = nodes
     support = {(int(a), int(b)): int(s) for (a, b), s in zip(e, sup)}
     tree = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in mst}
     axes = node_axes(labels, k)
     for _ in range(rounds):
-        par, dist, comp, depth = _rooted(k, tree)
+        par, dist, comp, depth = _rooted(nodes, tree)
         cand = []
         for (a, b), length, s in zip(e, ln, sup):
             a, b = int(a), int(b)
@@ -121,17 +119,10 @@ def repair(nodes, labels, e, ln, sup, mst, spacing, rounds=3):
     return np.array(sorted(tree), dtype=np.int64).reshape(-1, 2)
 
 
-def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
-          tangents=None, debug=None):
-    cfg = cfg or G.GraphConfig()
-    spacing = cfg.node_spacing * h
-    nodes, labels = G.cluster_nodes(contracted, spacing)
+def repaired_mst(nodes, labels, pairs, cfg, spacing):
     e, ln, sup = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    mst = repair(nodes, labels, e, ln, sup, G.minimum_spanning_forest(len(nodes), e, ln), spacing)
-    mst = G.reconnect_gaps(nodes, mst, G.node_tangents(nodes, mst), cfg.tau_c * spacing, cfg.tau_t)
-    res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-    return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
+    return repair(nodes, labels, e, ln, sup, G.minimum_spanning_forest(len(nodes), e, ln), spacing)
 
 
 if __name__ == "__main__":
-    run(build, mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only)
+    run(builder(repaired_mst), mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only)
