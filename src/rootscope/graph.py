@@ -10,9 +10,16 @@ Stages, each callable alone:
 3. ``minimum_spanning_forest`` then ``reconnect_gaps``: the MST of G_0, and the paper's
    refined edges (distance < tau_c, |t_i^T t_j| > tau_t) used only to join *separate*
    pieces, so the result stays a tree (roots do not re-converge).
-4. ``root_tree_graph``: keep the piece holding the base, orient it, smooth it, estimate
+4. ``cut_loops_at_fronts``: where two roots touch or cross, G_0 has a loop that Kruskal
+   cuts at its longest edge, as likely on a root's own axis as at the contact. A growth
+   from the base that pays for each turn (``grow_from_base``) follows every root through
+   the contact; each large loop is cut again where that growth's two fronts meet.
+5. ``root_tree_graph``: keep the piece holding the base, orient it, smooth it, estimate
    radii from the input points, extend tips to the end of their points, and prune spurs
    by the visibility rule (a tip branch shorter than 3 x its parent's radius is a bump).
+6. ``continue_crossings``: a tree cannot take two roots through one node, so a root
+   crossing another ends at a tip beside it, and its far part hangs from the other root
+   as a new lateral; that lateral is hung from the tip again.
 
 Base (the paper takes the highest point): the base is the highest node of a thick stretch
 of root above the system's horizontal middle (``_choose_base_profile``): a lateral rising
@@ -25,7 +32,9 @@ Lengths in the config are in units of ``h`` (median nearest-neighbour spacing of
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 import scipy.sparse as sp
@@ -61,6 +70,26 @@ BASE_RULE = "profile"
 BASE_PROFILE_BAND = 0.25
 BASE_PROFILE_ARC = 0.05
 BASE_THICK = 0.8
+# the growth from the base (see grow_from_base, cut_loops_at_fronts): a full turn costs
+# LOOP_TURN node spacings of path, each edge keeps LOOP_MEMORY of the arriving direction;
+# loops with at most LOOP_MIN_STEPS nodes on either side (the node lattice inside a thick
+# root) keep Kruskal's cut; a loop is re-cut only where the growth went on within
+# acos(LOOP_MIN_COS) of its direction (a root going on, not a lateral leaving)
+LOOP_TURN = 100.0
+LOOP_MEMORY = 0.7
+LOOP_MIN_STEPS = 8
+LOOP_MIN_COS = 0.5
+# ... and loops that stay within LOOP_MIN_RADII x the radius of the root above the loop of
+# the new edge (the blob where a lateral leaves a thick root) keep it too
+LOOP_MIN_RADII = 3.0
+# a crossing (see continue_crossings): the lateral's junction lies within CROSS_REACH x
+# (2 x the tip's radius + a node spacing) + 3 tip radii of the tip, its direction over
+# CROSS_ARC_NODES nodes is within acos(CROSS_MIN_COS) of the tip's, and it goes on the
+# tip's root better, by CROSS_MARGIN in cos, than its junction's root
+CROSS_REACH = 1.0
+CROSS_MIN_COS = 0.85
+CROSS_ARC_NODES = 6
+CROSS_MARGIN = 0.1
 
 
 @dataclass
@@ -85,6 +114,12 @@ class GraphConfig:
         Scanner resolution (cloud units); None takes the input's voxel size.
     spur_margin : float, default 1.0
         Extra length, in node spacings, a tip branch needs beyond the visibility rule.
+    loop_cut : bool, default True
+        Re-cut the MST's large loops where the growth from the base meets
+        (``cut_loops_at_fronts``); False keeps the paper's plain MST.
+    crossings : bool, default True
+        Let a root that ends beside another go on as the lateral that leaves there in its
+        direction (``continue_crossings``).
     """
 
     node_spacing: float = 2.5
@@ -95,6 +130,8 @@ class GraphConfig:
     min_root_length: float = 0.0
     resolution: float | None = None
     spur_margin: float = 1.0
+    loop_cut: bool = True
+    crossings: bool = True
 
 
 # --------------------------------------------------------------------------- 1-3
@@ -234,6 +271,138 @@ def join_pieces(edges, comp, ncomp, cand):
 # --------------------------------------------------------------------------- 4
 
 
+def grow_from_base(nodes, edges, base, down, turn, memory=LOOP_MEMORY):
+    """Return (cost, direction, grown edges) of a growth from ``base`` that pays for turns.
+
+    A shortest-path growth (Dijkstra) over the undirected ``edges``, where an edge u -> v
+    costs its length plus ``turn`` x (1 - cos a) / 2, a being the angle between the edge
+    and the direction the growth arrived at u in (each edge keeps ``memory`` of it; the
+    base starts along ``down``). So the growth follows a root through a place where it
+    touches another and turns only where nothing goes on straight. ``grown`` holds the
+    edge (u, v) by which each node v was reached, in the order reached.
+    """
+    k = len(nodes)
+    lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
+    adj = [[] for _ in range(k)]
+    for (u, v), ln in zip(edges.tolist(), lengths.tolist()):
+        adj[u].append((v, ln))
+        adj[v].append((u, ln))
+    direction = np.zeros((k, 3))
+    direction[base] = down
+    cost = np.full(k, np.inf)
+    heap = [(0.0, base, -1)]
+    grown = []
+    while heap:
+        c, v, u = heapq.heappop(heap)
+        if np.isfinite(cost[v]):
+            continue
+        cost[v] = c
+        if u >= 0:
+            grown.append((u, v))
+            step = nodes[v] - nodes[u]
+            d = memory * direction[u] + (1.0 - memory) * step / max(np.linalg.norm(step), 1e-12)
+            direction[v] = d / max(np.linalg.norm(d), 1e-12)
+        dv, pv = direction[v], nodes[v]
+        for w, ln in adj[v]:
+            if np.isfinite(cost[w]):
+                continue
+            cos = float((nodes[w] - pv) @ dv) / max(ln, 1e-12)
+            heapq.heappush(heap, (c + ln + turn * 0.5 * (1.0 - cos), w, v))
+    return cost, direction, np.array(grown, dtype=np.int64).reshape(-1, 2)
+
+
+def _parents(k, edges, base):
+    """Return each node's parent in the tree ``edges`` rooted at base (-1 base, -2 not reached)."""
+    adj = _adjacency(k, edges)
+    parent = np.full(k, -2, dtype=np.int64)
+    parent[base] = -1
+    stack = [base]
+    while stack:
+        u = stack.pop()
+        for v in adj[u]:
+            if parent[v] == -2:
+                parent[v] = u
+                stack.append(v)
+    return parent
+
+
+def _up(parent, u, limit):
+    """Return u and its ancestors, at most ``limit`` steps up."""
+    out = [u]
+    while parent[out[-1]] >= 0 and len(out) <= limit:
+        out.append(parent[out[-1]])
+    return out
+
+
+def cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii=None, min_steps=None,
+                        min_cos=None, turn=None, memory=None, min_radii=None):
+    """Return the spanning tree ``tree`` with its large loops cut where the growth meets.
+
+    Kruskal cuts a loop of the ``candidates`` at its longest edge. Where two roots touch,
+    the loop runs down one root, across the contact and along the other, and that edge
+    is as likely to lie on a root's own axis (vicia_faba-drought-0005: the primary cut
+    0.13 cm from where it goes on, its lower 18 cm hung from three small laterals).
+    ``grow_from_base`` follows each root through the contact, so its fronts meet there.
+    Every edge of that growth that the tree lacks, that went on within acos(min_cos) of
+    the growth's direction, and that closes a loop with more than ``min_steps`` nodes on
+    either side, is swapped in for the loop's edge of highest growth cost (where the
+    fronts meet). Edges are taken nearest the base first; small loops (the lattice of
+    nodes inside a thick root) keep Kruskal's cut, and so do loops that stay within
+    ``min_radii`` x the radius of the root above the loop (the median ``radii`` over
+    ``min_steps`` nodes up from its top) of the new edge (a junction blob). The result is
+    still a spanning tree. Settings left None take the module's LOOP_* values.
+    """
+    min_steps = LOOP_MIN_STEPS if min_steps is None else min_steps
+    min_cos = LOOP_MIN_COS if min_cos is None else min_cos
+    turn = LOOP_TURN if turn is None else turn
+    memory = LOOP_MEMORY if memory is None else memory
+    min_radii = LOOP_MIN_RADII if min_radii is None else min_radii
+    k = len(nodes)
+    cost, direction, grown = grow_from_base(nodes, candidates, base, -np.asarray(up, float), turn * spacing,
+                                            memory)
+    parent = _parents(k, tree, base)
+    in_tree = {(min(u, v), max(u, v)) for u, v in tree.tolist()}
+    for u, v in grown[np.argsort(cost[grown[:, 1]], kind="stable")].tolist():
+        if (min(u, v), max(u, v)) in in_tree or parent[u] == -2 or parent[v] == -2:
+            continue
+        g = nodes[v] - nodes[u]
+        if float(g @ direction[u]) < min_cos * float(np.linalg.norm(g)):
+            continue  # the growth turned here: a lateral leaving, not a root going on
+        near = set(_up(parent, u, min_steps))
+        if any(x in near for x in _up(parent, v, min_steps)):
+            continue  # a small loop
+        pu, pv = _up(parent, u, k), _up(parent, v, k)
+        at = {x: i for i, x in enumerate(pu)}
+        j = next(i for i, x in enumerate(pv) if x in at)
+        loop = pu[:at[pv[j]] + 1] + pv[:j][::-1]  # u ... common ancestor ... v
+        if radii is not None:
+            # not the new edge's own radii: at a junction it may run on a strand at the
+            # surface of a thick root (too thin), at a contact two roots' points mix in
+            # (too thick); the stretch of root above the loop gives the root's radius
+            top = float(np.median(radii[_up(parent, pv[j], min_steps)]))
+            reach = np.linalg.norm(nodes[loop] - 0.5 * (nodes[u] + nodes[v]), axis=1).max()
+            if reach < min_radii * top:
+                continue  # the loop stays inside the root's own blob
+        x, y = max(pairwise(loop), key=lambda e: min(cost[e[0]], cost[e[1]]))
+        in_tree.discard((min(x, y), max(x, y)))
+        in_tree.add((min(u, v), max(u, v)))
+        # the side cut off below (x, y) now hangs from the new edge: reverse the parent
+        # pointers from its end of the new edge up to the cut
+        low = x if parent[x] == y else y
+        a, b = (u, v) if low in _up(parent, u, k) else (v, u)
+        prev, w = b, a
+        while True:
+            nxt = parent[w]
+            parent[w] = prev
+            if w == low:
+                break
+            prev, w = w, nxt
+    return np.array(sorted(in_tree), dtype=np.int64).reshape(-1, 2)
+
+
+# --------------------------------------------------------------------------- 5
+
+
 class _Tree:
     """A rooted tree over node indices with parent pointers and child lists."""
 
@@ -340,21 +509,28 @@ def estimate_radii(nodes, tangents, labels, original):
     return out
 
 
-def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacing: float,
-                    resolution: float, base_point=None) -> SkeletonGraph:
-    """Return the pruned, tip-extended skeleton tree of the piece that holds the base."""
+def choose_base(nodes, edges, labels, original, up, base_point=None, radii=None) -> int:
+    """Return the base node of the piece with most input points (stray pieces are noise):
+    the node nearest ``base_point`` if given, else by the radius profile (module docstring).
+    ``radii``: the nodes' radii on this tree, if already estimated."""
     k = len(nodes)
     _, comp = connected_components(
         sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
-    # the root system is the piece with most input points; stray pieces are noise
     npts = np.bincount(comp[labels], minlength=comp.max() + 1)
-    main = np.argmax(npts)
-    keep_nodes = np.flatnonzero(comp == main)
-    pre_radii = estimate_radii(nodes, node_tangents(nodes, edges), labels, original)
+    keep_nodes = np.flatnonzero(comp == np.argmax(npts))
+    pre_radii = radii if radii is not None else estimate_radii(nodes, node_tangents(nodes, edges), labels, original)
     if base_point is None and BASE_RULE == "profile" and len(edges):
-        base = _choose_base_profile(nodes, edges, keep_nodes, up, pre_radii)
-    else:
-        base = _choose_base(nodes, keep_nodes, up, base_point, pre_radii)
+        return int(_choose_base_profile(nodes, edges, keep_nodes, up, pre_radii))
+    return int(_choose_base(nodes, keep_nodes, up, base_point, pre_radii))
+
+
+def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacing: float,
+                    resolution: float, base_point=None, base=None) -> SkeletonGraph:
+    """Return the pruned, tip-extended skeleton tree of the piece that holds the base
+    (``base``, a node index, else ``choose_base``)."""
+    k = len(nodes)
+    if base is None:
+        base = choose_base(nodes, edges, labels, original, up, base_point)
     T = _Tree(k, edges, base)
     nodes = nodes.copy()
     _smooth(T, nodes, cfg.smooth_iterations)
@@ -554,6 +730,91 @@ def _prune_spurs(T: _Tree, nodes, radii, members, original, floor, margin=0.0):
             changed = True
 
 
+# --------------------------------------------------------------------------- 6
+
+
+def continue_crossings(graph: SkeletonGraph, reach=None, min_cos=None) -> SkeletonGraph:
+    """Return the skeleton with each root that ends at a crossing continued through it.
+
+    Where root B crosses root A, B's upper part ends at a tip beside A and B's lower part
+    leaves A's node as a new lateral: one root counted twice (sunflower P-deficit-0001:
+    78 true roots each covered by 2-6 predicted roots). For each tip (in node order), the
+    laterals leaving junctions near it (see CROSS_REACH) are candidates when they run on
+    in the tip's direction (cos >= ``min_cos``), start ahead of the tip and go on the
+    tip's root better than their junction's root (by CROSS_MARGIN in cos); the straightest
+    is hung from the tip instead of its junction, unless that would hang the tip below it.
+    ``reach`` and ``min_cos`` left None take CROSS_REACH and CROSS_MIN_COS.
+    """
+    reach = CROSS_REACH if reach is None else reach
+    min_cos = CROSS_MIN_COS if min_cos is None else min_cos
+    nodes, radii, k = graph.nodes, graph.radii, len(graph.nodes)
+    if k < 3 or not len(graph.edges):
+        return graph
+    T = _Tree(k, graph.edges, graph.base)
+    parent, children = T.parent.copy(), T.children
+    spacing = float(np.median(graph.edge_lengths()))
+    tips = [u for u in range(k) if T.alive[u] and not children[u] and parent[u] >= 0]
+    juncs = np.array([u for u in range(k) if T.alive[u] and T.degree(u) >= 3], dtype=np.int64)
+    if not len(juncs) or not tips:
+        return graph
+
+    def back(u, n):
+        for _ in range(n):
+            if parent[u] < 0:
+                break
+            u = parent[u]
+        return u
+
+    def ahead(x, c, n):  # along the child's main line: the child with most children
+        u = c
+        for _ in range(n):
+            if not children[u]:
+                break
+            u = children[u][0] if len(children[u]) == 1 else max(children[u], key=lambda w: len(children[w]))
+        return _unit(nodes[u] - nodes[x])
+
+    kj = cKDTree(nodes[juncs])
+    used, moves = set(), []
+    for t in tips:
+        a = back(t, CROSS_ARC_NODES)
+        if a == t:
+            continue
+        dt = _unit(nodes[t] - nodes[a])
+        anc = set(_up(parent, t, k))
+        best = None
+        for i in kj.query_ball_point(nodes[t], reach * (2 * float(radii[t]) + spacing) + 3 * float(radii[t])):
+            x = juncs[i]
+            dx = _unit(nodes[x] - nodes[back(x, CROSS_ARC_NODES)])
+            for c in children[x]:
+                if c in anc or c in used:
+                    continue
+                dc = ahead(x, c, CROSS_ARC_NODES)
+                cos = float(dc @ dt)
+                if cos < min_cos or float((nodes[c] - nodes[t]) @ dt) <= 0:
+                    continue
+                if float(dc @ dx) >= cos - CROSS_MARGIN:
+                    continue  # c goes on x's own root at least as straight
+                if best is None or cos > best[0]:
+                    best = (cos, x, c)
+        if best is not None:
+            used.add(best[2])
+            moves.append((best[1], best[2], t))
+    edges = {(min(u, v), max(u, v)) for u, v in graph.edges.tolist()}
+    for x, c, t in moves:
+        if c in _up(parent, t, k):
+            continue  # an earlier move hung the tip below c
+        edges.discard((min(x, c), max(x, c)))
+        edges.add((min(t, c), max(t, c)))
+        parent[c] = t
+    return SkeletonGraph(nodes=nodes, edges=np.array(sorted(edges), dtype=np.int64).reshape(-1, 2),
+                         radii=radii, base=graph.base)
+
+
+def _unit(x):
+    n = np.linalg.norm(x)
+    return x / n if n > 0 else x
+
+
 # --------------------------------------------------------------------------- driver
 
 
@@ -573,8 +834,13 @@ def build_skeleton_graph(contracted, original, pairs, h, up, cfg: GraphConfig | 
     e, ln = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
     mst = minimum_spanning_forest(len(nodes), e, ln)
     tang = node_tangents(nodes, mst)
-    mst = reconnect_gaps(nodes, mst, tang, cfg.tau_c * spacing, cfg.tau_t)
+    tree = reconnect_gaps(nodes, mst, tang, cfg.tau_c * spacing, cfg.tau_t)
     if debug is not None:
-        debug["mst"] = SkeletonGraph(nodes=nodes, edges=mst, radii=np.zeros(len(nodes)))
+        debug["mst"] = SkeletonGraph(nodes=nodes, edges=tree, radii=np.zeros(len(nodes)))
+    radii = estimate_radii(nodes, node_tangents(nodes, tree), labels, original)
+    base = choose_base(nodes, tree, labels, original, up, base_point, radii)
+    if cfg.loop_cut:
+        tree = cut_loops_at_fronts(nodes, tree, np.vstack([e, tree[len(mst):]]), base, up, spacing, radii)
     res = cfg.resolution if cfg.resolution is not None else (resolution if resolution is not None else 0.0)
-    return root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
+    graph = root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
+    return continue_crossings(graph) if cfg.crossings else graph

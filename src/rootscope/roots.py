@@ -7,7 +7,9 @@ import numpy as np
 from .types import Root, RootTree, SkeletonGraph
 
 # children whose turn is within this many degrees of the straightest one compete on length
-STRAIGHTNESS_SLACK_DEG = 20.0
+# (20 until the loop cut: a primary leaving a junction 25 degrees off a shallow lateral
+# lost to it, vicia_faba-nitrogen_deficit-0000; val LRA 100-500 0.947 -> 0.951)
+STRAIGHTNESS_SLACK_DEG = 30.0
 # directions at a branching node are read over this many radii of the root so far (its
 # median radius over the last nodes: the junction's own estimate mixes in the child),
 # and over at least DECOMPOSE_ARC_EDGES node spacings, to look past the junction blob
