@@ -51,22 +51,61 @@ def paper_reconnect(nodes, mst, tangents, cfg, spacing):
 def builder(make_mst=paper_mst, reconnect=paper_reconnect):
     """Return a replacement of ``graph.build_skeleton_graph`` that differs from it only in
     ``make_mst(nodes, labels, pairs, cfg, spacing)`` (the tree before the gap
-    reconnection) and ``reconnect(nodes, mst, tangents, cfg, spacing)``."""
+    reconnection) and ``reconnect(nodes, mst, tangents, cfg, spacing)``. The loop cut and
+    the crossings follow ``cfg.loop_cut`` and ``cfg.crossings`` as in the pipeline (the
+    experiments before them ran with both off: ``loop_cut=False, crossings=False``)."""
     def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
               tangents=None, debug=None):
         cfg = cfg or G.GraphConfig()
         spacing = cfg.node_spacing * h
         nodes, labels = G.cluster_nodes(contracted, spacing)
         mst = make_mst(nodes, labels, pairs, cfg, spacing)
-        mst = reconnect(nodes, mst, G.node_tangents(nodes, mst), cfg, spacing)
+        tree = reconnect(nodes, mst, G.node_tangents(nodes, mst), cfg, spacing)
+        radii = G.estimate_radii(nodes, G.node_tangents(nodes, tree), labels, original)
+        base = G.choose_base(nodes, tree, labels, original, up, base_point, radii)
+        if cfg.loop_cut:
+            e, _ = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
+            tree = G.cut_loops_at_fronts(nodes, tree, np.vstack([e, tree]), base, up, spacing, radii)
         res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-        return G.root_tree_graph(nodes, mst, labels, original, up, cfg, spacing, res, base_point)
+        graph = G.root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
+        return G.continue_crossings(graph) if cfg.crossings else graph
 
     return build
 
 
+def _patch_constants() -> dict:
+    """Set module constants from ``ROOTSCOPE_PATCH`` ("module.NAME=value;..."), e.g.
+    ``rootscope.roots.STRAIGHTNESS_SLACK_DEG=30``, and return them for the report's tag."""
+    import importlib
+
+    out = {}
+    for item in filter(None, os.environ.get("ROOTSCOPE_PATCH", "").split(";")):
+        name, value = item.split("=")
+        mod, attr = name.rsplit(".", 1)
+        setattr(importlib.import_module(mod), attr, float(value))
+        out[attr] = float(value)
+    return out
+
+
+def skeleton_config() -> dict:
+    """``SkeletonConfig`` fields from ``ROOTSCOPE_TARGET_POINTS`` (the contraction's budget)."""
+    tp = os.environ.get("ROOTSCOPE_TARGET_POINTS")
+    return {"target_points": int(tp)} if tp else {}
+
+
+def legacy() -> dict:
+    """Graph settings of the experiments measured before the loop cut (2026-12-14): no loop
+    cut, no crossings step, and the decomposition's straightness slack at 20 degrees.
+    Pass as ``run(..., **legacy())`` to reproduce their recorded numbers."""
+    import rootscope.roots as R
+
+    R.STRAIGHTNESS_SLACK_DEG = 20.0
+    return {"loop_cut": False, "crossings": False}
+
+
 def run(build, mode: str, tag: str, params: dict, only: str | None = None, **config) -> None:
     """Replace the pipeline's graph builder by ``build`` and the graph settings by ``config``."""
+    params = {**params, **_patch_constants(), **skeleton_config()}
     def cfg(**kw):
         return dataclasses.replace(G.GraphConfig(), **config, **kw)
 
@@ -74,7 +113,8 @@ def run(build, mode: str, tag: str, params: dict, only: str | None = None, **con
         from rootscope import load
 
         t0 = time.perf_counter()
-        sk = P.skeletonize(load(scan), P.SkeletonConfig(method=method, graph=cfg(resolution=resolution)))
+        sk = P.skeletonize(load(scan), P.SkeletonConfig(method=method, graph=cfg(resolution=resolution),
+                                                        **skeleton_config()))
         return sk.tree, time.perf_counter() - t0
 
     P.build_skeleton_graph = build
@@ -88,7 +128,7 @@ def run(build, mode: str, tag: str, params: dict, only: str | None = None, **con
         for name, f in sorted(K.SHAPES.items()):
             tree = f()
             truth = compute_traits(tree)
-            got = P.skeletonize(K.scan(tree), P.SkeletonConfig(graph=cfg())).traits
+            got = P.skeletonize(K.scan(tree), P.SkeletonConfig(graph=cfg(), **skeleton_config())).traits
             print(name, "roots", got.root_count, "of", truth.root_count,
                   "total length ratio", round(got.total_length / truth.total_length, 3),
                   "longest ratio", round(got.longest_root_length / truth.longest_root_length, 3),
@@ -100,7 +140,8 @@ def run(build, mode: str, tag: str, params: dict, only: str | None = None, **con
         for plant in (only or "").split(","):
             d = Path(DATASET) / plant
             truth, _, res = S.load_truth(d)
-            t = P.skeletonize(load(d / "scan.ply"), P.SkeletonConfig(graph=cfg(resolution=res))).traits
+            t = P.skeletonize(load(d / "scan.ply"), P.SkeletonConfig(graph=cfg(resolution=res),
+                                                                  **skeleton_config())).traits
             print(plant, "longest", round(t.longest_root_length, 1), "true", round(truth["longest_root_length"], 1),
                   "count", t.root_count, "true", truth["root_count"])
         return

@@ -8,7 +8,7 @@ Usage: python benchmarks/experiments/graph_join.py NODE_SPACING TAU_D JOIN_GAP T
 import sys
 
 import numpy as np
-from _harness import builder, run
+from _harness import builder, legacy, run
 from scipy.spatial import cKDTree
 
 import rootscope.graph as G
@@ -43,4 +43,4 @@ def reconnect_with_junctions(nodes, mst, tangents, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(builder(reconnect=reconnect_with_junctions), mode, "join", {"ns": ns, "td": td, "jg": jg, "tt": tt}, only, node_spacing=ns, tau_d=td)
+    run(builder(reconnect=reconnect_with_junctions), mode, "join", {"ns": ns, "td": td, "jg": jg, "tt": tt}, only, node_spacing=ns, tau_d=td, **legacy())

@@ -8,7 +8,7 @@ Usage: python benchmarks/experiments/graph_local_edge.py NODE_SPACING TAU_SHORT 
 import sys
 
 import numpy as np
-from _harness import builder, run
+from _harness import builder, legacy, run
 
 import rootscope.graph as G
 
@@ -30,4 +30,4 @@ def local_limit_mst(nodes, labels, pairs, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(builder(local_limit_mst), mode, "local", {"ns": ns, "ts": ts, "tl": tl, "c": c, "rule": rule}, None, node_spacing=ns)
+    run(builder(local_limit_mst), mode, "local", {"ns": ns, "ts": ts, "tl": tl, "c": c, "rule": rule}, None, node_spacing=ns, **legacy())

@@ -14,7 +14,7 @@ Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one
 import sys
 
 import numpy as np
-from _harness import builder, run
+from _harness import builder, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
 
 import rootscope.graph as G
@@ -125,4 +125,4 @@ def repaired_mst(nodes, labels, pairs, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(builder(repaired_mst), mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only)
+    run(builder(repaired_mst), mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only, **legacy())

@@ -9,7 +9,7 @@ Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [v
 """
 import sys
 
-from _harness import builder, run
+from _harness import builder, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
 
 import rootscope.graph as G
@@ -25,4 +25,4 @@ def weighted_mst(nodes, labels, pairs, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(builder(weighted_mst), mode, "weight", {"ns": ns, "td": td, "pw": pw}, only, node_spacing=ns, tau_d=td)
+    run(builder(weighted_mst), mode, "weight", {"ns": ns, "td": td, "pw": pw}, only, node_spacing=ns, tau_d=td, **legacy())
