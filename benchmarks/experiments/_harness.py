@@ -37,6 +37,17 @@ def candidate_edges_with_support(nodes, labels, pi, pj, max_len):
     return e[ok], ln[ok], cnt[ok]
 
 
+def graph_start(contracted, pairs, h, cfg):
+    """The pipeline's graph up to the gap reconnection: return (spacing, nodes, labels,
+    candidate edges, MST, MST + reconnection edges)."""
+    spacing = cfg.node_spacing * h
+    nodes, labels = G.cluster_nodes(contracted, spacing)
+    e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
+    mst = G.minimum_spanning_forest(len(nodes), e, ln)
+    tree = G.reconnect_gaps(nodes, mst, G.node_tangents(nodes, mst), cfg.tau_c * spacing, cfg.tau_t)
+    return spacing, nodes, labels, e, mst, tree
+
+
 def paper_mst(nodes, labels, pairs, cfg, spacing):
     """The pipeline's MST: candidate edges up to tau_d node spacings, weighted by length."""
     e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)

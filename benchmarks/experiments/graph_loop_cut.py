@@ -18,7 +18,7 @@ Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN
 import sys
 
 import numpy as np
-from _harness import run
+from _harness import graph_start, run
 
 import rootscope.graph as G
 
@@ -36,11 +36,7 @@ only = rest[1] if len(rest) > 1 else None
 def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
           tangents=None, debug=None):
     cfg = cfg or G.GraphConfig()
-    spacing = cfg.node_spacing * h
-    nodes, labels = G.cluster_nodes(contracted, spacing)
-    e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    mst = G.minimum_spanning_forest(len(nodes), e, ln)
-    tree = G.reconnect_gaps(nodes, mst, G.node_tangents(nodes, mst), cfg.tau_c * spacing, cfg.tau_t)
+    spacing, nodes, labels, e, mst, tree = graph_start(contracted, pairs, h, cfg)
     radii = G.estimate_radii(nodes, G.node_tangents(nodes, tree), labels, original)
     base = G.choose_base(nodes, tree, labels, original, up, base_point, radii)
     tree = G.cut_loops_at_fronts(nodes, tree, np.vstack([e, tree[len(mst):]]), base, up, spacing,

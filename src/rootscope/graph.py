@@ -311,21 +311,6 @@ def grow_from_base(nodes, edges, base, down, turn, memory=LOOP_MEMORY):
     return cost, direction, np.array(grown, dtype=np.int64).reshape(-1, 2)
 
 
-def _parents(k, edges, base):
-    """Return each node's parent in the tree ``edges`` rooted at base (-1 base, -2 not reached)."""
-    adj = _adjacency(k, edges)
-    parent = np.full(k, -2, dtype=np.int64)
-    parent[base] = -1
-    stack = [base]
-    while stack:
-        u = stack.pop()
-        for v in adj[u]:
-            if parent[v] == -2:
-                parent[v] = u
-                stack.append(v)
-    return parent
-
-
 def _up(parent, u, limit):
     """Return u and its ancestors, at most ``limit`` steps up."""
     out = [u]
@@ -360,7 +345,7 @@ def cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii=None, 
     k = len(nodes)
     cost, direction, grown = grow_from_base(nodes, candidates, base, -np.asarray(up, float), turn * spacing,
                                             memory)
-    parent = _parents(k, tree, base)
+    parent = _Tree(k, tree, base).parent.copy()
     in_tree = {(min(u, v), max(u, v)) for u, v in tree.tolist()}
     for u, v in grown[np.argsort(cost[grown[:, 1]], kind="stable")].tolist():
         if (min(u, v), max(u, v)) in in_tree or parent[u] == -2 or parent[v] == -2:
