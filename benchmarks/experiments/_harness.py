@@ -2,7 +2,10 @@
 known-answer shapes (``known``), on named plants (``one P1,P2``) or on a split of the
 benchmark data set (``val``, ``test``), with a replacement ``GraphConfig``.
 
-The data set is ``ROOTSCOPE_BENCHMARK`` (default ``data/benchmark``). A split's scores are
+The data set is ``ROOTSCOPE_BENCHMARK`` (default ``data/benchmark``);
+``ROOTSCOPE_PATCH="module.NAME=value;..."`` sets module constants first (e.g. the
+decomposition's ``rootscope.roots.STRAIGHTNESS_SLACK_DEG``) and ``ROOTSCOPE_TARGET_POINTS``
+the contraction's budget. A split's scores are
 printed as one JSON line and its report is written to ``<tag>_<split>_<params>.json`` in the
 working folder.
 """
@@ -76,7 +79,7 @@ def builder(make_mst=paper_mst, reconnect=paper_reconnect):
         base = G.choose_base(nodes, tree, labels, original, up, base_point, radii)
         if cfg.loop_cut:
             e, _ = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-            tree = G.cut_loops_at_fronts(nodes, tree, np.vstack([e, tree]), base, up, spacing, radii)
+            tree = G.cut_loops_at_fronts(nodes, tree, np.vstack([e, tree[len(mst):]]), base, up, spacing, radii)
         res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
         graph = G.root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
         return G.continue_crossings(graph) if cfg.crossings else graph
