@@ -75,14 +75,10 @@ def builder(make_mst=paper_mst, reconnect=paper_reconnect):
         nodes, labels = G.cluster_nodes(contracted, spacing)
         mst = make_mst(nodes, labels, pairs, cfg, spacing)
         tree = reconnect(nodes, mst, G.node_tangents(nodes, mst), cfg, spacing)
-        radii = G.estimate_radii(nodes, G.node_tangents(nodes, tree), labels, original)
-        base = G.choose_base(nodes, tree, labels, original, up, base_point, radii)
-        if cfg.loop_cut:
-            e, _ = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-            tree = G.cut_loops_at_fronts(nodes, tree, np.vstack([e, tree[len(mst):]]), base, up, spacing, radii)
+        e, _ = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
         res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-        graph = G.root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
-        return G.continue_crossings(graph) if cfg.crossings else graph
+        return G.finish_skeleton_graph(nodes, labels, original, tree, np.vstack([e, tree[len(mst):]]), up, cfg,
+                                       spacing, res, base_point)
 
     return build
 

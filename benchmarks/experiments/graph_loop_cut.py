@@ -17,8 +17,7 @@ Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN
 """
 import sys
 
-import numpy as np
-from _harness import graph_start, run
+from _harness import builder, run
 
 import rootscope.graph as G
 
@@ -32,19 +31,10 @@ rest = rest[2:] if crossings and len(rest) >= 2 and rest[0][0].isdigit() else re
 mode = rest[0] if rest else "val"
 only = rest[1] if len(rest) > 1 else None
 
-
-def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
-          tangents=None, debug=None):
-    cfg = cfg or G.GraphConfig()
-    spacing, nodes, labels, e, mst, tree = graph_start(contracted, pairs, h, cfg)
-    radii = G.estimate_radii(nodes, G.node_tangents(nodes, tree), labels, original)
-    base = G.choose_base(nodes, tree, labels, original, up, base_point, radii)
-    tree = G.cut_loops_at_fronts(nodes, tree, np.vstack([e, tree[len(mst):]]), base, up, spacing,
-                                 radii if min_radii > 0 else None, min_steps=max_steps, min_cos=min_cos,
-                                 turn=turn, memory=memory, min_radii=min_radii)
-    res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-    graph = G.root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
-    return G.continue_crossings(graph, reach, cross_cos) if crossings else graph
+# the pipeline's own steps (graph.finish_skeleton_graph) read these at call time
+G.LOOP_TURN, G.LOOP_MEMORY, G.LOOP_MIN_STEPS, G.LOOP_MIN_COS, G.LOOP_MIN_RADII = \
+    turn, memory, max_steps, min_cos, min_radii
+G.CROSS_REACH, G.CROSS_MIN_COS = reach, cross_cos
 
 
 if __name__ == "__main__":
@@ -52,4 +42,4 @@ if __name__ == "__main__":
               "crossings": int(crossings)}
     if crossings:
         params.update(reach=reach, cross_cos=cross_cos)
-    run(build, mode, "loopcut", params, only)
+    run(builder(), mode, "loopcut", params, only, loop_cut=True, crossings=crossings)

@@ -374,7 +374,7 @@ def cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii=None, 
         # the side cut off below (x, y) now hangs from the new edge: reverse the parent
         # pointers from its end of the new edge up to the cut
         low = x if parent[x] == y else y
-        a, b = (u, v) if low in _up(parent, u, k) else (v, u)
+        a, b = (u, v) if low in at else (v, u)  # the cut lies on u's side of the loop
         prev, w = b, a
         while True:
             nxt = parent[w]
@@ -822,10 +822,19 @@ def build_skeleton_graph(contracted, original, pairs, h, up, cfg: GraphConfig | 
     tree = reconnect_gaps(nodes, mst, tang, cfg.tau_c * spacing, cfg.tau_t)
     if debug is not None:
         debug["mst"] = SkeletonGraph(nodes=nodes, edges=tree, radii=np.zeros(len(nodes)))
+    res = cfg.resolution if cfg.resolution is not None else (resolution if resolution is not None else 0.0)
+    return finish_skeleton_graph(nodes, labels, original, tree, np.vstack([e, tree[len(mst):]]), up, cfg,
+                                 spacing, res, base_point)
+
+
+def finish_skeleton_graph(nodes, labels, original, tree, candidates, up, cfg: GraphConfig, spacing: float,
+                          resolution: float, base_point=None) -> SkeletonGraph:
+    """Return the skeleton from the spanning tree ``tree`` of the ``candidates`` edges:
+    the base, the loop cut (``cfg.loop_cut``), ``root_tree_graph`` and the crossings
+    (``cfg.crossings``), stages 4-6 of the module docstring."""
     radii = estimate_radii(nodes, node_tangents(nodes, tree), labels, original)
     base = choose_base(nodes, tree, labels, original, up, base_point, radii)
     if cfg.loop_cut:
-        tree = cut_loops_at_fronts(nodes, tree, np.vstack([e, tree[len(mst):]]), base, up, spacing, radii)
-    res = cfg.resolution if cfg.resolution is not None else (resolution if resolution is not None else 0.0)
-    graph = root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
+        tree = cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii)
+    graph = root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, resolution, base=base)
     return continue_crossings(graph) if cfg.crossings else graph
