@@ -187,9 +187,10 @@ class LocalBackend(Backend):
                     shown = now
                 inp = torch.tensor([[nxt]], device=self.device)
 
-    def loglik(self, context: str, continuation: str) -> float:
-        """Return log p(continuation, then end of answer | context), context already formatted."""
-        nll, _ = continuation_nll(self.model, self.tokenizer, context, continuation)
+    def loglik(self, context: str, continuation: str, end: bool = True) -> float:
+        """Return log p(continuation, then (``end``) end of answer | context), context
+        already formatted."""
+        nll, _ = continuation_nll(self.model, self.tokenizer, context, continuation, end=end)
         return -nll
 
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
@@ -205,11 +206,8 @@ class LocalBackend(Backend):
         text = self.format(prompt)
         own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[stop], _formatted=True))
         prefix = own + head
-        scores = []
-        for c in continuations:
-            nll, _ = continuation_nll(self.model, self.tokenizer, text + prefix, c, end=False)
-            scores.append(-nll if math.isfinite(nll) else -math.inf)
-        return Choice(prefix, scores)
+        scores = [self.loglik(text + prefix, c, end=False) for c in continuations]
+        return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
 
 def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,
