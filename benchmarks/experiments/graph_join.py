@@ -7,9 +7,7 @@ Usage: python benchmarks/experiments/graph_join.py NODE_SPACING TAU_D JOIN_GAP T
 """
 import sys
 
-import numpy as np
 from _harness import builder, legacy, run
-from scipy.spatial import cKDTree
 
 import rootscope.graph as G
 
@@ -23,22 +21,16 @@ def reconnect_with_junctions(nodes, mst, tangents, cfg, spacing):
     comp, ncomp, tips, real = G.gap_pieces(nodes, mst)
     if ncomp <= 1:
         return mst
-    tree = cKDTree(nodes)
     cand = []
-    for u in tips:
-        for v in tree.query_ball_point(nodes[u], max(tau_c, join_gap)):
-            if comp[v] == comp[u] or not real[v]:
-                continue
-            g = nodes[v] - nodes[u]
-            d = np.linalg.norm(g)
-            if d == 0:
-                cand.append((0.0, u, v))
-                continue
-            ok_t = abs(tangents[u] @ tangents[v]) > tau_t or not tangents[v].any()
-            ok_gap = abs(tangents[u] @ g) / d > tau_t or not tangents[u].any()
-            ok_j = d <= join_gap and (abs(tangents[u] @ g) / d > tt or not tangents[u].any())
-            if (d <= tau_c and ok_t and ok_gap) or ok_j:
-                cand.append((d, u, v))
+    for u, v, g, d in G.tip_neighbours(nodes, comp, tips, real, max(tau_c, join_gap)):
+        if d == 0:
+            cand.append((0.0, u, v))
+            continue
+        ok_t = abs(tangents[u] @ tangents[v]) > tau_t or not tangents[v].any()
+        ok_gap = abs(tangents[u] @ g) / d > tau_t or not tangents[u].any()
+        ok_j = d <= join_gap and (abs(tangents[u] @ g) / d > tt or not tangents[u].any())
+        if (d <= tau_c and ok_t and ok_gap) or ok_j:
+            cand.append((d, u, v))
     return G.join_pieces(mst, comp, ncomp, cand)
 
 

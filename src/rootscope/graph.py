@@ -212,22 +212,27 @@ def reconnect_gaps(nodes, edges, tangents, tau_c, tau_t):
     comp, ncomp, tips, real = gap_pieces(nodes, edges)
     if ncomp <= 1:
         return edges
-    tree = cKDTree(nodes)
     cand = []
-    for u in tips:
-        for v in tree.query_ball_point(nodes[u], tau_c):
-            if comp[v] == comp[u] or not real[v]:
-                continue
-            g = nodes[v] - nodes[u]
-            d = np.linalg.norm(g)
-            if d == 0:
-                cand.append((0.0, u, v))
-                continue
-            ok_t = abs(tangents[u] @ tangents[v]) > tau_t or not tangents[v].any()
-            ok_gap = abs(tangents[u] @ g) / d > tau_t or not tangents[u].any()
-            if ok_t and ok_gap:
-                cand.append((d, u, v))
+    for u, v, g, d in tip_neighbours(nodes, comp, tips, real, tau_c):
+        if d == 0:
+            cand.append((0.0, u, v))
+            continue
+        ok_t = abs(tangents[u] @ tangents[v]) > tau_t or not tangents[v].any()
+        ok_gap = abs(tangents[u] @ g) / d > tau_t or not tangents[u].any()
+        if ok_t and ok_gap:
+            cand.append((d, u, v))
     return join_pieces(edges, comp, ncomp, cand)
+
+
+def tip_neighbours(nodes, comp, tips, real, radius):
+    """Yield (u, v, gap vector, its length) for each tip u and each node v of another real
+    piece within ``radius`` of it (the pairs a gap reconnection may join)."""
+    tree = cKDTree(nodes)
+    for u in tips:
+        for v in tree.query_ball_point(nodes[u], radius):
+            if comp[v] != comp[u] and real[v]:
+                g = nodes[v] - nodes[u]
+                yield u, v, g, np.linalg.norm(g)
 
 
 def gap_pieces(nodes, edges):
