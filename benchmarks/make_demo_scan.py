@@ -13,7 +13,7 @@ import numpy as np
 from plyfile import PlyData, PlyElement
 
 from rootscope import synthetic
-from rootscope.traits import compute_traits
+from rootscope.skeleton.traits import compute_traits
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "rootscope" / "data"
 

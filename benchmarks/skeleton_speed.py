@@ -39,7 +39,7 @@ print(json.dumps({"seconds": t, "import": t_import, "stages": sk.seconds, "peak_
 def make_scan(n_points: int, path: str) -> dict:
     from rootscope import synthetic
     from rootscope.io import write_point_cloud_ply
-    from rootscope.traits import compute_traits
+    from rootscope.skeleton.traits import compute_traits
 
     tree = synthetic.random_root_system(n_laterals=40, n_sub=3, depth=400.0, rng=5)
     pts = synthetic.sample_tube_surface(tree, n_points=n_points, noise=0.03, rng=1)

@@ -1,16 +1,18 @@
-"""Shared harness of the graph experiments: run a replacement graph builder on the
-known-answer shapes (``known``), on named plants (``one P1,P2``) or on a split of the
-benchmark data set (``val``, ``test``), with a replacement ``GraphConfig``.
+"""Shared harness of the graph experiments: run the skeleton with a config and replaced
+stages on the known-answer shapes (``known``), on named plants (``one P1,P2``) or on a
+split of the benchmark data set (``val``, ``test``).
 
-The data set is ``ROOTSCOPE_BENCHMARK`` (default ``data/benchmark``);
-``ROOTSCOPE_PATCH="module.NAME=value;..."`` sets module constants first (e.g. the
-decomposition's ``rootscope.roots.STRAIGHTNESS_SLACK_DEG``) and ``ROOTSCOPE_TARGET_POINTS``
-the contraction's budget. A split's scores are
-printed as one JSON line and its report is written to ``<tag>_<split>_<params>.json`` in the
-working folder.
+An experiment is a ``SkeletonConfig`` plus ``Stages`` (``rootscope.skeleton.stages``):
+nothing is patched. ``--set NAME=VALUE`` (repeatable, anywhere on the command line) sets
+any skeleton setting by name on top of the script's own (``--set straightness_slack_deg=20``,
+``--set target_points=30000``; see ``rootscope.skeleton.config.with_settings``).
+
+The data set is ``ROOTSCOPE_BENCHMARK`` (default ``data/benchmark``). A split's scores are
+printed as one JSON line and its report, which records the settings, is written to
+``<tag>_<split>_<params>.json`` in the working folder.
 """
 
-import dataclasses
+import ast
 import json
 import os
 import sys
@@ -19,15 +21,38 @@ from pathlib import Path
 
 import numpy as np
 
-import rootscope.evaluation.skeleton as S
-import rootscope.graph as G
-import rootscope.pipeline as P
+from rootscope import load
+from rootscope.dataset import load_truth
+from rootscope.evaluation.skeleton import evaluate_skeleton, own_config
+from rootscope.skeleton import GraphConfig, RootsConfig, SkeletonConfig, Stages, compute_traits, skeletonize
+from rootscope.skeleton.config import with_settings
 
 DATASET = os.environ.get("ROOTSCOPE_BENCHMARK", "data/benchmark")
 
 
+def settings_from_argv(argv=None) -> tuple:
+    """Return (the arguments without ``--set NAME=VALUE`` pairs, {NAME: VALUE})."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    rest, sets = [], {}
+    while argv:
+        a = argv.pop(0)
+        if a == "--set" or a.startswith("--set="):
+            item = a[len("--set="):] if a.startswith("--set=") else argv.pop(0)
+            name, value = item.split("=", 1)
+            try:
+                sets[name] = ast.literal_eval(value)
+            except (ValueError, SyntaxError):
+                sets[name] = value
+        else:
+            rest.append(a)
+    return rest, sets
+
+
+ARGS, SETTINGS = settings_from_argv()
+
+
 def candidate_edges_with_support(nodes, labels, pi, pj, max_len):
-    """``graph.candidate_edges`` plus each edge's support: the number of input-neighbour
+    """``edges.candidate_edges`` plus each edge's support: the number of input-neighbour
     pairs that join its two nodes."""
     a, b = labels[pi], labels[pj]
     m = a != b
@@ -40,123 +65,44 @@ def candidate_edges_with_support(nodes, labels, pi, pj, max_len):
     return e[ok], ln[ok], cnt[ok]
 
 
-def graph_start(contracted, pairs, h, cfg):
-    """The pipeline's graph up to the gap reconnection: return (spacing, nodes, labels,
-    candidate edges, MST, MST + reconnection edges)."""
-    spacing = cfg.node_spacing * h
-    nodes, labels = G.cluster_nodes(contracted, spacing)
-    e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    mst = G.minimum_spanning_forest(len(nodes), e, ln)
-    tree = G.reconnect_gaps(nodes, mst, G.node_tangents(nodes, mst), cfg.tau_c * spacing, cfg.tau_t)
-    return spacing, nodes, labels, e, mst, tree
+def legacy(**graph) -> SkeletonConfig:
+    """Settings of the experiments measured before the loop cut (2026-12-14): no loop cut,
+    no crossings step, the decomposition's straightness slack at 20 degrees; ``graph``
+    sets GraphConfig fields on top (``node_spacing=1.5``)."""
+    g = GraphConfig(**graph)
+    g.loops.enabled = False
+    g.crossings.enabled = False
+    return SkeletonConfig(graph=g, roots=RootsConfig(straightness_slack_deg=20.0))
 
 
-def paper_mst(nodes, labels, pairs, cfg, spacing):
-    """The pipeline's MST: candidate edges up to tau_d node spacings, weighted by length."""
-    e, ln = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    return G.minimum_spanning_forest(len(nodes), e, ln)
-
-
-def paper_reconnect(nodes, mst, tangents, cfg, spacing):
-    """The pipeline's gap reconnection (``graph.reconnect_gaps``)."""
-    return G.reconnect_gaps(nodes, mst, tangents, cfg.tau_c * spacing, cfg.tau_t)
-
-
-def builder(make_mst=paper_mst, reconnect=paper_reconnect):
-    """Return a replacement of ``graph.build_skeleton_graph`` that differs from it only in
-    ``make_mst(nodes, labels, pairs, cfg, spacing)`` (the tree before the gap
-    reconnection) and ``reconnect(nodes, mst, tangents, cfg, spacing)``. The loop cut and
-    the crossings follow ``cfg.loop_cut`` and ``cfg.crossings`` as in the pipeline (the
-    experiments before them ran with both off: ``loop_cut=False, crossings=False``)."""
-    def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
-              tangents=None, debug=None):
-        cfg = cfg or G.GraphConfig()
-        spacing = cfg.node_spacing * h
-        nodes, labels = G.cluster_nodes(contracted, spacing)
-        mst = make_mst(nodes, labels, pairs, cfg, spacing)
-        tree = reconnect(nodes, mst, G.node_tangents(nodes, mst), cfg, spacing)
-        e, _ = G.candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-        res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-        return G.finish_skeleton_graph(nodes, labels, original, tree, np.vstack([e, tree[len(mst):]]), up, cfg,
-                                       spacing, res, base_point)
-
-    return build
-
-
-def _patch_constants() -> dict:
-    """Set module constants from ``ROOTSCOPE_PATCH`` ("module.NAME=value;..."), e.g.
-    ``rootscope.roots.STRAIGHTNESS_SLACK_DEG=30``, and return them for the report's tag."""
-    import importlib
-
-    out = {}
-    for item in filter(None, os.environ.get("ROOTSCOPE_PATCH", "").split(";")):
-        name, value = item.split("=")
-        mod, attr = name.rsplit(".", 1)
-        setattr(importlib.import_module(mod), attr, float(value))
-        out[attr] = float(value)
-    return out
-
-
-def skeleton_config() -> dict:
-    """``SkeletonConfig`` fields from ``ROOTSCOPE_TARGET_POINTS`` (the contraction's budget)."""
-    tp = os.environ.get("ROOTSCOPE_TARGET_POINTS")
-    return {"target_points": int(tp)} if tp else {}
-
-
-def legacy() -> dict:
-    """Graph settings of the experiments measured before the loop cut (2026-12-14): no loop
-    cut, no crossings step, and the decomposition's straightness slack at 20 degrees.
-    Pass as ``run(..., **legacy())`` to reproduce their recorded numbers."""
-    import rootscope.roots as R
-
-    R.STRAIGHTNESS_SLACK_DEG = 20.0
-    return {"loop_cut": False, "crossings": False}
-
-
-def run(build, mode: str, tag: str, params: dict, only: str | None = None, **config) -> None:
-    """Replace the pipeline's graph builder by ``build`` and the graph settings by ``config``."""
-    params = {**params, **_patch_constants(), **skeleton_config()}
-    def cfg(**kw):
-        return dataclasses.replace(G.GraphConfig(), **config, **kw)
-
-    def run_own_method(method, scan, resolution):
-        from rootscope import load
-
-        t0 = time.perf_counter()
-        sk = P.skeletonize(load(scan), P.SkeletonConfig(method=method, graph=cfg(resolution=resolution),
-                                                        **skeleton_config()))
-        return sk.tree, time.perf_counter() - t0
-
-    P.build_skeleton_graph = build
-    S.run_own_method = run_own_method
+def run(mode: str, tag: str, params: dict, only: str | None = None, config: SkeletonConfig | None = None,
+        stages: Stages | None = None) -> None:
+    """Run the skeleton with ``config`` (plus the ``--set`` settings) and ``stages`` in ``mode``."""
+    cfg = with_settings(config, **SETTINGS)
+    params = {**params, **SETTINGS}
     if mode == "known":
-        sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "core"))
-        import test_skeleton_known_answers as K
-
-        from rootscope.traits import compute_traits
+        sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "skeleton"))
+        import test_known_answers as K
 
         for name, f in sorted(K.SHAPES.items()):
             tree = f()
             truth = compute_traits(tree)
-            got = P.skeletonize(K.scan(tree), P.SkeletonConfig(graph=cfg(), **skeleton_config())).traits
+            got = skeletonize(K.scan(tree), cfg, stages=stages).traits
             print(name, "roots", got.root_count, "of", truth.root_count,
                   "total length ratio", round(got.total_length / truth.total_length, 3),
                   "longest ratio", round(got.longest_root_length / truth.longest_root_length, 3),
                   "angle error", round(got.mean_branching_angle_deg - truth.mean_branching_angle_deg, 1))
         return
     if mode == "one":
-        from rootscope import load
-
         for plant in (only or "").split(","):
             d = Path(DATASET) / plant
-            truth, _, res = S.load_truth(d)
-            t = P.skeletonize(load(d / "scan.ply"), P.SkeletonConfig(graph=cfg(resolution=res),
-                                                                  **skeleton_config())).traits
+            truth, _, res = load_truth(d)
+            t = skeletonize(load(d / "scan.ply"), own_config("wlbc", res, cfg), stages=stages).traits
             print(plant, "longest", round(t.longest_root_length, 1), "true", round(truth["longest_root_length"], 1),
                   "count", t.root_count, "true", truth["root_count"])
         return
     t0 = time.perf_counter()
-    rep = S.evaluate_skeleton(DATASET, split=mode, methods=("wlbc",), workers=1)
+    rep = evaluate_skeleton(DATASET, split=mode, methods=("wlbc",), workers=1, config=cfg, stages=stages)
     m = rep["methods"]["wlbc"]
     print(json.dumps({**params, "split": mode, "rca": m["rca"], "lra": m["lra"], "tla": m["tla"]["all"],
                       "sec": m["seconds"]["all"], "wall": round(time.perf_counter() - t0)}))

@@ -1,7 +1,8 @@
 """Diagnosis (issue 4): where one plant's root count goes wrong.
 
 Usage: python benchmarks/experiments/diag_count.py PLANT [TARGET_POINTS]
-(PLANT a folder of ``ROOTSCOPE_BENCHMARK``, default ``data/benchmark``). Prints:
+(PLANT a folder of ``ROOTSCOPE_BENCHMARK``, default ``data/benchmark``). It reads what the
+spur rule removed from the skeleton's debug record (``Skeleton.debug["pruned"]``). Prints:
 
 1. **Stages**: how much of the true laterals' centre lines the contracted points, the
    unpruned tree and the final skeleton cover (within 2 x the root's radius or 2 x the
@@ -12,7 +13,6 @@ Usage: python benchmarks/experiments/diag_count.py PLANT [TARGET_POINTS]
    more than one predicted root (a tree that hops between touching roots).
 """
 
-import dataclasses
 import os
 import sys
 from collections import Counter
@@ -22,10 +22,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-import rootscope.graph as G
 from rootscope import load
-from rootscope.evaluation.skeleton import load_truth
-from rootscope.pipeline import SkeletonConfig, skeletonize
+from rootscope.dataset import load_truth
+from rootscope.evaluation.skeleton import own_config
+from rootscope.skeleton import skeletonize
+from rootscope.skeleton.config import with_settings
 
 
 def dense(points, step=0.01):
@@ -44,27 +45,10 @@ def length(points):
 def main(plant: str, target_points: int = 20000) -> None:
     d = Path(os.environ.get("ROOTSCOPE_BENCHMARK", "data/benchmark")) / plant
     truth, ttree, res = load_truth(d)
-    measured = {}  # tip node position -> (branch length, parent radius) as the spur rule saw it
-    branch_length, upstream_radius = G._branch_length, G._upstream_radius
-
-    def record_length(T, nodes, members, original, path, j, radii=None):
-        out = branch_length(T, nodes, members, original, path, j, radii)
-        measured[tuple(nodes[path[0]])] = (out, upstream_radius(T, T.radii_for_diag, j))
-        return out
-
-    prune = G._prune_spurs
-
-    def record_prune(T, nodes, radii, members, original, floor, margin=0.0):
-        T.radii_for_diag = radii
-        alive = T.alive.copy()
-        prune(T, nodes, radii, members, original, floor, margin)
-        record_prune.dead = nodes[alive & ~T.alive]
-
-    G._branch_length, G._prune_spurs = record_length, record_prune
     cloud = load(d / "scan.ply")
-    sk = skeletonize(cloud, SkeletonConfig(target_points=target_points,
-                                           graph=dataclasses.replace(G.GraphConfig(), resolution=res)), debug=True)
-    G._branch_length, G._prune_spurs = branch_length, prune
+    sk = skeletonize(cloud, with_settings(own_config("wlbc", res), target_points=target_points), debug=True)
+    # tip node position -> (branch length, parent radius) as the spur rule saw it
+    measured = {tuple(p["tip"]): (p["length"], p["parent_radius"]) for p in sk.debug["pruned"]}
     tree = sk.tree
     print(f"{plant}: {len(tree.roots)} roots, true {truth['root_count']}; scan {len(cloud.points)} points, "
           f"contracted {len(sk.points)}, voxel {sk.voxel_size:.4f}, resolution {res}")
@@ -84,7 +68,7 @@ def main(plant: str, target_points: int = 20000) -> None:
               f"{sum(c < 0.5 for c in cov)} of {len(cov)} under half covered")
 
     # 2. pruned true roots
-    dead = getattr(record_prune, "dead", np.zeros((0, 3)))
+    dead = np.vstack([p["nodes"] for p in sk.debug["pruned"]] + [np.zeros((0, 3))])
     rows = []
     if len(dead):
         kd = cKDTree(dead)

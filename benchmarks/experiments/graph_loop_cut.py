@@ -1,6 +1,7 @@
-"""Experiment (issue 4): the loop cut's settings (``graph.cut_loops_at_fronts``, adopted
+"""Experiment (issue 4): the loop cut's settings (``skeleton.loops.cut_loops_at_fronts``, adopted
 with TURN 100, MEMORY 0.7, MAX_STEPS 8, MIN_COS 0.5, MIN_RADII 3) and the crossings step
-(``graph.continue_crossings``, adopted with REACH 1, CROSS_COS 0.85).
+(``skeleton.crossings.continue_crossings``, adopted with REACH 1, CROSS_COS 0.85): the
+``LoopCut`` and ``Crossings`` settings of ``GraphConfig``.
 
 Kruskal cuts every loop at its longest edge; where two roots touch that edge is as likely
 on a root's own axis as at the contact. The loop cut grows a tree from the base that pays
@@ -13,28 +14,22 @@ shortest-path growth. CROSSINGS 0 leaves out the crossings step; REACH and CROSS
 its reach and least cos.
 
 Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN_COS MIN_RADII CROSSINGS [REACH CROSS_COS] [val|test|known|one P1,P2]
-(see _harness.py). Measured results: docs/benchmarks.md.
+[--set NAME=VALUE ...] (see _harness.py; the slack of 20 degrees of the earlier rows is
+``--set straightness_slack_deg=20``). Measured results: docs/benchmarks.md.
 """
-import sys
+from _harness import ARGS, run
 
-from _harness import builder, run
+from rootscope.skeleton import Crossings, GraphConfig, LoopCut, SkeletonConfig
 
-import rootscope.graph as G
-
-turn, memory, max_steps, min_cos, min_radii = (float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]),
-                                                float(sys.argv[4]), float(sys.argv[5]))
-crossings = sys.argv[6] == "1"
-rest = sys.argv[7:]
+turn, memory, max_steps, min_cos, min_radii = (float(ARGS[0]), float(ARGS[1]), int(ARGS[2]), float(ARGS[3]),
+                                                float(ARGS[4]))
+crossings = ARGS[5] == "1"
+rest = ARGS[6:]
 reach, cross_cos = (float(rest[0]), float(rest[1])) if crossings and len(rest) >= 2 and rest[0][0].isdigit() \
-    else (G.CROSS_REACH, G.CROSS_MIN_COS)
+    else (Crossings.reach, Crossings.min_cos)
 rest = rest[2:] if crossings and len(rest) >= 2 and rest[0][0].isdigit() else rest
 mode = rest[0] if rest else "val"
 only = rest[1] if len(rest) > 1 else None
-
-# the pipeline's own steps (graph.finish_skeleton_graph) read these at call time
-G.LOOP_TURN, G.LOOP_MEMORY, G.LOOP_MIN_STEPS, G.LOOP_MIN_COS, G.LOOP_MIN_RADII = \
-    turn, memory, max_steps, min_cos, min_radii
-G.CROSS_REACH, G.CROSS_MIN_COS = reach, cross_cos
 
 
 if __name__ == "__main__":
@@ -42,4 +37,6 @@ if __name__ == "__main__":
               "crossings": int(crossings)}
     if crossings:
         params.update(reach=reach, cross_cos=cross_cos)
-    run(builder(), mode, "loopcut", params, only, loop_cut=True, crossings=crossings)
+    graph = GraphConfig(loops=LoopCut(True, turn, memory, max_steps, min_cos, min_radii),
+                        crossings=Crossings(enabled=crossings, reach=reach, min_cos=cross_cos))
+    run(mode, "loopcut", params, only, SkeletonConfig(graph=graph))

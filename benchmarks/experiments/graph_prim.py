@@ -12,8 +12,9 @@ followed through a contact before the growth turns into the other root, so the o
 ends at the contact instead of being cut at a random place of the loop.
 
 Usage: python benchmarks/experiments/graph_prim.py BETA MEMORY TURN GAMMA [val|test|known|one P1,P2]
-(see _harness.py). MEMORY (0-1) is how much of the arriving direction each edge keeps.
-TURN > 0 grows by path cost (``graph.grow_from_base``, BETA 0) instead of edge cost (Prim),
+[--set NAME=VALUE ...] (see _harness.py). MEMORY (0-1) is how much of the arriving direction each
+edge keeps. The grown tree replaces the ``loops`` stage (the tree after the gap reconnection).
+TURN > 0 grows by path cost (``skeleton.loops.grow_from_base``, BETA 0) instead of edge cost (Prim),
 and adds TURN node spacings x (1 - cos turn) / 2 per edge. GAMMA > 0 then builds Kruskal's tree
 again with each edge's length x (1 + GAMMA x (1 - its rise in growth cost / its length)):
 edges across the growth (where two fronts meet, or across a thick root) come last.
@@ -25,16 +26,18 @@ import heapq
 import sys
 
 import numpy as np
-from _harness import graph_start, legacy, run
+from _harness import ARGS, legacy, run
 
-import rootscope.graph as G
+from rootscope.skeleton import Stages
+from rootscope.skeleton.edges import minimum_spanning_forest
+from rootscope.skeleton.loops import grow_from_base
+from rootscope.skeleton.tree import adjacency
 
-if __name__ == "__main__":
-    beta, memory, turn, gamma = (float(a) for a in sys.argv[1:5])
-    if turn > 0 and beta != 0 or gamma > 0 and turn == 0:
-        sys.exit("BETA must be 0 when TURN > 0, and GAMMA needs TURN > 0")
-    mode = sys.argv[5] if len(sys.argv) > 5 else "val"
-    only = sys.argv[6] if len(sys.argv) > 6 else None
+beta, memory, turn, gamma = (float(a) for a in ARGS[:4])
+if turn > 0 and beta != 0 or gamma > 0 and turn == 0:
+    sys.exit("BETA must be 0 when TURN > 0, and GAMMA needs TURN > 0")
+mode = ARGS[4] if len(ARGS) > 4 else "val"
+only = ARGS[5] if len(ARGS) > 5 else None
 
 
 def prim_tree(nodes, edges, base, down, beta, memory):
@@ -42,7 +45,7 @@ def prim_tree(nodes, edges, base, down, beta, memory):
     ``length * (1 + beta * (1 - cos turn) / 2)``, the turn from the direction the growth
     arrived at the tree node in (each edge keeps ``memory`` of it)."""
     k = len(nodes)
-    adj = G._adjacency(k, edges)
+    adj = adjacency(k, edges)
     direction = np.zeros((k, 3))
     direction[base] = down
     done = np.zeros(k, bool)
@@ -67,15 +70,13 @@ def prim_tree(nodes, edges, base, down, beta, memory):
     return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
-def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolution=None,
-          tangents=None, debug=None):
-    cfg = cfg or G.GraphConfig()
-    spacing, nodes, labels, e, mst, full = graph_start(contracted, pairs, h, cfg)
-    base = G.choose_base(nodes, full, labels, original, up, base_point)
-    all_e = np.vstack([e, full[len(mst):]])
+def grown_tree(nodes, tree, candidates, base, up, spacing, radii, cfg):
+    """The ``loops`` stage replaced by the tree grown from the base over the candidate edges
+    (plus the gap reconnection's)."""
+    all_e = candidates
     down = -np.asarray(up, float)
     if turn > 0:  # the growth by path cost (beta must be 0)
-        cost, _, tree = G.grow_from_base(nodes, all_e, base, down, turn * spacing, memory)
+        cost, _, tree = grow_from_base(nodes, all_e, base, down, turn * spacing, memory)
     else:
         tree = prim_tree(nodes, all_e, base, down, beta, memory)
     if gamma > 0:  # Kruskal again, each edge weighted by how little it follows the growth
@@ -83,10 +84,10 @@ def build(contracted, original, pairs, h, up, cfg=None, base_point=None, resolut
         ee = all_e[ok]
         ll = np.linalg.norm(nodes[ee[:, 0]] - nodes[ee[:, 1]], axis=1)
         rise = np.abs(cost[ee[:, 0]] - cost[ee[:, 1]]) / np.maximum(ll, 1e-12)
-        tree = G.minimum_spanning_forest(len(nodes), ee, ll * (1.0 + gamma * (1.0 - np.minimum(rise, 1.0))))
-    res = cfg.resolution if cfg.resolution is not None else (resolution or 0.0)
-    return G.root_tree_graph(nodes, tree, labels, original, up, cfg, spacing, res, base=base)
+        tree = minimum_spanning_forest(len(nodes), ee, ll * (1.0 + gamma * (1.0 - np.minimum(rise, 1.0))))
+    return tree
 
 
 if __name__ == "__main__":
-    run(build, mode, "prim", {"beta": beta, "memory": memory, "turn": turn, "gamma": gamma}, only, **legacy())
+    run(mode, "prim", {"beta": beta, "memory": memory, "turn": turn, "gamma": gamma}, only, legacy(),
+        Stages(loops=grown_tree))

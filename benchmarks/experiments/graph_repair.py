@@ -9,37 +9,23 @@ number of input-neighbour pairs joining two nodes) when that one has under F x i
 Detours that share nodes are settled over up to 3 rounds.
 
 Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one P1,P2]
-(see _harness.py). Measured results: docs/benchmarks.md.
+[--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
-import sys
-
 import numpy as np
-from _harness import builder, legacy, run
+from _harness import ARGS, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
 
-import rootscope.graph as G
-import rootscope.pipeline as P
+from rootscope.skeleton import Stages
+from rootscope.skeleton.edges import minimum_spanning_forest
+from rootscope.skeleton.tree import RootedTree
 
-R, PS, C, F = (float(a) for a in sys.argv[1:5])
-mode = sys.argv[5] if len(sys.argv) > 5 else "val"
-only = sys.argv[6] if len(sys.argv) > 6 else None
-POINT_TANGENTS = {}
-_contract = P.contract
-
-
-def contract(*a, **k):
-    """The pipeline's contraction, keeping its point tangents for ``node_axes``."""
-    con = _contract(*a, **k)
-    POINT_TANGENTS["t"] = con.tangents
-    return con
+R, PS, C, F = (float(a) for a in ARGS[:4])
+mode = ARGS[4] if len(ARGS) > 4 else "val"
+only = ARGS[5] if len(ARGS) > 5 else None
 
 
-P.contract = contract
-
-
-def node_axes(labels, k):
-    """Per node, the principal direction of its points' (unsigned) tangents."""
-    t = POINT_TANGENTS["t"]
+def node_axes(labels, t, k):
+    """Per node, the principal direction of its points' (unsigned) tangents ``t``."""
     M = np.zeros((k, 3, 3))
     for i in range(3):
         for j in range(3):
@@ -48,24 +34,18 @@ def node_axes(labels, k):
 
 
 def _rooted(nodes, tree):
+    """Return (parent, distance from the piece's root, piece, depth) of every node, each
+    piece of the forest rooted at its lowest node index."""
     k = len(nodes)
-    adj = [[] for _ in range(k)]
-    for a, b in tree:
-        adj[a].append(b)
-        adj[b].append(a)
+    T = RootedTree.forest(k, np.array(sorted(tree), dtype=np.int64).reshape(-1, 2))
     par, dist, comp, depth = np.full(k, -1), np.zeros(k), np.full(k, -1), np.zeros(k, int)
-    for r in range(k):
-        if comp[r] >= 0:
+    for v in T.order:
+        u = T.parent[v]
+        if u < 0:
+            comp[v] = v
             continue
-        comp[r] = r
-        stack = [r]
-        while stack:
-            u = stack.pop()
-            for v in adj[u]:
-                if comp[v] < 0:
-                    comp[v], par[v], depth[v] = r, u, depth[u] + 1
-                    dist[v] = dist[u] + np.linalg.norm(nodes[v] - nodes[u])
-                    stack.append(v)
+        comp[v], par[v], depth[v] = comp[u], u, depth[u] + 1
+        dist[v] = dist[u] + np.linalg.norm(nodes[v] - nodes[u])
     return par, dist, comp, depth
 
 
@@ -85,11 +65,11 @@ def _tree_path(par, depth, a, b):
     return pu + pv[-2::-1], u
 
 
-def repair(nodes, labels, e, ln, sup, mst, spacing, rounds=3):
+def repair(nodes, labels, tangents, e, ln, sup, mst, spacing, rounds=3):
     k = len(nodes)
     support = {(int(a), int(b)): int(s) for (a, b), s in zip(e, sup)}
     tree = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in mst}
-    axes = node_axes(labels, k)
+    axes = node_axes(labels, tangents, k)
     for _ in range(rounds):
         par, dist, comp, depth = _rooted(nodes, tree)
         cand = []
@@ -119,10 +99,13 @@ def repair(nodes, labels, e, ln, sup, mst, spacing, rounds=3):
     return np.array(sorted(tree), dtype=np.int64).reshape(-1, 2)
 
 
-def repaired_mst(nodes, labels, pairs, cfg, spacing):
+def repaired_mst(nodes, labels, edges, lengths, contraction, cfg, spacing):
+    """The ``spanning_tree`` stage followed by the loop repair (module docstring)."""
+    pairs = contraction.pairs
     e, ln, sup = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    return repair(nodes, labels, e, ln, sup, G.minimum_spanning_forest(len(nodes), e, ln), spacing)
+    return repair(nodes, labels, contraction.tangents, e, ln, sup, minimum_spanning_forest(len(nodes), e, ln),
+                  spacing)
 
 
 if __name__ == "__main__":
-    run(builder(repaired_mst), mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only, **legacy())
+    run(mode, "repair", {"R": R, "P": PS, "C": C, "F": F}, only, legacy(), Stages(spanning_tree=repaired_mst))

@@ -5,24 +5,26 @@ length over its support (the number of input-neighbour pairs joining the two nod
 loops at the weakest link instead.
 
 Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [val|test|known|one P1,P2]
-(see _harness.py). Measured results: docs/benchmarks.md.
+[--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
-import sys
-
-from _harness import builder, legacy, run
+from _harness import ARGS, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
 
-import rootscope.graph as G
+from rootscope.skeleton import Stages
+from rootscope.skeleton.edges import minimum_spanning_forest
 
-ns, td, pw = float(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
-mode = sys.argv[4] if len(sys.argv) > 4 else "val"
-only = sys.argv[5] if len(sys.argv) > 5 else None
+ns, td, pw = float(ARGS[0]), float(ARGS[1]), float(ARGS[2])
+mode = ARGS[3] if len(ARGS) > 3 else "val"
+only = ARGS[4] if len(ARGS) > 4 else None
 
 
-def weighted_mst(nodes, labels, pairs, cfg, spacing):
+def weighted_mst(nodes, labels, edges, lengths, contraction, cfg, spacing):
+    """The ``spanning_tree`` stage with each edge weighted by length / support ** POWER."""
+    pairs = contraction.pairs
     e, ln, sup = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    return G.minimum_spanning_forest(len(nodes), e, ln / sup.astype(float) ** pw)
+    return minimum_spanning_forest(len(nodes), e, ln / sup.astype(float) ** pw)
 
 
 if __name__ == "__main__":
-    run(builder(weighted_mst), mode, "weight", {"ns": ns, "td": td, "pw": pw}, only, node_spacing=ns, tau_d=td, **legacy())
+    run(mode, "weight", {"ns": ns, "td": td, "pw": pw}, only, legacy(node_spacing=ns, tau_d=td),
+        Stages(spanning_tree=weighted_mst))

@@ -35,7 +35,7 @@ def make_scan(n_points: int):
 def main(argv=None) -> int:
     from rootscope import PointCloud, skeletonize
     from rootscope.evaluation.peers import PEERS, PeerError
-    from rootscope.traits import compute_traits
+    from rootscope.skeleton.traits import compute_traits
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="10000,30000")

@@ -16,30 +16,28 @@ from __future__ import annotations
 from pathlib import Path
 
 from .errors import RootscopeError
-from .pipeline import Skeleton, SkeletonConfig, skeletonize as _skeletonize
-from .traits import Traits, compute_traits, per_root_table
+from .io import read_point_cloud, read_rsml
+from .outputs import write_skeleton_outputs
+from .skeleton import Skeleton, SkeletonConfig, Stages, Traits, compute_traits, per_root_table, with_settings
+from .skeleton import skeletonize as _skeletonize
 from .types import Contraction, PointCloud, Root, RootTree, SkeletonGraph
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Contraction", "PointCloud", "Root", "RootTree", "RootscopeError", "Skeleton",
-    "SkeletonConfig", "SkeletonGraph", "Traits", "compute_traits", "load", "load_tree",
+    "SkeletonConfig", "SkeletonGraph", "Stages", "Traits", "compute_traits", "load", "load_tree",
     "per_root_table", "skeletonize", "traits", "write_outputs",
 ]
 
 
 def load(path, units: str | None = None) -> PointCloud:
     """Return the PointCloud in a PLY, PCD, XYZ/TXT/CSV, LAS/LAZ or NPY file."""
-    from .io import read_point_cloud
-
     return read_point_cloud(path, units=units)
 
 
 def load_tree(path, units: str | None = None) -> RootTree:
     """Return the RootTree of an RSML file (SmartRoot, RootSystemTracker, CPlantBox...)."""
-    from .io import read_rsml
-
     tree = read_rsml(path)
     if units:
         tree.units = units
@@ -47,20 +45,20 @@ def load_tree(path, units: str | None = None) -> RootTree:
 
 
 def skeletonize(cloud, config: SkeletonConfig | None = None, *, units: str | None = None,
-                debug: bool = False, **settings) -> Skeleton:
+                stages: Stages | None = None, debug: bool = False, **settings) -> Skeleton:
     """Return the Skeleton (graph, root tree, traits) of a PointCloud or a scan file.
 
-    Keyword ``settings`` are SkeletonConfig fields (``up=(0, 1, 0)``, ``target_points``...).
+    Keyword ``settings`` are fields of SkeletonConfig or of a config nested in it
+    (``up=(0, 1, 0)``, ``target_points=30000``, ``resolution=0.05``; see
+    ``rootscope.skeleton.config.with_settings``). ``stages`` swaps stage functions.
     """
     if not isinstance(cloud, PointCloud):
         cloud = load(cloud, units=units)
     elif units:
         cloud.units = units
     if settings:
-        import dataclasses
-
-        config = dataclasses.replace(config or SkeletonConfig(), **settings)
-    return _skeletonize(cloud, config, debug=debug)
+        config = with_settings(config, **settings)
+    return _skeletonize(cloud, config, stages=stages, debug=debug)
 
 
 def traits(obj, units: str | None = None, config: SkeletonConfig | None = None) -> Traits:
@@ -76,6 +74,4 @@ def traits(obj, units: str | None = None, config: SkeletonConfig | None = None) 
 
 def write_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, debug: bool = False) -> dict:
     """Write a Skeleton's RSML, skeleton PLY, traits JSON, per-root CSV and PNG; return the paths."""
-    from .outputs import write_skeleton_outputs
-
     return write_skeleton_outputs(sk, out_dir, stem, debug=debug)

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from .errors import RootscopeError
-from .pipeline import SkeletonConfig
+from .skeleton.config import SkeletonConfig
 
 
 @dataclass
@@ -22,7 +22,7 @@ class BatchResult:
 
 def traits_row(path: str, units: Optional[str], config: Optional[SkeletonConfig]) -> dict:
     """Return the traits CSV row of one scan or RSML file."""
-    from . import traits
+    from . import traits  # the package's API function (rootscope imports this module)
 
     t = traits(path, units=units, config=config)
     return {"file": str(path), **t.row()}

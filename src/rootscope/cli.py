@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import RootscopeError
+from .skeleton.config import MIN_POINTS, CleanConfig, SkeletonConfig, with_settings
 
 UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
 
@@ -31,9 +32,9 @@ def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=["wlbc", "lbc"], default="wlbc",
                    help="wlbc: direction/density-weighted contraction (default); "
                         "lbc: plain Laplacian contraction (Cao et al. 2010), for comparison")
-    p.add_argument("--target-points", type=int, default=20000, metavar="N",
+    p.add_argument("--target-points", type=int, default=CleanConfig.target_points, metavar="N",
                    help="downsample the cleaned scan to about N points before contraction "
-                        "(default: 20000)")
+                        f"(default: {CleanConfig.target_points})")
     p.add_argument("--min-root-length", type=float, default=0.0, metavar="L",
                    help="drop roots shorter than L (scan units) on top of the visibility rule "
                         "(length >= 3x the parent's radius and >= 2x the resolution)")
@@ -43,20 +44,14 @@ def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
                    help="keep only the largest connected piece of the scan")
 
 
-def _config(args):
-    import dataclasses
-
-    from .graph import GraphConfig
-    from .pipeline import SkeletonConfig
-
-    if args.target_points < 10:
-        raise RootscopeError(f"--target-points must be at least 10, got {args.target_points}")
+def _config(args) -> SkeletonConfig:
+    if args.target_points < MIN_POINTS:
+        raise RootscopeError(f"--target-points must be at least {MIN_POINTS}, got {args.target_points}")
     if args.min_root_length < 0:
         raise RootscopeError("--min-root-length must not be negative")
-    graph = dataclasses.replace(GraphConfig(), min_root_length=args.min_root_length,
-                                resolution=args.resolution)
-    return SkeletonConfig(target_points=args.target_points, keep_largest=args.keep_largest,
-                          up=args.up, base_point=args.base_point, method=args.method, graph=graph)
+    return with_settings(SkeletonConfig(up=args.up, base_point=args.base_point, method=args.method),
+                         target_points=args.target_points, keep_largest=args.keep_largest,
+                         min_root_length=args.min_root_length, resolution=args.resolution)
 
 
 def _bar(total: int, desc: str):
@@ -78,7 +73,7 @@ def cmd_skeleton(args) -> int:
     from . import load
     from .batch import check_writable_dir
     from .outputs import write_skeleton_outputs
-    from .pipeline import skeletonize
+    from .skeleton import skeletonize
 
     cfg = _config(args)
     out = check_writable_dir(args.out)
@@ -126,7 +121,7 @@ def cmd_evaluate_skeleton(args) -> int:
     from .io import atomic_open
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    from .simulation.dataset import read_manifest
+    from .dataset import read_manifest
 
     manifest = read_manifest(args.dataset)
     n_rows = len([r for r in manifest if args.split == "all" or r["split"] == args.split])

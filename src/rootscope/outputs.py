@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .pipeline import Skeleton
+from .batch import check_writable_dir
+from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
+from .render import render_debug_png, render_tree_png
+from .skeleton.pipeline import Skeleton
 
 
 def output_paths(out_dir, stem: str) -> dict:
@@ -21,11 +24,6 @@ def output_paths(out_dir, stem: str) -> dict:
 
 def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, debug: bool = False) -> dict:
     """Write the five outputs of ``rootscope skeleton`` (plus a debug PNG); return their paths."""
-    from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
-    from .render import render_debug_png, render_tree_png
-
-    from .batch import check_writable_dir
-
     out = check_writable_dir(out_dir)
     if stem is None:
         stem = Path(sk.cloud.source).stem if sk.cloud.source else "scan"

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 from rootscope.corpus import extract as X
-from rootscope.simulation.dataset import MANIFEST_COLUMNS, assign_splits, plan_dataset
+from rootscope.dataset import MANIFEST_COLUMNS, assign_splits
+from rootscope.simulation.dataset import plan_dataset
 from rootscope.simulation.species import SPECIES
-from rootscope.traits import compute_traits, visible_tree
+from rootscope.skeleton.traits import compute_traits, visible_tree
 from rootscope.types import Root, RootTree
 
 RESOLUTION = 0.05

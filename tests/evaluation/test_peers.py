@@ -18,8 +18,8 @@ from rootscope import synthetic
 from rootscope.evaluation import peers as P
 from rootscope.evaluation.peers import (PEERS, PeerError, graph_from_cylinders,
                                         graph_from_pcskeletor_json)
-from rootscope.roots import decompose
-from rootscope.traits import compute_traits
+from rootscope.skeleton.roots import decompose
+from rootscope.skeleton.traits import compute_traits
 
 DATA = Path(__file__).parent / "data"
 TRUE_ROOTS, TRUE_LENGTH = 4, 270.0

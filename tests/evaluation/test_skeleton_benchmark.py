@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from rootscope import synthetic
-from rootscope.evaluation.skeleton import (BUCKETS, METRICS, accuracy, bucket_of, evaluate_skeleton,
+from rootscope.dataset import bucket
+from rootscope.evaluation.skeleton import (BUCKETS, METRICS, accuracy, evaluate_skeleton,
                                            markdown_report, precision_recall)
 from rootscope.io import write_point_cloud_ply, write_rsml
-from rootscope.simulation.dataset import MANIFEST_COLUMNS
-from rootscope.traits import compute_traits, visible_tree
+from rootscope.dataset import MANIFEST_COLUMNS
+from rootscope.skeleton.traits import compute_traits, visible_tree
 from rootscope.types import Root, RootTree
 
 
@@ -23,7 +24,7 @@ def test_accuracy_is_one_minus_relative_error_floored_at_zero():
 
 
 def test_buckets_follow_the_true_root_count():
-    assert [bucket_of(n) for n in (99, 100, 500, 501)] == ["lt100", "100to500", "100to500", "ge500"]
+    assert [bucket(n) for n in (99, 100, 500, 501)] == ["lt100", "100to500", "100to500", "ge500"]
 
 
 def test_precision_and_recall_of_a_tree_against_itself_are_one():
@@ -59,7 +60,7 @@ def tiny_dataset(tmp_path_factory):
         rows.append({"plant_id": pid, "scan": f"{pid}/scan.ply", "truth_rsml": f"{pid}/truth.rsml",
                      "truth_json": f"{pid}/truth.json", "meta": f"{pid}/meta.json", "species": "generated",
                      "system": "tap", "condition": "control", "age_days": 1, "root_count": truth["root_count"],
-                     "bucket": bucket_of(truth["root_count"]), "n_points": 1, "split": "test"})
+                     "bucket": bucket(truth["root_count"]), "n_points": 1, "split": "test"})
     with open(d / "manifest.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
         w.writeheader()

@@ -8,7 +8,7 @@ import pytest
 
 from rootscope.errors import RootscopeError
 from rootscope.io import read_rsml, read_rsml_plants, write_rsml
-from rootscope.traits import compute_traits
+from rootscope.skeleton.traits import compute_traits
 
 
 def _rsml(tmp_path, body, meta="<unit>cm</unit><resolution>1</resolution>", name="t.rsml"):

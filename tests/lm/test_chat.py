@@ -30,7 +30,7 @@ from rootscope.lm.chat import (
     skeleton_config,
 )
 from rootscope.outputs import write_skeleton_outputs
-from rootscope.pipeline import skeletonize
+from rootscope.skeleton import skeletonize
 from rootscope.types import PointCloud
 
 SHAPE_FIELDS = [f.name for f in FIELDS if f.source == "shape"]

@@ -8,12 +8,10 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from rootscope.dataset import MANIFEST_COLUMNS, assign_splits, bucket
 from rootscope.errors import RootscopeError
 from rootscope.io import read_point_cloud, read_rsml
 from rootscope.simulation import (
-    MANIFEST_COLUMNS,
-    assign_splits,
-    bucket,
     dataset_table,
     generate_dataset,
     generate_plant,
@@ -21,7 +19,7 @@ from rootscope.simulation import (
     plant_seed,
 )
 from rootscope.simulation import dataset as ds
-from rootscope.traits import compute_traits, visible_tree
+from rootscope.skeleton.traits import compute_traits, visible_tree
 
 
 def _traits_equal(a: dict, b: dict):
@@ -85,9 +83,9 @@ def test_splits_stratified_70_20_10():
     assert abs(c["train"] - 0.7 * len(small)) <= 1 and c["test"] >= 1
 
 
-def test_bucket_edges():
+def test_bucket_edges_follow_the_papers_columns_100_to_500_inclusive():
     assert bucket(99) == "lt100" and bucket(100) == "100to500"
-    assert bucket(499) == "100to500" and bucket(500) == "ge500"
+    assert bucket(500) == "100to500" and bucket(501) == "ge500"
 
 
 def test_small_preset_end_to_end(small_dataset):

@@ -12,7 +12,7 @@ from rootscope.simulation import (
     plan_dataset,
     simulate_tree,
 )
-from rootscope.traits import compute_traits, visible_tree
+from rootscope.skeleton.traits import compute_traits, visible_tree
 
 
 def test_twelve_species_both_systems_and_size_classes():

@@ -66,6 +66,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..dataset import read_manifest
 from ..errors import RootscopeError
 from . import templates as T
 from .evidence import (
@@ -169,7 +170,6 @@ def choose_parts(species: list, seed: int = 0) -> Parts:
 def load_plants(dataset, progress: Callable | None = None, workers: int = 1,
                 reuse_stale: bool = False) -> tuple:
     """Return ({plant_id: Plant}, {plant_id: error}) after extracting every scan (cached)."""
-    from ..simulation.dataset import read_manifest
     from .extract import extract_dataset
 
     dataset = Path(dataset)
@@ -532,7 +532,6 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
     if not dataset.is_dir():
         raise RootscopeError("no such data set folder", dataset)
     out = check_writable_dir(out_dir)
-    from ..simulation.dataset import read_manifest
 
     total = len(read_manifest(dataset))
     done = [0]

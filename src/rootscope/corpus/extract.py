@@ -18,32 +18,45 @@ stale). A scan that fails to skeletonize gets an extracted.json with an ``error`
 (so a rerun with the same code does not retry it) and no evidence.
 
 The skeleton runs like ``rootscope.evaluation.skeleton.run_own_method``: default W-LBC
-settings with ``GraphConfig(resolution=...)`` from truth.json's
+settings (``own_config``) with the scanner resolution from truth.json's
 ``visibility.resolution``, so the skeleton's tip pruning follows the same visibility
 rule as the ground truth.
 """
 
 from __future__ import annotations
 
+import ast
+import hashlib
+import importlib
 import json
 import math
+import pkgutil
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
+from ..dataset import read_manifest, truth_resolution
 from ..errors import RootscopeError
-from ..types import RootTree
+from ..evaluation.skeleton import own_config
+from ..io import read_point_cloud
+from .. import skeleton as skeleton_package
+from ..io import atomic_open
+from ..render import view_frame
+from ..skeleton import compute_traits, skeletonize
+from ..types import Root, RootTree
 
 #: bump when the skeleton settings or the cache format change (forces re-skeletonizing)
 EXTRACT_VERSION = 2
 #: bump when ``tree_features`` changes (recomputed from the cached tree, cheap)
 FEATURES_VERSION = 1
 
-#: the modules whose code decides the extracted skeleton and traits
-SKELETON_MODULES = ("cleaning", "contraction", "directions", "graph", "roots", "pipeline",
-                    "traits", "types", "io.readers")
+#: the modules whose code decides the extracted skeleton and traits: every module of
+#: ``rootscope.skeleton`` (found by ``skeleton_modules``) and these
+SKELETON_EXTRA_MODULES = ("types", "io.readers")
 
 EXTRACTED_JSON = "extracted.json"
 EXTRACTED_TREE = "extracted_tree.npz"
@@ -82,7 +95,6 @@ def tree_features(tree: RootTree) -> dict:
     - ``lateral_length_fraction``: share of total length in roots of order >= 2;
       ``mean_lateral_length`` their mean length.
     """
-    from ..render import view_frame
 
     roots = [r for r in tree.roots if len(r.points) >= 2]
     out = {
@@ -186,7 +198,6 @@ def _max_extent_2d(p: np.ndarray) -> float:
     if len(p) < 2:
         return 0.0
     try:
-        from scipy.spatial import ConvexHull
 
         hv = p[ConvexHull(p).vertices]
     except Exception:  # noqa: BLE001 - collinear: the farthest pair of a line is its ends
@@ -197,8 +208,6 @@ def _max_extent_2d(p: np.ndarray) -> float:
 
 def traits_record(tree: RootTree) -> dict:
     """Return Traits.to_dict() of the tree with non-finite floats as None, plus features."""
-    from ..traits import compute_traits
-
     t = compute_traits(tree).to_dict()
     t = {k: (_clean_float(v) if isinstance(v, float) else v) for k, v in t.items()}
     return {"traits": t, "features": tree_features(tree), "features_version": FEATURES_VERSION}
@@ -213,21 +222,22 @@ def skeleton_fingerprint() -> str:
     """Return 16 hex digits of sha256 over the skeleton modules' docstring-free syntax trees."""
     if "fp" in _FINGERPRINT:
         return _FINGERPRINT["fp"]
-    import hashlib
-    import importlib
-
     h = hashlib.sha256()
-    for name in SKELETON_MODULES:
+    for name in skeleton_modules():
         mod = importlib.import_module(f"rootscope.{name}")
         h.update(name.encode() + b"\0" + code_key(Path(mod.__file__).read_text(encoding="utf-8")).encode())
     _FINGERPRINT["fp"] = h.hexdigest()[:16]
     return _FINGERPRINT["fp"]
 
 
+def skeleton_modules() -> list:
+    """Return the modules (names under ``rootscope``) whose code decides a skeleton."""
+    names = sorted(f"skeleton.{m.name}" for m in pkgutil.iter_modules(skeleton_package.__path__))
+    return names + list(SKELETON_EXTRA_MODULES)
+
+
 def code_key(source: str) -> str:
     """Return the syntax tree of Python source as text, without comments and docstrings."""
-    import ast
-
     tree = ast.parse(source)
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
@@ -246,7 +256,6 @@ def write_tree(tree: RootTree, path) -> None:
     lateral whose first point is off that node (after junction refinement) would read
     back slightly longer; the cache must give back the very tree the traits came from.
     """
-    from ..io import atomic_open
 
     roots = tree.roots
     pts = np.vstack([r.points for r in roots]) if roots else np.zeros((0, 3))
@@ -265,7 +274,6 @@ def write_tree(tree: RootTree, path) -> None:
 
 def read_tree(path) -> RootTree:
     """Return the RootTree that ``write_tree`` wrote."""
-    from ..types import Root
 
     path = Path(path)
     try:
@@ -281,15 +289,6 @@ def read_tree(path) -> RootTree:
     return RootTree(roots, units=str(d["units"]), up=d["up"], base=base, source=str(path))
 
 
-def plant_resolution(plant_dir: Path) -> float:
-    """Return the scanner resolution recorded in the plant's truth.json (0 when absent)."""
-    try:
-        truth = json.loads((Path(plant_dir) / "truth.json").read_text())
-    except (OSError, ValueError):
-        return 0.0
-    return float((truth.get("visibility") or {}).get("resolution") or 0.0)
-
-
 def _read_json(path: Path) -> dict | None:
     try:
         with open(path, encoding="utf-8") as f:
@@ -299,7 +298,6 @@ def _read_json(path: Path) -> dict | None:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    from ..io import atomic_open
 
     text = json.dumps(data, indent=1, allow_nan=False) + "\n"
     with atomic_open(path) as f:
@@ -316,12 +314,6 @@ def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: boo
     fingerprint with ``reuse_stale``); when only ``FEATURES_VERSION`` changed, features
     are recomputed from the cached tree (extracted_tree.npz).
     """
-    import dataclasses
-
-    from .. import load
-    from ..graph import GraphConfig
-    from ..pipeline import SkeletonConfig, skeletonize
-
     plant_dir = Path(dataset) / plant_id
     jpath, rpath = plant_dir / EXTRACTED_JSON, plant_dir / EXTRACTED_TREE
     cached = None if force else _read_json(jpath)
@@ -339,11 +331,10 @@ def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: boo
             _write_json(jpath, rec)
             return rec
     scan_path = Path(dataset) / (scan or f"{plant_id}/scan.ply")
-    res = plant_resolution(plant_dir)
+    res = truth_resolution(plant_dir)
     t0 = time.perf_counter()
     try:
-        cfg = SkeletonConfig(graph=dataclasses.replace(GraphConfig(), resolution=res))
-        sk = skeletonize(load(scan_path), cfg)
+        sk = skeletonize(read_point_cloud(scan_path), own_config("wlbc", res))
         tree = sk.tree
     except RootscopeError as e:
         rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
@@ -378,8 +369,6 @@ def extract_dataset(dataset, rows: list | None = None, *, workers: int = 1, forc
     Cached plants are read back, the rest skeletonized, ``workers`` at a time;
     ``progress(plant_id, record)`` is called once per plant.
     """
-    from ..simulation.dataset import read_manifest
-
     dataset = Path(dataset)
     rows = read_manifest(dataset) if rows is None else rows
     jobs = [(str(dataset), r["plant_id"], r.get("scan"), force, reuse_stale) for r in rows]
@@ -391,8 +380,6 @@ def extract_dataset(dataset, rows: list | None = None, *, workers: int = 1, forc
             if progress:
                 progress(pid, rec)
     else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
             futs = [ex.submit(_extract_job, j) for j in jobs]
             for f in as_completed(futs):

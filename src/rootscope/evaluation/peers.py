@@ -5,8 +5,8 @@ subprocess with the python of its own venv (set up by ``benchmarks/peers/install
 under ``$ROOTSCOPE_PEERS``, default ``~/.cache/rootscope-peers``), through a runner
 script in ``benchmarks/peers/`` that reads the raw scan (an .npy the adapter writes) and
 writes the peer's own output as JSON. The adapter here turns that JSON into a
-SkeletonGraph and decomposes it into a RootTree with ``rootscope.roots.decompose``, so
-the same trait code (``rootscope.traits.compute_traits``) scores every method.
+SkeletonGraph and decomposes it into a RootTree with ``rootscope.skeleton.roots.decompose``, so
+the same trait code (``rootscope.skeleton.traits.compute_traits``) scores every method.
 
 Peers:
 
@@ -44,7 +44,8 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
-from ..roots import decompose
+from ..skeleton.clean import downsample_to_count
+from ..skeleton.roots import decompose
 from ..types import RootTree, SkeletonGraph
 
 PEERS_ENV = "ROOTSCOPE_PEERS"
@@ -266,7 +267,6 @@ PCSKELETOR_POINTS = 20000
 
 def pcskeletor_voxel(points: np.ndarray, target: int) -> float:
     """Return the voxel size, in pc-skeletor's normalized units (box side 1.6), giving ~target points."""
-    from ..cleaning import downsample_to_count
 
     _, _, voxel = downsample_to_count(points, target)
     extent = float((points.max(0) - points.min(0)).max())

@@ -16,8 +16,9 @@ Every method is scored by the same trait code on the RootTree it produced.
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
@@ -25,9 +26,13 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..dataset import bucket, load_truth, read_manifest
 from ..errors import RootscopeError
-from ..traits import compute_traits, visible_tree
+from ..io import read_point_cloud, write_point_cloud_ply
+from ..render import render_tree_pair_png
+from ..skeleton import SkeletonConfig, Stages, compute_traits, skeletonize
 from ..types import RootTree
+from .peers import PEERS
 
 BUCKETS = ("lt100", "100to500", "all")
 METRICS = ("rca", "lra", "tla", "angle_mae_deg", "precision", "recall", "seconds")
@@ -117,53 +122,37 @@ class ScanScore:
         }
 
 
-def bucket_of(root_count: int) -> str:
-    """Return lt100, 100to500 or ge500 for a true visible root count."""
-    return "lt100" if root_count < 100 else ("100to500" if root_count <= 500 else "ge500")
+def own_config(method: str, resolution: Optional[float], config: Optional[SkeletonConfig] = None) -> SkeletonConfig:
+    """Return the settings rootscope's ``method`` runs with on a scan of that resolution:
+    ``config`` (default ``SkeletonConfig()``) with the method and the scanner resolution."""
+    cfg = config or SkeletonConfig()
+    graph = dataclasses.replace(cfg.graph, visibility=dataclasses.replace(cfg.graph.visibility, resolution=resolution))
+    contraction = cfg.contraction if method == cfg.method else None
+    return dataclasses.replace(cfg, method=method, contraction=contraction, graph=graph)
 
 
-def load_truth(plant_dir: Path):
-    """Return (truth traits dict, visible true RootTree, scanner resolution) of a plant folder."""
-    from ..io import read_rsml
-
-    truth = json.loads((plant_dir / "truth.json").read_text())
-    rule = truth.get("visibility", {}) or {}
-    res = float(rule.get("resolution", 0.0) or 0.0)
-    tree = visible_tree(read_rsml(plant_dir / "truth.rsml"), resolution=res,
-                        min_root_length=float(rule.get("min_root_length", 0.0) or 0.0))
-    return truth, tree, res
-
-
-def run_own_method(method: str, scan: Path, resolution: float):
+def run_own_method(method: str, scan: Path, resolution: float, config: Optional[SkeletonConfig] = None,
+                   stages: Optional[Stages] = None):
     """Return (RootTree, seconds) of rootscope's own ``wlbc`` or ``lbc`` on a scan."""
-    import dataclasses
-
-    from .. import load
-    from ..graph import GraphConfig
-    from ..pipeline import SkeletonConfig, skeletonize
-
     t0 = time.perf_counter()
-    cfg = SkeletonConfig(method=method, graph=dataclasses.replace(GraphConfig(), resolution=resolution))
-    sk = skeletonize(load(scan), cfg)
+    sk = skeletonize(read_point_cloud(scan), own_config(method, resolution, config), stages=stages)
     return sk.tree, time.perf_counter() - t0
 
 
 def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Optional[Path] = None,
-               timeout: float = 900.0) -> ScanScore:
+               timeout: float = 900.0, config: Optional[SkeletonConfig] = None,
+               stages: Optional[Stages] = None) -> ScanScore:
     """Return the ScanScore of one method on one manifest row (errors are recorded, not raised)."""
     plant_dir = dataset / row["plant_id"]
     truth, true_tree, res = load_truth(plant_dir)
-    bucket = bucket_of(int(truth["root_count"]))
+    bucket_name = bucket(int(truth["root_count"]))
     scan = dataset / row["scan"]
     t0 = time.perf_counter()
     try:
         if method in OWN_METHODS:
-            tree, secs = run_own_method(method, scan, res)
+            tree, secs = run_own_method(method, scan, res, config, stages)
         else:
-            from .. import load
-            from .peers import PEERS
-
-            cloud = load(scan)
+            cloud = read_point_cloud(scan)
             wd = Path(peer_workdir or (dataset / ".peers")) / method / row["plant_id"]
             wd.mkdir(parents=True, exist_ok=True)
             pr = PEERS[method].run(cloud.points, cloud.units, up=(0.0, 0.0, 1.0), workdir=wd,
@@ -171,9 +160,9 @@ def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Optional[Pat
             tree, secs = pr.tree, pr.seconds
         pred = compute_traits(tree).to_dict()
         p, r = precision_recall(tree, true_tree, min_tolerance=res)
-        return ScanScore(row["plant_id"], method, bucket, secs, pred, truth, p, r)
+        return ScanScore(row["plant_id"], method, bucket_name, secs, pred, truth, p, r)
     except Exception as e:  # one failed scan never stops the benchmark; it scores zero
-        return ScanScore(row["plant_id"], method, bucket, time.perf_counter() - t0, {}, truth,
+        return ScanScore(row["plant_id"], method, bucket_name, time.perf_counter() - t0, {}, truth,
                          error=f"{type(e).__name__}: {e}")
 
 
@@ -195,17 +184,19 @@ def aggregate(scores: list) -> dict:
 
 def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), workers: int = 1,
                       limit: Optional[int] = None, progress: Optional[Callable] = None,
-                      timeout: float = 900.0) -> dict:
-    """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set."""
-    from ..simulation.dataset import read_manifest
+                      timeout: float = 900.0, config: Optional[SkeletonConfig] = None,
+                      stages: Optional[Stages] = None) -> dict:
+    """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set.
 
+    rootscope's own methods run with ``config`` (default ``SkeletonConfig()``; each scan's
+    resolution from its truth.json) and ``stages``; the report records the settings
+    (``settings``: per own method, with the resolution left to each scan).
+    """
     dataset = Path(dataset)
     rows = [r for r in read_manifest(dataset) if split == "all" or r["split"] == split]
     if not rows:
         raise RootscopeError(f"no plants in split {split!r}", dataset)
     rows = rows[:limit] if limit else rows
-    from .peers import PEERS
-
     for m in methods:
         if m not in OWN_METHODS and m not in PEERS:
             raise RootscopeError(f"unknown method {m!r}; valid: {', '.join(OWN_METHODS + tuple(PEERS))}")
@@ -214,17 +205,15 @@ def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), wor
     jobs = [(m, r) for m in methods for r in rows]
     results: list = []
     if workers > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            futs = [ex.submit(score_scan, dataset, r, m, None, timeout) for m, r in jobs]
+            futs = [ex.submit(score_scan, dataset, r, m, None, timeout, config, stages) for m, r in jobs]
             for f in as_completed(futs):
                 results.append(f.result())
                 if progress:
                     progress(results[-1])
     else:
         for m, r in jobs:
-            results.append(score_scan(dataset, r, m, None, timeout))
+            results.append(score_scan(dataset, r, m, None, timeout, config, stages))
             if progress:
                 progress(results[-1])
     report = {
@@ -232,6 +221,7 @@ def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), wor
         "split": split,
         "n_scans": len(rows),
         "definitions": DEFINITIONS,
+        "settings": {m: own_config(m, None, config).to_dict() for m in methods if m in OWN_METHODS},
         "methods": {m: aggregate([s for s in results if s.method == m]) for m in methods},
         "per_scan": [dict(plant_id=s.plant_id, method=s.method, bucket=s.bucket, **s.scores(),
                           pred_root_count=s.pred.get("root_count"), true_root_count=s.true.get("root_count"),
@@ -290,11 +280,7 @@ def resample(points: np.ndarray, n: int, rng) -> np.ndarray:
 def speed_test(scan: Path, methods, sizes=(10_000, 30_000, 100_000, 300_000), workdir: Optional[Path] = None,
                timeout: float = 900.0, progress: Optional[Callable] = None) -> dict:
     """Return seconds per method and size on one scan resampled to each size, and ratios to wlbc."""
-    from .. import load
-    from ..io import write_point_cloud_ply
-    from .peers import PEERS
-
-    cloud = load(scan)
+    cloud = read_point_cloud(scan)
     rng = np.random.default_rng(0)
     wd = Path(workdir or Path(scan).parent / ".speed")
     wd.mkdir(parents=True, exist_ok=True)
@@ -338,12 +324,8 @@ def speed_markdown(speed: dict) -> str:
 
 def failure_plots(dataset, report: dict, out_dir, k: int = 3) -> list:
     """Write truth-versus-skeleton pictures of each method's k worst scans (by RCA); return paths."""
-    from ..render import render_tree_pair_png
-
     dataset, out = Path(dataset), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    from ..simulation.dataset import read_manifest
-
     rows = {r["plant_id"]: r for r in read_manifest(dataset)}
     written = []
     for method in report["methods"]:
@@ -355,10 +337,7 @@ def failure_plots(dataset, report: dict, out_dir, k: int = 3) -> list:
             if method in OWN_METHODS:
                 tree, _ = run_own_method(method, dataset / row["scan"], res)
             else:
-                from .. import load
-                from .peers import PEERS
-
-                cloud = load(dataset / row["scan"])
+                cloud = read_point_cloud(dataset / row["scan"])
                 tree = PEERS[method].run(cloud.points, cloud.units, workdir=out / ".work" / method).tree
             path = out / f"{method}_{row['plant_id']}.png"
             render_tree_pair_png(true_tree, tree, path,

@@ -15,7 +15,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import RootscopeError
-from ..traits import Traits, per_root_table
+from ..skeleton.traits import Traits, per_root_table
 from ..types import PointCloud, Root, RootTree, SkeletonGraph
 
 

@@ -4,7 +4,7 @@
 items whose Evidence is the simulator's truth instead of what rootscope extracted from
 the scan: ``traits`` fields from the plant's truth.json, ``shape`` fields from
 ``corpus.extract.tree_features`` of the visible true tree (truth.rsml read by
-``evaluation.skeleton.load_truth``, the same visibility rule as truth.json). Levels are
+``rootscope.dataset.load_truth``, the same visibility rule as truth.json). Levels are
 recomputed against the very reference population each plant entry used (its
 ``reference``: a species key or "all", looked up in the corpus' reference.json), the
 Observation is rewritten by the rule observer (``corpus.observation.RuleObserver``, the
@@ -45,7 +45,7 @@ from ..corpus.observation import RuleObserver
 from ..corpus.render import render
 from ..corpus.verify import verify
 from ..errors import RootscopeError
-from ..evaluation.skeleton import load_truth
+from ..dataset import load_truth
 
 #: the multiple-choice kinds ``classical_mc`` answers, and the plant class each one asks for
 MC_TARGETS = {"mc_species": "species", "mc_condition": "condition"}

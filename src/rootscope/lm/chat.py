@@ -57,7 +57,7 @@ from ..corpus.render import render
 from ..corpus.templates import LETTERS
 from ..corpus.verify import verify
 from ..errors import RootscopeError
-from ..pipeline import SkeletonConfig
+from ..skeleton import SkeletonConfig, skeletonize
 from .backend import Backend
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
@@ -136,7 +136,6 @@ def _traits_plant(name: str, source: Path, traits: dict) -> ChatPlant:
 
 def _read_scan(path: Path, units: str | None) -> list:
     from .. import load
-    from ..pipeline import skeletonize
 
     cloud = load(path, units=units)
     try:

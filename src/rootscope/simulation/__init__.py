@@ -10,6 +10,8 @@ Main entry points:
 - ``simulate_tree(species, condition, age, seed)``: one plant as a RootTree (cm)
 - ``scan(tree, "realistic" | "clean" | ScannerSettings, rng)``: the virtual scanner
 - ``dataset_table(out_dir)``: markdown description of a data set
+
+The data-set format itself (manifest, split, truth files) is ``rootscope.dataset``.
 """
 
 from .conditions import (
@@ -20,20 +22,16 @@ from .conditions import (
     get_condition,
 )
 from .dataset import (
-    MANIFEST_COLUMNS,
     PRESETS,
     DatasetResult,
     PlantSpec,
     Preset,
-    assign_splits,
-    bucket,
     dataset_table,
     generate_dataset,
     generate_plant,
     get_preset,
     plan_dataset,
     plant_seed,
-    read_manifest,
     simulate_tree,
 )
 from .scanner import (
@@ -48,7 +46,6 @@ from .species import SPECIES, Species, get_species, species_names
 
 __all__ = [
     "CONDITIONS",
-    "MANIFEST_COLUMNS",
     "PRESETS",
     "SCANNERS",
     "SPECIES",
@@ -59,8 +56,6 @@ __all__ = [
     "ScannerSettings",
     "Species",
     "apply_condition",
-    "assign_splits",
-    "bucket",
     "condition_names",
     "dataset_table",
     "generate_dataset",
@@ -71,7 +66,6 @@ __all__ = [
     "get_species",
     "plan_dataset",
     "plant_seed",
-    "read_manifest",
     "scan",
     "scanner_settings",
     "simulate_tree",

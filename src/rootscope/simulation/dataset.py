@@ -1,34 +1,19 @@
 """The benchmark data set: simulated plants, their scans and exact ground truth.
 
-Layout of an output folder ``DIR``::
-
-    DIR/dataset.json          the run's settings (preset, seed, scanner, plan size)
-    DIR/manifest.csv          one row per finished plant (see MANIFEST_COLUMNS)
-    DIR/<plant_id>/scan.ply   the virtual scan (cm)
-    DIR/<plant_id>/truth.rsml the whole simulated root system (every organ), RSML
-    DIR/<plant_id>/truth.json compute_traits(visible_tree(tree, resolution)) + the rule
-    DIR/<plant_id>/meta.json  species, condition, age, seeds, perturbations, scanner
-                              settings and statistics; written last, atomically: a plant
-                              is finished exactly when its meta.json exists
+The folder layout, the manifest, the split and the truth files are the data-set format of
+``rootscope.dataset``; this module grows the plants (CPlantBox), scans them (cm) and
+writes them in that format.
 
 Determinism: every plant's seed is derived from the global seed and its plant id
 (``plant_seed``), and everything random about the plant (its age, parameter jitter,
 CPlantBox's own generator, the scanner) comes from that seed, so the result does not
 depend on the order or the process in which plants are made.
 
-Split: 70/20/10 train/val/test within every (species, condition) cell, by a
-permutation drawn from the global seed (largest-remainder rounding, so a cell of one
-plant goes to train, of two to train + val).
-
-Root-count buckets: ``lt100`` (n < 100), ``100to500`` (100 <= n < 500), ``ge500``
-(n >= 500), where n is the number of visible roots.
 """
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import os
 import time
@@ -39,13 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..dataset import (FORMAT_VERSION, SPLITS, bucket, finished_meta, read_manifest, row_from_meta, truth_visibility,
+                       write_manifest)
 from ..errors import RootscopeError
-from ..traits import (
-    VISIBILITY_PARENT_RADII,
-    VISIBILITY_RESOLUTIONS,
-    compute_traits,
-    visible_tree,
-)
+from ..io import write_point_cloud_ply, write_rsml, write_traits_json
+from ..io.writers import atomic_write
+from ..skeleton.traits import compute_traits, visible_tree
 from .conditions import CONDITIONS, apply_condition, get_condition, parse_conditions
 from .scanner import get_scanner, scan
 from .species import (
@@ -57,10 +41,6 @@ from .species import (
     parse_species,
 )
 
-FORMAT_VERSION = 1
-SPLITS = (("train", 0.7), ("val", 0.2), ("test", 0.1))
-MANIFEST_COLUMNS = ["plant_id", "scan", "truth_rsml", "truth_json", "meta", "species", "system",
-                    "condition", "age_days", "root_count", "bucket", "n_points", "split"]
 
 
 @dataclass(frozen=True)
@@ -136,14 +116,6 @@ def plant_age(species: str, seed: int, age_window=(0.0, 1.0)) -> float:
     return round(float(_rng(seed, 0).uniform(a, b)), 1)
 
 
-def bucket(root_count: int) -> str:
-    if root_count < 100:
-        return "lt100"
-    if root_count < 500:
-        return "100to500"
-    return "ge500"
-
-
 def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int | None = None,
                  seed: int = 0) -> list:
     """Return the PlantSpecs of a data set, in a fixed order.
@@ -170,34 +142,6 @@ def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int 
                 pid = f"{sp}-{c}-{i:04d}"
                 s = plant_seed(seed, pid)
                 out.append(PlantSpec(pid, sp, c, i, plant_age(sp, s, p.age_window), s, int(seed)))
-    return out
-
-
-def assign_splits(plan: list, seed: int = 0) -> dict:
-    """Map plant id -> train/val/test, 70/20/10, stratified by (species, condition).
-
-    The cells are laid end to end (sorted), each shuffled by a permutation drawn from the
-    global seed, and the plants are dealt out in that order to whichever split is furthest
-    below its quota so far (systematic stratified sampling). A cell of 10 gets exactly
-    7/2/1, small cells get a share of each split as the running quota reaches it, and the
-    whole set is 70/20/10 to within one plant.
-    """
-    cells: dict = {}
-    for ps in plan:
-        cells.setdefault((ps.species, ps.condition), []).append(ps.plant_id)
-    names = [name for name, _ in SPLITS]
-    frac = np.array([f for _, f in SPLITS])
-    given = np.zeros(len(SPLITS))
-    out = {}
-    k = 0
-    for (sp, c), ids in sorted(cells.items()):
-        ids = sorted(ids)
-        h = int.from_bytes(hashlib.sha256(f"split:{int(seed)}:{sp}:{c}".encode()).digest()[:8], "little")
-        for j in np.random.default_rng(h).permutation(len(ids)):
-            k += 1
-            s = int(np.argmax(k * frac - given))  # ties: the earlier split (train, val, test)
-            given[s] += 1
-            out[ids[j]] = names[s]
     return out
 
 
@@ -232,9 +176,6 @@ def simulate_tree(species: str, condition: str = "control", age: float | None = 
 
 def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
     """Simulate, scan and write one plant folder; return its manifest row (minus split)."""
-    from ..io import write_point_cloud_ply, write_rsml, write_traits_json
-    from ..io.writers import atomic_write
-
     t0 = time.perf_counter()
     s = get_scanner(scanner)
     sp = get_species(spec.species)
@@ -247,11 +188,7 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
     t_scan = time.perf_counter() - t0 - t_sim
     vis = visible_tree(tree, resolution=s.resolution)
     traits = compute_traits(vis)
-    rule = {"parent_radii": VISIBILITY_PARENT_RADII, "resolutions": VISIBILITY_RESOLUTIONS,
-            "resolution": s.resolution, "min_root_length": 0.0,
-            "rule": "a root counts when its length is >= parent_radii x the parent's radius at "
-                    "the branching node and >= resolutions x the scanner resolution "
-                    "(and its parent counts)"}
+    rule = truth_visibility(s.resolution)
     write_point_cloud_ply(pts, folder / "scan.ply", units="cm", binary=True)
     write_rsml(tree, folder / "truth.rsml", plant_label=spec.plant_id,
                extra_metadata={"species": sp.key, "condition": cond.key, "age_days": spec.age,
@@ -298,7 +235,7 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
     }
     text = json.dumps(_jsonable(meta), indent=2, allow_nan=False) + "\n"
     atomic_write(folder / "meta.json", lambda f: f.write(text))  # last: marks the plant finished
-    return _row_from_meta(meta)
+    return row_from_meta(meta)
 
 
 def _jsonable(value):
@@ -312,38 +249,6 @@ def _jsonable(value):
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value
-
-
-def _row_from_meta(meta: dict) -> dict:
-    pid = meta["plant_id"]
-    files = meta.get("files", {})
-    return {
-        "plant_id": pid,
-        "scan": f"{pid}/{files.get('scan', 'scan.ply')}",
-        "truth_rsml": f"{pid}/{files.get('truth_rsml', 'truth.rsml')}",
-        "truth_json": f"{pid}/{files.get('truth_json', 'truth.json')}",
-        "meta": f"{pid}/meta.json",
-        "species": meta["species"],
-        "system": meta.get("system", ""),
-        "condition": meta["condition"],
-        "age_days": meta["age_days"],
-        "root_count": int(meta["root_count"]),
-        "bucket": meta.get("bucket", bucket(int(meta["root_count"]))),
-        "n_points": int(meta["n_points"]),
-    }
-
-
-def _finished(out_dir: Path, plant_id: str) -> dict | None:
-    """The plant's meta.json as a dict when the plant is finished, else None."""
-    p = out_dir / plant_id / "meta.json"
-    if not p.is_file():
-        return None
-    try:
-        with open(p, encoding="utf-8") as f:
-            meta = json.load(f)
-        return meta if meta.get("plant_id") == plant_id else None
-    except (OSError, ValueError):
-        return None
 
 
 def _work(args):
@@ -371,8 +276,6 @@ class DatasetResult:
 
 def _prepare_out(out_dir: Path, config: dict) -> None:
     """Create the folder and write dataset.json, or fail before anything is simulated."""
-    from ..io.writers import atomic_write
-
     if out_dir.exists() and not out_dir.is_dir():
         raise RootscopeError("output path exists and is not a folder", out_dir)
     try:
@@ -434,9 +337,9 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
     rows: dict = {}
     todo = []
     for ps in plan:
-        meta = _finished(out_dir, ps.plant_id)
+        meta = finished_meta(out_dir, ps.plant_id)
         if meta is not None:
-            rows[ps.plant_id] = _row_from_meta(meta)
+            rows[ps.plant_id] = row_from_meta(meta)
         else:
             todo.append(ps)
     n_skipped = len(rows)
@@ -484,36 +387,6 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
     return DatasetResult(out_dir=out_dir, n_planned=total, n_generated=len(rows) - n_skipped,
                          n_skipped=n_skipped, failures=failures, manifest=manifest,
                          elapsed_s=time.perf_counter() - t0)
-
-
-def write_manifest(out_dir, plan: list, rows: dict, seed: int = 0) -> Path:
-    """Write DIR/manifest.csv: the finished plants of the plan, in plan order, with splits."""
-    from ..io.writers import atomic_write
-
-    splits = assign_splits(plan, seed)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=MANIFEST_COLUMNS, lineterminator="\n")
-    w.writeheader()
-    for ps in plan:
-        if ps.plant_id in rows:
-            w.writerow({**rows[ps.plant_id], "split": splits[ps.plant_id]})
-    text = buf.getvalue()
-    return atomic_write(Path(out_dir) / "manifest.csv", lambda f: f.write(text), newline="")
-
-
-def read_manifest(out_dir) -> list:
-    """Rows of DIR/manifest.csv as dicts (root_count, n_points as int, age_days as float)."""
-    path = Path(out_dir) / "manifest.csv"
-    if not path.is_file():
-        raise RootscopeError("no manifest.csv here: not a simulated data set "
-                             "(make one with `rootscope simulate --out DIR`)", Path(out_dir))
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        r["root_count"] = int(r["root_count"])
-        r["n_points"] = int(r["n_points"])
-        r["age_days"] = float(r["age_days"])
-    return rows
 
 
 # --------------------------------------------------------------------------- description

@@ -1,4 +1,4 @@
-"""Tests for rootscope.cleaning: outlier removal, voxel downsampling, components, clean()."""
+"""Tests for rootscope.skeleton.clean: outlier removal, voxel downsampling, components, clean()."""
 
 import time
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from rootscope.cleaning import (
+from rootscope.skeleton.clean import (
     CleanResult,
     clean,
     downsample_to_count,
@@ -15,6 +15,7 @@ from rootscope.cleaning import (
     voxel_downsample,
 )
 from rootscope.errors import RootscopeError
+from rootscope.skeleton.config import CleanConfig
 from rootscope.types import PointCloud
 
 
@@ -147,7 +148,7 @@ def test_clean_defaults_on_noisy_tube():
     assert len(r.inliers) == r.n_input - r.n_outliers
     assert r.labels.shape == (len(r.inliers),)
 
-    r2 = clean(cloud, keep_largest=True)
+    r2 = clean(cloud, CleanConfig(keep_largest=True))
     # the blob (a dense, separate piece) survives SOR but not the component filter
     assert (np.linalg.norm(r.points - [80.0, 0, -50], axis=1) < 3).any()
     assert not (np.linalg.norm(r2.points - [80.0, 0, -50], axis=1) < 3).any()
@@ -164,7 +165,7 @@ def test_clean_small_cloud_keeps_points_and_gives_spacing():
 def test_clean_drops_non_finite():
     pts = tube_surface(5_000, seed=12)
     pts[:10] = np.nan
-    r = clean(PointCloud(pts), target_points=1000)
+    r = clean(PointCloud(pts), CleanConfig(target_points=1000))
     assert np.isfinite(r.points).all() and r.n_outliers >= 10
 
 

@@ -1,9 +1,12 @@
-"""Loops where roots touch (graph.cut_loops_at_fronts) and crossings (graph.continue_crossings)."""
+"""Loops where roots touch (loops.cut_loops_at_fronts) and crossings (crossings.continue_crossings)."""
 
 import numpy as np
 
-import rootscope.graph as G
-from rootscope.roots import decompose
+from rootscope.skeleton.config import LoopCut
+from rootscope.skeleton.crossings import continue_crossings
+from rootscope.skeleton.edges import minimum_spanning_forest
+from rootscope.skeleton.loops import cut_loops_at_fronts, grow_from_base
+from rootscope.skeleton.roots import decompose
 from rootscope.types import SkeletonGraph
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -40,12 +43,12 @@ def _touching_laterals():
 def test_kruskal_cuts_the_primary_and_the_loop_cut_mends_it():
     nodes, edges, n0 = _touching_laterals()
     lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
-    mst = G.minimum_spanning_forest(len(nodes), edges, lengths)
+    mst = minimum_spanning_forest(len(nodes), edges, lengths)
     have = {tuple(sorted(e)) for e in mst.tolist()}
     assert (30, 31) not in have  # the 0.12 cm axis edge is the loop's longest: Kruskal drops it
 
     spacing = 0.1
-    out = G.cut_loops_at_fronts(nodes, mst, edges, 0, UP, spacing)
+    out = cut_loops_at_fronts(nodes, mst, edges, 0, UP, spacing)
     got = {tuple(sorted(e)) for e in out.tolist()}
     assert len(out) == len(nodes) - 1
     assert all((i, i + 1) in got for i in range(n0 - 1))  # the whole primary is one chain
@@ -57,19 +60,19 @@ def test_kruskal_cuts_the_primary_and_the_loop_cut_mends_it():
 
 
 def test_small_loops_keep_kruskals_cut():
-    # a triangle beside a straight root: fewer than LOOP_MIN_STEPS nodes each side
+    # a triangle beside a straight root: fewer than LoopCut.min_steps nodes each side
     z = np.arange(0, 30) * -0.1
     nodes = np.vstack([np.stack([np.zeros(30), np.zeros(30), z], 1), [[0.06, 0.0, -1.05]]])
     edges = np.array(_chain(0, 30) + [(10, 30), (30, 11)])
     lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
-    mst = G.minimum_spanning_forest(len(nodes), edges, lengths)
-    out = G.cut_loops_at_fronts(nodes, mst, edges, 0, UP, 0.1)
+    mst = minimum_spanning_forest(len(nodes), edges, lengths)
+    out = cut_loops_at_fronts(nodes, mst, edges, 0, UP, 0.1)
     assert {tuple(sorted(e)) for e in out.tolist()} == {tuple(sorted(e)) for e in mst.tolist()}
 
 
 def test_growth_goes_straight_through_a_contact():
     nodes, edges, n0 = _touching_laterals()
-    cost, direction, grown = G.grow_from_base(nodes, edges, 0, -UP, turn=10.0)
+    cost, direction, grown = grow_from_base(nodes, edges, 0, -UP, turn=10.0)
     assert np.isfinite(cost).all() and len(grown) == len(nodes) - 1
     # the primary below the loop is reached down the primary, not round the laterals
     assert (30, 31) in {tuple(e) for e in grown.tolist()}
@@ -100,7 +103,7 @@ def _crossing():
 def test_a_root_crossing_another_goes_on_through_it():
     g, j4, tip, lower, side = _crossing()
     assert len(decompose(g).roots) == 4  # A, B's upper part, B's lower part, D
-    out = G.continue_crossings(g)
+    out = continue_crossings(g)
     got = {tuple(sorted(e)) for e in out.edges.tolist()}
     assert tuple(sorted((tip, lower))) in got and tuple(sorted((j4, lower))) not in got
     assert tuple(sorted((j4, side))) in got  # D leaves A sideways: it stays A's lateral
@@ -117,5 +120,5 @@ def test_crossings_leave_a_plain_tree_alone():
     nodes = np.vstack([a, lat])
     edges = np.array(_chain(0, len(a)) + [(20, len(a))] + _chain(len(a), len(lat)))
     g = SkeletonGraph(nodes=nodes, edges=edges, radii=np.full(len(nodes), 0.02), base=0)
-    out = G.continue_crossings(g)
+    out = continue_crossings(g)
     assert {tuple(sorted(e)) for e in out.edges.tolist()} == {tuple(sorted(e)) for e in edges.tolist()}

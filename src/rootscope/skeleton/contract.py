@@ -3,7 +3,7 @@
 Lengths in the settings are in units of ``h``, the median distance from a point to its
 nearest neighbour in the input cloud, so the defaults hold for mm and cm alike.
 
-Decisions where the paper is loose (see DESIGN.md):
+Decisions where the paper is loose:
 
 - Eq. (5) is an explicit step. By default each iteration instead minimises the energy
   of eq. (6), ``||S - X||^2 + a1 tr(S^T L S) + a2 tr(S^T L^T L S)``, exactly: the
@@ -24,92 +24,12 @@ Decisions where the paper is loose (see DESIGN.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.sparse as sp
 
+from ..types import Contraction
+from .config import WLBCConfig
 from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_frame, pca_linearity
-from .types import Contraction
-
-
-@dataclass
-class WLBCConfig:
-    """Settings of the contraction.
-
-    Parameters
-    ----------
-    k : int, default 12
-        Neighbours per point in the fixed connectivity graph N(i).
-    sigma_a : float, default 2.0
-        Attraction kernel width of eq. (3), in units of h.
-    sigma_c : float, default 4.0
-        Contraction kernel width of eq. (4), in units of h.
-    kappa : float, default 2.0
-        Sensitivity to directional alignment exp(kappa |t_i^T t_j|) in eq. (3).
-    mu : float, default 0.5
-        Weight of the contraction Laplacian in eq. (1).
-    alpha1 : float, default 1.0
-        Weight of tr(S^T L S) in eq. (6) at the first iteration.
-    alpha2 : float, default 1.0
-        Weight of tr(S^T L^T L S) in eq. (6) at the first iteration.
-    growth : float, default 2.0
-        Factor applied to alpha1 and alpha2 after every iteration (Cao's s_L), so thick
-        roots collapse in a few iterations while thin ones settle early.
-    alpha_max : float, default 64.0
-        Cap on alpha1 and alpha2: beyond it one step averages over so many neighbours
-        that roots are pulled along their axis into their neighbours.
-    eta, nu : float, default 0.2, 0.1
-        Step sizes of the explicit update of eq. (5) (``solver="explicit"``).
-    epsilon : float, default 0.005
-        Stop when the total energy changes by less than this fraction between iterations
-        (the energy is per point in units of h^2, so the rule is scale-free).
-    max_iter : int, default 12
-        Iteration cap.
-    weights : {"wlbc", "uniform"}, default "wlbc"
-        "uniform" gives plain Laplacian contraction (Cao et al. 2010) for the ablation.
-    project_tangent : bool, default True
-        Restrict each update to the plane normal to t_i (see module docstring).
-    solver : {"implicit", "explicit"}, default "implicit"
-    anchor_weight, anchor_spread : float, default 10.0, 0.15
-        A point whose neighbourhood has collapsed onto a line (spread across the axis
-        below anchor_spread x h) is held by an attraction weight up to 1 + anchor_weight,
-        so the large alphas that thick roots need do not drag finished thin ones into
-        their parents. anchor_weight = 0 gives eq. (6) exactly.
-    beta1, beta2 : float, default 0.1, 0.1
-        Weights of the smoothness and connectivity terms in the total energy.
-    """
-
-    k: int = 12
-    sigma_a: float = 2.0
-    sigma_c: float = 4.0
-    kappa: float = 2.0
-    mu: float = 0.5
-    alpha1: float = 1.0
-    alpha2: float = 1.0
-    growth: float = 2.0
-    alpha_max: float = 32.0
-    eta: float = 0.2
-    nu: float = 0.1
-    epsilon: float = 0.005
-    max_iter: int = 12
-    weights: str = "wlbc"
-    project_tangent: bool = True
-    solver: str = "implicit"
-    beta1: float = 0.1
-    beta2: float = 0.1
-    anchor_weight: float = 10.0
-    anchor_spread: float = 0.15
-    cg_tol: float = 1e-2
-    cg_maxiter: int = 200
-
-    @classmethod
-    def lbc(cls, **kw) -> "WLBCConfig":
-        """Plain Laplacian-based contraction (Cao et al. 2010): uniform weights, no direction."""
-        base = dict(weights="uniform", project_tangent=False, kappa=0.0, alpha1=0.0, alpha2=1.0,
-                    growth=2.0)
-        base.update(kw)
-        return cls(**base)
 
 
 # --------------------------------------------------------------------------- Laplacians
@@ -282,9 +202,6 @@ def linearity_loss(s, neighbors) -> float:
     return float((1.0 - pca_linearity(s, neighbors)).mean())
 
 
-DAMPING_POWER = 0.0
-
-
 def _anchor(spread, h, cfg: WLBCConfig):
     """Return per-point attraction weights (Cao et al.'s W_H): 1 while a neighbourhood is
     still a tube surface, up to 1 + anchor_weight once it has collapsed onto a line
@@ -296,17 +213,18 @@ def _anchor(spread, h, cfg: WLBCConfig):
     return 1.0 + cfg.anchor_weight * done
 
 
-def _normal_part(d, t):
+def _normal_part(d, t, power=0.0):
     """Return the part of displacements d normal to t_i, damped where d is mostly along t_i.
 
     Where the Laplacian pulls a point along its own axis (at a tip, at a junction) the
-    normal remainder is mostly the error of t_i and would curl the tip sideways, so it
-    is scaled by (|d_normal| / |d|)^2: 1 where the move is across the root, ~0 along it.
+    normal remainder is mostly the error of t_i and could curl the tip sideways, so it
+    is scaled by (|d_normal| / |d|) ** power: 1 where the move is across the root, ~0
+    along it (``WLBCConfig.damping_power``; 0, the default, does not damp).
     """
     dn = d - (d * t).sum(1, keepdims=True) * t
     nn = (dn * dn).sum(1, keepdims=True)
     dd = np.maximum((d * d).sum(1, keepdims=True), 1e-300)
-    return dn * np.sqrt(nn / dd) ** DAMPING_POWER
+    return dn * np.sqrt(nn / dd) ** power
 
 
 # --------------------------------------------------------------------------- driver
@@ -339,7 +257,7 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
         else:
             s = implicit_step(x, L, a1, a2, cfg.cg_tol, cfg.cg_maxiter, anchor)
         if cfg.project_tangent:
-            s = x + _normal_part(s - x, t)
+            s = x + _normal_part(s - x, t, cfg.damping_power)
         e = scale * (wlbc_energy(s, x, L, a1, a2)
                      + cfg.beta1 * n * smoothness_loss(t, i, j)
                      + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h)

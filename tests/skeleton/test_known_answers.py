@@ -5,7 +5,7 @@ import pytest
 
 from rootscope import synthetic
 from rootscope import skeletonize
-from rootscope.traits import compute_traits
+from rootscope.skeleton.traits import compute_traits
 from rootscope.types import PointCloud
 
 SHAPES = {

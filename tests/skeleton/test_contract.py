@@ -5,9 +5,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from rootscope import synthetic
-from rootscope.contraction import (LaplacianPattern, WLBCConfig, _pairs, contract, explicit_step,
+from rootscope.skeleton.contract import (LaplacianPattern, WLBCConfig, _pairs, contract, explicit_step,
                                    implicit_step, laplacians, weighted_laplacian)
-from rootscope.directions import GeometricProvider, knn
+from rootscope.skeleton.directions import GeometricProvider, knn
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,7 @@ def test_plain_lbc_option_uses_uniform_weights(tube):
 
 
 def test_geometric_and_linearity_losses_are_zero_for_an_ideal_contraction(tube):
-    from rootscope.contraction import geometric_loss, linearity_loss
+    from rootscope.skeleton.contract import geometric_loss, linearity_loss
 
     tree, pts = tube
     axis = pts.copy()

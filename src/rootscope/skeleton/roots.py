@@ -4,44 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .types import Root, RootTree, SkeletonGraph
-
-# children whose turn is within this many degrees of the straightest one compete on length
-# (20 until the loop cut: a primary leaving a junction 25 degrees off a shallow lateral
-# lost to it, vicia_faba-nitrogen_deficit-0000; val LRA 100-500 0.947 -> 0.951)
-STRAIGHTNESS_SLACK_DEG = 30.0
-# directions at a branching node are read over this many radii of the root so far (its
-# median radius over the last nodes: the junction's own estimate mixes in the child),
-# and over at least DECOMPOSE_ARC_EDGES node spacings, to look past the junction blob
-DECOMPOSE_ARC_RADII = 6.0
-DECOMPOSE_ARC_EDGES = 6.0
-# the parent's own axis at a branching node is fitted through its nodes this many parent
-# radii away on either side (the blob of a shallow lateral reaches along the parent too)
-PARENT_RING_RADII = (3.0, 7.0)
-SHALLOW_BLOB = 2.0
-
-
-def _rooted(graph: SkeletonGraph):
-    k = len(graph.nodes)
-    adj = [[] for _ in range(k)]
-    for u, v in graph.edges:
-        adj[u].append(v)
-        adj[v].append(u)
-    parent = np.full(k, -2, dtype=np.int64)
-    parent[graph.base] = -1
-    order, stack = [graph.base], [graph.base]
-    while stack:
-        u = stack.pop()
-        for v in adj[u]:
-            if parent[v] == -2:
-                parent[v] = u
-                order.append(v)
-                stack.append(v)
-    children = [[] for _ in range(k)]
-    for v in order[1:]:
-        children[parent[v]].append(v)
-    return parent, children, order
-
+from ..types import Root, RootTree, SkeletonGraph
+from .config import RootsConfig
+from .tree import RootedTree
 
 def _walk(nodes, start, first, children, arc):
     """Return the point reached by following ``first`` then longest children for ``arc``."""
@@ -53,17 +18,27 @@ def _walk(nodes, start, first, children, arc):
         prev, u = u, children[u][0]
 
 
-def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1)) -> RootTree:
+def decompose_and_refine(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1),
+                         cfg: RootsConfig | None = None) -> RootTree:
+    """Return the RootTree of a skeleton with its junctions refined (the ``roots`` stage):
+    ``refine_junctions(decompose(...))``."""
+    cfg = cfg or RootsConfig()
+    return refine_junctions(decompose(graph, units, up, cfg), cfg)
+
+
+def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: RootsConfig | None = None) -> RootTree:
     """Return the RootTree of a skeleton: each root continues along its straightest child.
 
-    At a branching node, the children whose direction (over an arc of DECOMPOSE_ARC_RADII
-    x the root's radius) turns least from the incoming direction, within
-    STRAIGHTNESS_SLACK_DEG of the straightest, compete; the one with the longest path
-    downstream continues the root, the others start laterals of the next order.
-    Roots leaving the base itself are all first-order roots.
+    At a branching node, the children whose direction (over an arc of ``cfg.arc_radii`` x
+    the root's radius, at least ``cfg.arc_edges`` node spacings) turns least from the
+    incoming direction, within ``cfg.straightness_slack_deg`` of the straightest, compete;
+    the one with the longest path downstream continues the root, the others start
+    laterals of the next order. Roots leaving the base itself are all first-order roots.
     """
+    cfg = cfg or RootsConfig()
     nodes, radii = graph.nodes, graph.radii
-    parent, children, order = _rooted(graph)
+    T = RootedTree(len(nodes), graph.edges, graph.base)
+    parent, children, order = T.parent, T.children, T.order
     spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
     k = len(nodes)
     down = np.zeros(k)  # longest path length below each node
@@ -86,7 +61,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1)) -> Roo
             if len(kids) == 1:
                 path.append(kids[0])
                 continue
-            arc = max(DECOMPOSE_ARC_RADII * np.median(radii[path[-10:]]), DECOMPOSE_ARC_EDGES * spacing)
+            arc = max(cfg.arc_radii * np.median(radii[path[-10:]]), cfg.arc_edges * spacing)
             # each direction is read between arc and 2 arc from the node, past the blob
             din = _walk_back(nodes, parent, u, arc) - _walk_back(nodes, parent, u, 2 * arc)
             n = np.linalg.norm(din)
@@ -99,7 +74,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1)) -> Roo
                 dv /= max(np.linalg.norm(dv), 1e-12)
                 turns.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
             turns = np.array(turns)
-            ok = [v for v, t in zip(kids, turns) if t <= turns.min() + STRAIGHTNESS_SLACK_DEG]
+            ok = [v for v, t in zip(kids, turns) if t <= turns.min() + cfg.straightness_slack_deg]
             cont = max(ok, key=lambda v: down[v] + np.linalg.norm(nodes[v] - nodes[u]))
             laterals += [(u, v, len(path) - 1) for v in kids if v != cont]
             path.append(cont)
@@ -122,18 +97,19 @@ def _walk_back(nodes, parent, u, arc):
     return nodes[v]
 
 
-def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float = 2.0,
-                     window: int = 30) -> RootTree:
+def refine_junctions(tree: RootTree, cfg: RootsConfig | None = None) -> RootTree:
     """Return the tree with each lateral re-attached where its own axis meets the parent.
 
     Near a branching node the contracted points of parent and child merge into a blob,
     and the MST joins the child to the parent wherever the blob is nearest, typically
     a little down the parent and at a kink. The child's axis is read past the blob
-    (from ``blob_radii`` to ``blob_radii + fit_radii`` parent radii along the child),
-    extended backwards, and the parent node closest to that line becomes the branching
-    node; the child's blob nodes are dropped. Lengths and branching angles then follow
-    the straight emergence of a real lateral.
+    (from ``cfg.blob_radii`` to ``blob_radii + fit_radii`` parent radii along the child),
+    extended backwards, and the parent node closest to that line (within ``cfg.window``
+    nodes) becomes the branching node; the child's blob nodes are dropped. Lengths and
+    branching angles then follow the straight emergence of a real lateral.
     """
+    cfg = cfg or RootsConfig()
+    blob_radii, fit_radii, window = cfg.blob_radii, cfg.fit_radii, cfg.window
     by_id = tree.by_id()
     shift: dict = {}  # root id -> (old start index kept, new index offset)
     for r in tree.roots:
@@ -155,7 +131,7 @@ def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float =
         pd = _parent_direction(p.points, node)
         sin_t = np.sqrt(max(1.0 - float(pd @ d) ** 2, 0.0))
         rc = float(np.median(r.radii))
-        a2 = max(a, SHALLOW_BLOB * (pr + rc) / max(sin_t, 0.3))
+        a2 = max(a, cfg.shallow_blob * (pr + rc) / max(sin_t, 0.3))
         if a2 > a and s[-1] >= a2 + fit_radii * pr:
             a, b = a2, a2 + fit_radii * pr
             qa, d = _chord(r.points, s, a, b)
@@ -165,7 +141,8 @@ def refine_junctions(tree: RootTree, blob_radii: float = 2.0, fit_radii: float =
         t = np.minimum(cand @ d, 0.0)  # only behind the child's start counts
         dist = np.linalg.norm(cand - t[:, None] * d, axis=1)
         k = lo + int(np.argmin(dist))
-        _straighten_parent(p, k, qa, d, max(a, PARENT_RING_RADII[0] * pr), PARENT_RING_RADII[1] * pr)
+        ring = cfg.parent_ring_radii
+        _straighten_parent(p, k, qa, d, max(a, ring[0] * pr), ring[1] * pr)
         r.points = np.vstack([p.points[k], r.points[ia:]])
         r.radii = np.concatenate([[r.radii[ia]], r.radii[ia:]])
         r.parent_node = k

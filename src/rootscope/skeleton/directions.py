@@ -13,6 +13,8 @@ from typing import Protocol
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..errors import RootscopeError
+
 
 class DirectionDensityProvider(Protocol):
     """Gives unit tangents t_i (N, 3) and a density index rho_i (N,) with mean 1."""
@@ -110,8 +112,6 @@ PROVIDERS = {"geometric": GeometricProvider}
 def get_provider(name_or_obj) -> DirectionDensityProvider:
     """Return a provider by name ("geometric") or pass an object through."""
     if isinstance(name_or_obj, str):
-        from .errors import RootscopeError
-
         if name_or_obj not in PROVIDERS:
             raise RootscopeError(f"unknown direction provider {name_or_obj!r}; "
                                  f"valid: {', '.join(PROVIDERS)}")

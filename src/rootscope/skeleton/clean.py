@@ -15,8 +15,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .errors import RootscopeError
-from .types import PointCloud
+from ..errors import RootscopeError
+from ..types import PointCloud
+from .config import MIN_POINTS, CleanConfig
 
 __all__ = [
     "CleanResult",
@@ -26,8 +27,6 @@ __all__ = [
     "largest_component",
     "clean",
 ]
-
-MIN_POINTS = 10
 
 
 def _as_points(points) -> np.ndarray:
@@ -274,15 +273,15 @@ class CleanResult:
     units: str = "unknown"
 
 
-def clean(cloud: PointCloud, *, target_points: int = 20000, outlier_k: int = 16,
-          outlier_std: float = 3.0, keep_largest: bool = False,
-          component_radius: Optional[float] = None) -> CleanResult:
-    """Remove outliers, voxel-downsample to about ``target_points`` points and,
-    with ``keep_largest``, keep only the largest connected piece.
+def clean(cloud: PointCloud, cfg: CleanConfig | None = None) -> CleanResult:
+    """Return the cloud without outliers, voxel-downsampled to about ``cfg.target_points``
+    points and, with ``cfg.keep_largest``, only its largest connected piece.
 
-    Non-finite points count as outliers. ``component_radius`` defaults to 3 voxel
-    sizes. Raises :class:`RootscopeError` when fewer than 10 points remain.
+    Non-finite points count as outliers. Raises :class:`RootscopeError` when fewer than
+    ``MIN_POINTS`` (10) points remain.
     """
+    cfg = cfg or CleanConfig()
+    target_points, outlier_k, outlier_std = cfg.target_points, cfg.outlier_k, cfg.outlier_std
     if isinstance(cloud, PointCloud):
         pts, units, src = cloud.points, cloud.units, cloud.source
     else:
@@ -315,8 +314,8 @@ def clean(cloud: PointCloud, *, target_points: int = 20000, outlier_k: int = 16,
         vs = spacing if spacing and spacing > 0 else float(
             np.linalg.norm(np.ptp(inliers, axis=0)) / max(len(inliers), 1))
 
-    if keep_largest and len(cent) > 1:
-        radius = 3.0 * vs if component_radius is None else float(component_radius)
+    if cfg.keep_largest and len(cent) > 1:
+        radius = 3.0 * vs if cfg.component_radius is None else float(cfg.component_radius)
         cmask = largest_component(cent, radius)
         if not cmask.all():
             remap = np.full(len(cent), -1, dtype=np.int64)

@@ -14,8 +14,9 @@ Definitions (paper Sec. III-C, made precise where it is loose):
 - ``max_depth``: extent of the root system along the up axis.
 - ``mean_branching_angle_deg``: mean over laterals of the angle between the parent's
   direction at the branching node and the child's initial direction, each taken as a
-  chord over a fixed arc of ``ANGLE_ARC_RADII`` x the parent's radius at the branching
-  node (capped at half the child's length). Scale-free, so the same rule serves mm and cm.
+  chord over a fixed arc of ``TraitsConfig.angle_arc_radii`` (8) x the parent's radius at
+  the branching node (capped at half the child's length). Scale-free, so the same rule
+  serves mm and cm.
 - ``root_density``: total length / volume of the bounding box of the root tubes (the
   centre-line box padded by the mean radius on every side, so a straight root is finite).
 - ``convex_hull_volume``: volume of the convex hull of the centre-line points.
@@ -27,12 +28,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Optional
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
-from .types import Root, RootTree
-
-ANGLE_ARC_RADII = 8.0
-VISIBILITY_PARENT_RADII = 3.0
-VISIBILITY_RESOLUTIONS = 2.0
+from ..types import Root, RootTree
+from .config import TraitsConfig, Visibility
 
 TRAIT_COLUMNS = [
     "root_count",
@@ -84,19 +83,24 @@ class Traits:
 
 
 def is_visible(length: float, parent_radius: float, resolution: float = 0.0,
-               min_root_length: float = 0.0) -> bool:
+               min_root_length: float = 0.0, rule: Visibility | None = None) -> bool:
     """True when a root protrudes beyond its parent's surface and the scanner could see it.
 
-    The rule of DESIGN.md: length >= 3 x the parent's radius at the branching node and
-    >= 2 x the scanner resolution; an absolute ``min_root_length`` applies on top.
+    The visibility rule (``Visibility``): length >= 3 x the parent's radius at the
+    branching node and >= 2 x the scanner resolution; an absolute ``min_root_length``
+    applies on top. A lupin seedling's roots are often shorter than 1 cm yet protrude
+    clearly beyond their parent, so no fixed floor is part of the rule.
     """
-    return (length >= VISIBILITY_PARENT_RADII * parent_radius
-            and length >= VISIBILITY_RESOLUTIONS * resolution
+    rule = rule or Visibility()
+    return (length >= rule.parent_radii * parent_radius
+            and length >= rule.resolutions * resolution
             and length >= min_root_length)
 
 
-def visible_tree(tree: RootTree, resolution: float = 0.0, min_root_length: float = 0.0) -> RootTree:
+def visible_tree(tree: RootTree, resolution: float = 0.0, min_root_length: float = 0.0,
+                 rule: Visibility | None = None) -> RootTree:
     """Return the tree without roots that are not visible (and their descendants)."""
+    rule = rule or Visibility()
     by_id = tree.by_id()
     keep: dict = {}
     for r in tree.roots:  # parents come first
@@ -107,13 +111,13 @@ def visible_tree(tree: RootTree, resolution: float = 0.0, min_root_length: float
             pr = float(p.radii[min(max(r.parent_node, 0), len(p.radii) - 1)])
         else:
             pr = 0.0
-        if is_visible(r.length, pr, resolution, min_root_length):
+        if is_visible(r.length, pr, resolution, min_root_length, rule):
             keep[r.id] = r
     out = RootTree(roots=list(keep.values()), units=tree.units, up=tree.up, base=tree.base,
                    source=tree.source, metadata=dict(tree.metadata))
     out.metadata["visibility"] = {
-        "parent_radii": VISIBILITY_PARENT_RADII,
-        "resolutions": VISIBILITY_RESOLUTIONS,
+        "parent_radii": rule.parent_radii,
+        "resolutions": rule.resolutions,
         "resolution": resolution,
         "min_root_length": min_root_length,
     }
@@ -138,13 +142,14 @@ def _unit(v: np.ndarray) -> Optional[np.ndarray]:
     return v / n if n > 1e-12 else None
 
 
-def branching_angle(parent: Root, child: Root) -> Optional[float]:
-    """Angle in degrees between parent direction and child's initial direction."""
+def branching_angle(parent: Root, child: Root, arc_radii: float = 8.0) -> Optional[float]:
+    """Angle in degrees between parent direction and child's initial direction, each a chord
+    over ``arc_radii`` x the parent's radius at the branching node (at most half the child)."""
     if len(child.points) < 2 or len(parent.points) < 2:
         return None
     node = min(max(child.parent_node, 0), len(parent.points) - 1)
     pr = float(parent.radii[node]) if len(parent.radii) else 0.0
-    arc = ANGLE_ARC_RADII * pr
+    arc = arc_radii * pr
     cs = _arc(child.points)
     arc = min(arc, 0.5 * cs[-1]) if arc > 0 else 0.5 * cs[-1]
     if arc <= 0:
@@ -182,8 +187,9 @@ def path_lengths(tree: RootTree) -> dict:
 # --------------------------------------------------------------------------- traits
 
 
-def compute_traits(tree: RootTree) -> Traits:
+def compute_traits(tree: RootTree, cfg: TraitsConfig | None = None) -> Traits:
     """Return the whole-plant Traits of a root tree (already filtered for visibility)."""
+    cfg = cfg or TraitsConfig()
     roots = [r for r in tree.roots if len(r.points) >= 2]
     units = tree.units
     if not roots:
@@ -208,7 +214,7 @@ def compute_traits(tree: RootTree) -> Traits:
     angles = []
     for r in roots:
         if r.parent >= 0 and r.parent in by_id:
-            a = branching_angle(by_id[r.parent], r)
+            a = branching_angle(by_id[r.parent], r, cfg.angle_arc_radii)
             if a is not None:
                 angles.append(a)
     mean_angle = float(np.mean(angles)) if angles else float("nan")
@@ -232,14 +238,15 @@ def compute_traits(tree: RootTree) -> Traits:
     )
 
 
-def per_root_table(tree: RootTree) -> list:
+def per_root_table(tree: RootTree, cfg: TraitsConfig | None = None) -> list:
     """One dict per root: id, parent, order, length, branching angle, radius, tip depth."""
+    cfg = cfg or TraitsConfig()
     by_id = tree.by_id()
     tips = path_lengths(tree)
     h0 = float(tree.base @ tree.up) if tree.base is not None else 0.0
     rows = []
     for r in tree.roots:
-        ang = branching_angle(by_id[r.parent], r) if r.parent in by_id else None
+        ang = branching_angle(by_id[r.parent], r, cfg.angle_arc_radii) if r.parent in by_id else None
         rows.append({
             "root_id": r.id,
             "parent_id": r.parent,
@@ -260,7 +267,6 @@ def _max_extent(p: np.ndarray) -> float:
     if len(p) < 2:
         return 0.0
     try:
-        from scipy.spatial import ConvexHull
         q = p
         # the projection is planar: drop the axis with least spread
         spread = q.max(0) - q.min(0)
@@ -277,7 +283,6 @@ def _hull_volume(p: np.ndarray) -> float:
     if len(p) < 4:
         return 0.0
     try:
-        from scipy.spatial import ConvexHull
         return float(ConvexHull(p).volume)
     except Exception:  # coplanar or collinear: no volume
         return 0.0

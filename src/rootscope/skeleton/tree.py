@@ -1,0 +1,81 @@
+"""The rooted tree over skeleton nodes that every graph step and the decomposition walk."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def adjacency(k: int, edges) -> list:
+    """Return, per node, the list of its neighbours (in edge order)."""
+    adj: list = [[] for _ in range(k)]
+    for u, v in edges:
+        adj[u].append(v)
+        adj[v].append(u)
+    return adj
+
+
+class RootedTree:
+    """A tree over node indices rooted at ``base``: parent pointers, child lists, DFS order.
+
+    ``parent[base]`` is -1 and ``parent[u]`` is -2 for nodes the base does not reach
+    (``alive`` is False there). ``order`` lists parents before children. Steps that prune
+    the tree set ``alive`` to False and edit ``children``; ``parent`` stays as built.
+    """
+
+    def __init__(self, k: int, edges, base: int):
+        self.adj = adjacency(k, edges)
+        self.parent = np.full(k, -2, dtype=np.int64)
+        self.order: list = []
+        self._grow(base)
+        self.alive = self.parent != -2
+        self.children: list = [[] for _ in range(k)]
+        for v in self.order:
+            if self.parent[v] >= 0:
+                self.children[self.parent[v]].append(v)
+        self.base = base
+
+    @classmethod
+    def forest(cls, k: int, edges) -> RootedTree:
+        """Return every piece of a forest rooted at its lowest node index (``base`` is node 0)."""
+        T = cls(k, edges, 0)
+        for r in range(k):
+            if T.parent[r] == -2:
+                start = len(T.order)
+                T._grow(r)
+                for v in T.order[start + 1:]:
+                    T.children[T.parent[v]].append(v)
+        T.alive = T.parent != -2
+        return T
+
+    def _grow(self, root: int) -> None:
+        """Root the piece of ``root`` at it: depth-first, parents before children."""
+        self.parent[root] = -1
+        self.order.append(root)
+        stack = [root]
+        while stack:
+            u = stack.pop()
+            for v in self.adj[u]:
+                if self.parent[v] == -2:
+                    self.parent[v] = u
+                    self.order.append(v)
+                    stack.append(v)
+
+    def degree(self, u: int) -> int:
+        return len(self.children[u]) + int(self.parent[u] >= 0)
+
+    def edges(self) -> np.ndarray:
+        """Return the (parent, child) edges of the nodes the base reaches, in DFS order."""
+        return np.array([(self.parent[v], v) for v in self.order if self.parent[v] >= 0],
+                        dtype=np.int64).reshape(-1, 2)
+
+    def ancestors(self, u: int, limit: int) -> list:
+        """Return u and its ancestors, at most ``limit`` steps up."""
+        return up_path(self.parent, u, limit)
+
+
+def up_path(parent: np.ndarray, u: int, limit: int) -> list:
+    """Return u and its ancestors by ``parent`` pointers (-1 or -2 ends), at most ``limit`` steps."""
+    out = [u]
+    while parent[out[-1]] >= 0 and len(out) <= limit:
+        out.append(parent[out[-1]])
+    return out
