@@ -21,13 +21,14 @@ from .outputs import write_skeleton_outputs
 from .skeleton import Skeleton, SkeletonConfig, Stages, Traits, compute_traits, per_root_table, with_settings
 from .skeleton import skeletonize as _skeletonize
 from .types import Contraction, PointCloud, Root, RootTree, SkeletonGraph
+from .units import Units
+from .version import __version__
 
-__version__ = "0.1.0"
 
 __all__ = [
     "Contraction", "PointCloud", "Root", "RootTree", "RootscopeError", "Skeleton",
     "SkeletonConfig", "SkeletonGraph", "Stages", "Traits", "compute_traits", "load", "load_tree",
-    "per_root_table", "skeletonize", "traits", "write_outputs",
+    "Units", "__version__", "per_root_table", "skeletonize", "traits", "with_settings", "write_outputs",
 ]
 
 

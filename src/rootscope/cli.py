@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import RootscopeError
+from .version import __version__
 from .skeleton.config import MIN_POINTS, CleanConfig, SkeletonConfig, with_settings
 
 UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
@@ -163,8 +164,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rootscope",
         description="3D plant root phenotyping: point cloud -> skeleton, root tree, traits, RSML.",
     )
-    from . import __version__
-
     parser.add_argument("--version", action="version", version=f"rootscope {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True

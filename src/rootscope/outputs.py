@@ -8,6 +8,7 @@ from .batch import check_writable_dir
 from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
 from .render import render_debug_png, render_tree_png
 from .skeleton.pipeline import Skeleton
+from .version import __version__
 
 
 def output_paths(out_dir, stem: str) -> dict:
@@ -40,6 +41,8 @@ def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, de
         "voxel_size": sk.voxel_size,
         "contraction_iterations": sk.contraction.iterations,
         "seconds": {k: round(v, 4) for k, v in sk.seconds.items()},
+        "rootscope_version": __version__,
+        "settings": sk.config.to_dict(),
     })
     write_roots_csv(sk.tree, paths["roots_csv"])
     render_tree_png(sk.tree, paths["png"], points=sk.points,

@@ -7,23 +7,24 @@ from typing import Optional
 
 import numpy as np
 
-UNITS = ("mm", "cm", "m", "unknown")
+from .units import Units
 
 
 @dataclass
 class PointCloud:
     """An (N, 3) float64 array of points with its length unit.
 
-    ``units`` is what the user or the file said ("mm", "cm", "m"); "unknown" when
+    ``units`` is what the user or the file said (mm, cm, m); ``Units.UNKNOWN`` when
     neither did. Every length trait is reported in these units.
     """
 
     points: np.ndarray
-    units: str = "unknown"
+    units: str = Units.UNKNOWN  # any unit name; a Units value once constructed
     source: Optional[str] = None
 
     def __post_init__(self):
         self.points = np.ascontiguousarray(self.points, dtype=np.float64).reshape(-1, 3)
+        self.units = Units.parse(self.units)
 
     def __len__(self) -> int:
         return len(self.points)
@@ -112,13 +113,14 @@ class RootTree:
     """
 
     roots: list
-    units: str = "unknown"
+    units: str = Units.UNKNOWN  # any unit name; a Units value once constructed
     up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     base: Optional[np.ndarray] = None
     source: Optional[str] = None
     metadata: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        self.units = Units.parse(self.units)
         self.up = np.asarray(self.up, dtype=np.float64)
         self.up = self.up / np.linalg.norm(self.up)
         if self.base is None and self.roots:

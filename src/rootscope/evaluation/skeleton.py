@@ -1,6 +1,6 @@
 """Skeleton benchmark (paper Table I): RCA, LRA and more against exact ground truth.
 
-Metric definitions (printed in every report, as DESIGN.md asks):
+Metric definitions (printed in every report, so that a table is read the way it was computed):
 
 - RCA = mean_i max(0, 1 - |n_pred_i - n_true_i| / n_true_i), n = visible root count
 - LRA = the same with the longest root's length

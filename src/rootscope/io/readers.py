@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import RootscopeError
 from ..types import PointCloud
+from ..units import UNIT_COMMENT, Units, unit_word
 
 SUPPORTED_EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".las", ".laz", ".npy")
 
@@ -24,15 +25,6 @@ MIN_POINTS = 10
 # Reject only truly degenerate clouds: a scan of one straight root is a thin tube, not a line.
 COLLINEAR_TOLERANCE = 1e-9
 
-_UNIT_WORDS = {
-    "mm": "mm", "millimeter": "mm", "millimetre": "mm", "millimeters": "mm", "millimetres": "mm",
-    "cm": "cm", "centimeter": "cm", "centimetre": "cm", "centimeters": "cm", "centimetres": "cm",
-    "m": "m", "meter": "m", "metre": "m", "meters": "m", "metres": "m",
-}
-_UNIT_RE = re.compile(
-    r"\bunits?\b\s*[:=]?\s*(" + "|".join(sorted(_UNIT_WORDS, key=len, reverse=True)) + r")\b",
-    re.IGNORECASE,
-)
 
 
 def read_point_cloud(path, units: Optional[str] = None) -> PointCloud:
@@ -44,8 +36,11 @@ def read_point_cloud(path, units: Optional[str] = None) -> PointCloud:
     else "unknown". Raises RootscopeError naming the file for every bad input.
     """
     path = Path(path)
-    if units is not None and units not in ("mm", "cm", "m", "unknown"):
-        raise RootscopeError(f"unknown units {units!r}; use mm, cm or m", path)
+    if units is not None:
+        try:
+            units = Units.parse(units)
+        except ValueError:
+            raise RootscopeError(f"unknown units {units!r}; use mm, cm or m", path) from None
     _check_file(path)
     ext = path.suffix.lower()
     reader = _READERS.get(ext)
@@ -63,7 +58,7 @@ def read_point_cloud(path, units: Optional[str] = None) -> PointCloud:
         raise RootscopeError(f"cannot read file: {e.strerror or e}", path) from None
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     validate_points(points, path)
-    return PointCloud(points=points, units=units or file_units or "unknown", source=str(path))
+    return PointCloud(points=points, units=units or file_units or Units.UNKNOWN, source=str(path))
 
 
 def validate_points(points: np.ndarray, path=None) -> None:
@@ -111,8 +106,8 @@ def _check_file(path: Path) -> None:
 
 def units_from_text(text: str) -> Optional[str]:
     """Return "mm"/"cm"/"m" when ``text`` says e.g. ``units mm`` or ``unit: cm``, else None."""
-    m = _UNIT_RE.search(text)
-    return _UNIT_WORDS[m.group(1).lower()] if m else None
+    m = UNIT_COMMENT.search(text)
+    return unit_word(m.group(1)) if m else None
 
 
 # --------------------------------------------------------------------------- PLY
@@ -369,7 +364,7 @@ def _read_text(path: Path):
         if all(c in names for c in "xyz") and max(names[c][0] for c in "xyz") < len(data_tokens):
             cols = [names[c][0] for c in "xyz"]
             unit_tag = names["x"][1]
-            units = units or (_UNIT_WORDS.get(unit_tag.lower()) if unit_tag else None)
+            units = units or (unit_word(unit_tag) if unit_tag else None)
     if cols is None:
         cols = [k for k, t in enumerate(data_tokens) if _is_number(t)][:3]
     try:

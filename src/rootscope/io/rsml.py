@@ -47,15 +47,11 @@ import numpy as np
 
 from ..errors import RootscopeError
 from ..types import Root, RootTree
+from ..units import Units, unit_word
 from .writers import atomic_write
 
 ATTACH_TOLERANCE = 1e-9
 
-_UNIT_NAMES = {
-    "mm": "mm", "millimeter": "mm", "millimetre": "mm", "millimeters": "mm", "millimetres": "mm",
-    "cm": "cm", "centimeter": "cm", "centimetre": "cm", "centimeters": "cm", "centimetres": "cm",
-    "m": "m", "meter": "m", "metre": "m", "meters": "m", "metres": "m",
-}
 _RADIUS_NAMES = ("radius", "radii")
 _DIAMETER_NAMES = ("diameter", "diameters", "diam", "rootdiameter")
 _PARENT_NODE_NAMES = ("parentnode",)
@@ -338,10 +334,8 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
         resolution = float(res_text) if res_text else None
     except ValueError:
         resolution = None
-    unit = _UNIT_NAMES.get(unit_text.lower())
-    if unit_text.lower() == "unknown":
-        unit = None
-    units = unit if unit and (resolution is None or resolution == 1.0) else "unknown"
+    unit = unit_word(unit_text)
+    units = unit if unit and (resolution is None or resolution == 1.0) else Units.UNKNOWN
 
     if up is None:
         up = _parse_up(meta.get("up"))

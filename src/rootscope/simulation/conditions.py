@@ -14,10 +14,12 @@ reports. CPlantBox parameters used:
 - ``tropismN`` strength of the tropism (number of trials: more = straighter response)
 - ``tropismS`` random deflection per cm (larger = more tortuous)
 
-The measured consequence (DESIGN.md): with perturbations of this size and random ages,
-a classifier recovers the condition from perfect whole-plant traits in about 92 % of
-plants; control vs drought is the main confusion, since faster axial growth looks
-like extra age.
+The measured consequence (the project's brief, measured before this module was written):
+with moderate perturbations (20-40 % on elongation rate, maximal length, inter-branch
+distance, insertion angle, tropism, radius) over three species and random ages of
+15-30 days, a gradient-boosting classifier recovers the condition from the true
+whole-plant traits in 92 % of plants (the species in 99.6 %); control vs drought is the
+main confusion, since faster axial growth looks like extra age.
 """
 
 from __future__ import annotations

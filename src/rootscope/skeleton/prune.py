@@ -202,7 +202,7 @@ def _prune_spurs(T: RootedTree, nodes, radii, own, original, floor, rule: Prunin
             at_base_fork = j == T.base and T.degree(j) >= 2
             if j < 0 or (T.degree(j) < 3 and not at_base_fork):
                 continue  # the base's own chain: nothing to compare with
-            length = _branch_length(T, nodes, own, original, path, j, rule.tip_extension_radii, radii)
+            length = _branch_length(T, nodes, own, original, path, j, rule.tip_extension_radii)
             pr = _upstream_radius(T, radii, j)
             limit = max(parent_radii * pr + min(margin, rule.spur_margin_radii * pr), floor)
             if (length < limit or _is_tip_fork(T, nodes, own, original, path, j, length, limit, pr, rule)
