@@ -317,11 +317,6 @@ def test_tilted_up_depths():
     assert [r["tip_depth"] for r in per_root_table(t)] == [approx(6 * S2), approx(3 * S2), approx(6 * S2)]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "width projects the points onto the plane perpendicular to up, then drops the world axis of least "
-    "spread (traits._max_extent) before taking the farthest pair: right only when up is a coordinate "
-    "axis. Here the horizontal points 0, (3,0,-3), (0,4,0) are sqrt(34) apart at most, and the code "
-    "drops x and measures (0,-3)-(4,0) = 5."))
 def test_tilted_up_width_is_largest_extent_perpendicular_to_up():
     assert compute_traits(tilted()).width == approx(sqrt(3 ** 2 + 4 ** 2 + 3 ** 2))
 
@@ -430,20 +425,12 @@ def test_visible_tree_records_its_rule():
                                         "min_root_length": 1.0}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Visibility documents min_root_length as part of the rule ('a root is visible when its length is "
-    "... at least min_root_length'), but is_visible/visible_tree take the floor only from their own "
-    "min_root_length argument (default 0) and ignore rule.min_root_length."))
 def test_visibility_rule_min_root_length_applies():
     rule = Visibility(parent_radii=3, resolutions=2, min_root_length=4.5)
     assert not is_visible(4.0, 0.0, rule=rule)
     assert kept(visible_tree(visibility_tree(), rule=rule)) == [0, 1]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Visibility documents resolution as the scanner resolution of the rule (length >= resolutions x "
-    "resolution), but is_visible/visible_tree take it only from their own resolution argument "
-    "(default 0) and ignore rule.resolution."))
 def test_visibility_rule_resolution_applies():
     rule = Visibility(parent_radii=3, resolutions=2, resolution=2.0)
     assert not is_visible(3.0, 0.0, rule=rule)

@@ -37,7 +37,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from ..dataset import read_manifest, truth_resolution
 from ..errors import RootscopeError
@@ -47,6 +46,7 @@ from .. import skeleton as skeleton_package
 from ..io import atomic_open
 from ..render import view_frame
 from ..skeleton import compute_traits, skeletonize
+from ..skeleton.traits import max_extent_2d
 from ..types import Root, RootTree
 
 #: bump when the skeleton settings or the cache format change (forces re-skeletonizing)
@@ -152,7 +152,7 @@ def tree_features(tree: RootTree) -> dict:
         if m.any():
             out["width_by_third"][k] = 2.0 * _weighted_quantile(rad[m], seg[m], 0.95)
     h_all = pts_all[:, :2]
-    width = _max_extent_2d(h_all)
+    width = max_extent_2d(h_all)
     out["spread_ratio"] = float(width / D) if D > 0 else 0.0
     mean_r = float((rad * seg).sum() / total)
     cen = (horiz * seg[:, None]).sum(0) / total
@@ -192,18 +192,6 @@ def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
     if cw[-1] <= 0:
         return 0.0
     return float(x[o][min(np.searchsorted(cw, q * cw[-1]), len(x) - 1)])
-
-
-def _max_extent_2d(p: np.ndarray) -> float:
-    if len(p) < 2:
-        return 0.0
-    try:
-
-        hv = p[ConvexHull(p).vertices]
-    except Exception:  # noqa: BLE001 - collinear: the farthest pair of a line is its ends
-        hv = p[:: max(1, len(p) // 2000)]
-    d = hv[:, None, :] - hv[None, :, :]
-    return float(np.sqrt((d * d).sum(-1)).max())
 
 
 def traits_record(tree: RootTree) -> dict:

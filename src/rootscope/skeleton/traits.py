@@ -82,25 +82,36 @@ class Traits:
 # --------------------------------------------------------------------------- visibility
 
 
-def is_visible(length: float, parent_radius: float, resolution: float = 0.0,
-               min_root_length: float = 0.0, rule: Visibility | None = None) -> bool:
+def is_visible(length: float, parent_radius: float, resolution: float | None = None,
+               min_root_length: float | None = None, rule: Visibility | None = None) -> bool:
     """True when a root protrudes beyond its parent's surface and the scanner could see it.
 
     The visibility rule (``Visibility``): length >= 3 x the parent's radius at the
     branching node and >= 2 x the scanner resolution; an absolute ``min_root_length``
-    applies on top. A lupin seedling's roots are often shorter than 1 cm yet protrude
-    clearly beyond their parent, so no fixed floor is part of the rule.
+    applies on top. ``resolution`` and ``min_root_length`` left None take the rule's own
+    (0 when it has none). A lupin seedling's roots are often shorter than 1 cm yet
+    protrude clearly beyond their parent, so no fixed floor is part of the rule.
     """
     rule = rule or Visibility()
+    res, floor = _scan_terms(rule, resolution, min_root_length)
     return (length >= rule.parent_radii * parent_radius
-            and length >= rule.resolutions * resolution
-            and length >= min_root_length)
+            and length >= rule.resolutions * res
+            and length >= floor)
 
 
-def visible_tree(tree: RootTree, resolution: float = 0.0, min_root_length: float = 0.0,
+def _scan_terms(rule: Visibility, resolution: float | None, min_root_length: float | None) -> tuple:
+    """Return (resolution, min_root_length): the given ones, else the rule's, else 0."""
+    res = resolution if resolution is not None else (rule.resolution or 0.0)
+    floor = min_root_length if min_root_length is not None else rule.min_root_length
+    return float(res), float(floor)
+
+
+def visible_tree(tree: RootTree, resolution: float | None = None, min_root_length: float | None = None,
                  rule: Visibility | None = None) -> RootTree:
-    """Return the tree without roots that are not visible (and their descendants)."""
+    """Return the tree without roots that are not visible (and their descendants); the
+    rule it applied is recorded in ``metadata["visibility"]``."""
     rule = rule or Visibility()
+    resolution, min_root_length = _scan_terms(rule, resolution, min_root_length)
     by_id = tree.by_id()
     keep: dict = {}
     for r in tree.roots:  # parents come first
@@ -200,9 +211,9 @@ def compute_traits(tree: RootTree, cfg: TraitsConfig | None = None) -> Traits:
     up = tree.up
     h = pts @ up
     max_depth = float(h.max() - h.min())
-    horiz = pts - np.outer(h, up)
-    # width: largest horizontal extent, from the horizontal projection's farthest pair
-    width = _max_extent(horiz)
+    # width: largest horizontal extent, from the farthest pair of the points projected on
+    # the plane normal to up (in a basis of that plane, so a tilted up is handled too)
+    width = max_extent_2d(pts @ _horizontal_basis(up).T)
     seg_len = [np.sqrt((np.diff(r.points, axis=0) ** 2).sum(1)) for r in roots]
     seg_rad = [0.5 * (r.radii[:-1] + r.radii[1:]) for r in roots]
     sl = np.concatenate(seg_len)
@@ -263,20 +274,31 @@ def per_root_table(tree: RootTree, cfg: TraitsConfig | None = None) -> list:
     return rows
 
 
-def _max_extent(p: np.ndarray) -> float:
+def _horizontal_basis(up: np.ndarray) -> np.ndarray:
+    """Return two orthonormal rows spanning the plane normal to the unit vector ``up``; for
+    up along a coordinate axis they are the other two axes exactly."""
+    up = np.asarray(up, dtype=np.float64)
+    axes = np.eye(3)
+    if np.count_nonzero(up) == 1:
+        return axes[np.flatnonzero(up == 0)]
+    a = axes[int(np.argmin(np.abs(up)))]
+    e1 = np.cross(up, a)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(up, e1)])
+
+
+def max_extent_2d(p: np.ndarray) -> float:
+    """Return the largest distance between two of the (M, 2) points (via their convex hull)."""
     if len(p) < 2:
         return 0.0
     try:
-        q = p
-        # the projection is planar: drop the axis with least spread
-        spread = q.max(0) - q.min(0)
-        q2 = q[:, np.argsort(spread)[1:]]
-        hv = q2[ConvexHull(q2).vertices]
-    except Exception:
+        hv = p[ConvexHull(p).vertices]
+    except Exception:  # collinear or too few: the farthest pair of a line is among a thinned set
         hv = p[:: max(1, len(p) // 2000)]
-        hv = hv if hv.ndim == 2 else p
     d = hv[:, None, :] - hv[None, :, :]
     return float(np.sqrt((d * d).sum(-1)).max())
+
+
 
 
 def _hull_volume(p: np.ndarray) -> float:
