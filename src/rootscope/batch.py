@@ -8,7 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
+from .api import traits
 from .errors import RootscopeError
+from .io.writers import check_writable_dir  # noqa: F401  (kept here for callers of rootscope.batch)
 from .skeleton.config import SkeletonConfig
 
 
@@ -22,8 +24,6 @@ class BatchResult:
 
 def traits_row(path: str, units: Optional[str], config: Optional[SkeletonConfig]) -> dict:
     """Return the traits CSV row of one scan or RSML file."""
-    from . import traits  # the package's API function (rootscope imports this module)
-
     t = traits(path, units=units, config=config)
     return {"file": str(path), **t.row()}
 
@@ -78,15 +78,3 @@ def batch_traits(paths, units: Optional[str] = None, config: Optional[SkeletonCo
         else:
             res.failures.append((p, err))
     return res
-
-
-def check_writable_dir(path) -> Path:
-    """Return the folder, created if needed; RootscopeError when it cannot be written."""
-    d = Path(path)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise RootscopeError(f"cannot create output folder ({e.strerror})", d)
-    if not os.access(d, os.W_OK):
-        raise RootscopeError("output folder is not writable", d)
-    return d

@@ -3,12 +3,31 @@
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import platform
+import shlex
 import sys
+import time
 from pathlib import Path
 
+from tqdm import tqdm
+
+from .api import load
+from .batch import batch_traits
+from .corpus.cli import register as register_qa
+from .dataset import read_manifest
 from .errors import RootscopeError
-from .version import __version__
+from .evaluation.skeleton import evaluate_skeleton, failure_plots, markdown_report, speed_test
+from .io import atomic_open, write_traits_csv
+from .io.writers import check_writable_dir
+from .lm.cli import register as register_lm
+from .lm.cli import register_evaluate as register_evaluate_vqa
+from .outputs import write_skeleton_outputs
+from .simulation.cli import register as register_simulate
+from .skeleton import skeletonize
 from .skeleton.config import MIN_POINTS, CleanConfig, SkeletonConfig, with_settings
+from .version import __version__
 
 UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
 
@@ -56,8 +75,6 @@ def _config(args) -> SkeletonConfig:
 
 
 def _bar(total: int, desc: str):
-    from tqdm import tqdm
-
     return tqdm(total=total, desc=desc, unit="scan", file=sys.stderr, disable=total < 2)
 
 
@@ -71,11 +88,6 @@ def _report_failures(failures, n_files: int) -> None:
 
 
 def cmd_skeleton(args) -> int:
-    from . import load
-    from .batch import check_writable_dir
-    from .outputs import write_skeleton_outputs
-    from .skeleton import skeletonize
-
     cfg = _config(args)
     out = check_writable_dir(args.out)
     failures = []
@@ -98,9 +110,6 @@ def cmd_skeleton(args) -> int:
 
 
 def cmd_traits(args) -> int:
-    from .batch import batch_traits
-    from .io import write_traits_csv
-
     cfg = _config(args)
     bar = _bar(len(args.scans), "traits")
     res = batch_traits(args.scans, units=args.units, config=cfg, workers=args.workers,
@@ -114,16 +123,7 @@ def cmd_traits(args) -> int:
 
 
 def cmd_evaluate_skeleton(args) -> int:
-    import json
-    import os
-    import platform
-
-    from .evaluation.skeleton import (evaluate_skeleton, failure_plots, markdown_report, speed_test)
-    from .io import atomic_open
-
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    from .dataset import read_manifest
-
     manifest = read_manifest(args.dataset)
     n_rows = len([r for r in manifest if args.split == "all" or r["split"] == args.split])
     n_jobs = len(methods) * (min(n_rows, args.limit) if args.limit else n_rows)
@@ -141,11 +141,9 @@ def cmd_evaluate_skeleton(args) -> int:
                                                                     f"{'failed' if s is None else f'{s:.2f} s'}",
                                                                     file=sys.stderr))
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
-    import shlex
-
     report["command"] = shlex.join(["rootscope"] + sys.argv[1:])
     report["machine"] = machine
-    report["date"] = __import__("time").strftime("%Y-%m-%d")
+    report["date"] = time.strftime("%Y-%m-%d")
     with atomic_open(args.json) as f:
         json.dump(report, f, indent=2, default=float)
     md = markdown_report(report, command=report["command"], machine=f"{machine}, {report['date']}")
@@ -220,16 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--limit", type=int, help="only the first N scans of the split")
     e.add_argument("--timeout", type=float, default=900.0, help="seconds before a peer run is abandoned")
     e.set_defaults(func=cmd_evaluate_skeleton)
-    from .lm.cli import register as register_lm
-    from .lm.cli import register_evaluate as register_evaluate_vqa
-
     register_evaluate_vqa(esub)
-
-    from .simulation.cli import register as register_simulate
-
     register_simulate(sub)
-    from .corpus.cli import register as register_qa
-
     register_qa(sub)
     register_lm(sub)
     return parser

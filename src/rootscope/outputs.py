@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .batch import check_writable_dir
 from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
+from .io.writers import check_writable_dir
 from .render import render_debug_png, render_tree_png
 from .skeleton.pipeline import Skeleton
 from .version import __version__

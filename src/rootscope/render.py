@@ -14,6 +14,7 @@ from typing import Optional
 
 import numpy as np
 
+from .io.writers import atomic_open
 from .types import Contraction, PointCloud, RootTree, SkeletonGraph
 
 __all__ = ["render_tree_png", "render_debug_png", "view_frame"]
@@ -94,6 +95,7 @@ def _limits(arrays, margin: float = 0.04):
 
 
 def _new_figure(width: float, height: float):
+    # matplotlib takes seconds to import: only when a picture is drawn
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -103,8 +105,6 @@ def _new_figure(width: float, height: float):
 
 
 def _write_atomic(fig, path, dpi: int) -> None:
-    from .io.writers import atomic_open
-
     with atomic_open(path, "wb") as f:
         fig.savefig(f, format="png", dpi=dpi)
 
@@ -134,7 +134,7 @@ def render_tree_png(tree: RootTree, path, *, points=None, title: Optional[str] =
     grey underneath, subsampled to at most 50 000. ``tree.up`` is drawn vertical in
     the front and side views. Returns the path written.
     """
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection  # matplotlib: see _new_figure
     from matplotlib.lines import Line2D
 
     R, names = view_frame(tree.up)
@@ -256,7 +256,7 @@ def render_debug_png(path, *, original, contracted=None, graph: Optional[Skeleto
 def render_tree_pair_png(left: RootTree, right: RootTree, path, *, titles=("truth", "skeleton"),
                          dpi: int = 100) -> str:
     """Write a PNG comparing two trees (front and side views each), coloured by root order."""
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection  # matplotlib: see _new_figure
 
     R, names = view_frame(left.up)
     polys = [[r.points @ R.T for r in t.roots if len(r.points) >= 2] for t in (left, right)]

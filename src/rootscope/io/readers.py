@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
+from plyfile import PlyData
 
 from ..errors import RootscopeError
 from ..types import PointCloud
@@ -114,7 +115,6 @@ def units_from_text(text: str) -> Optional[str]:
 
 
 def _read_ply(path: Path):
-    from plyfile import PlyData
 
     try:
         with open(path, "rb") as f:
@@ -393,7 +393,7 @@ def _bad_text_line(text, offset, first_no, split, cols) -> Optional[str]:
 
 
 def _read_las(path: Path):
-    import laspy
+    import laspy  # half a second to import: only when a LAS/LAZ file is read
 
     try:
         las = laspy.read(str(path))

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
+from plyfile import PlyData, PlyElement
 
 from ..errors import RootscopeError
 from ..skeleton.traits import Traits, per_root_table
@@ -77,7 +78,6 @@ def write_point_cloud_ply(points, path, units: str = "unknown", binary: bool = T
     ``points`` is an (N, 3) array or a PointCloud; the unit goes into a ``units`` comment,
     which ``read_point_cloud`` reads back.
     """
-    from plyfile import PlyData, PlyElement
 
     if isinstance(points, PointCloud):
         points = points.points
@@ -95,7 +95,6 @@ def write_skeleton_ply(graph: SkeletonGraph, path, units: str = "unknown") -> Pa
     ``vertex`` holds x, y, z, radius (float64) and ``edge`` holds vertex1, vertex2 (int32);
     comments carry the units and the base node index, for ``read_skeleton_ply``.
     """
-    from plyfile import PlyData, PlyElement
 
     nodes = np.asarray(graph.nodes, dtype=np.float64).reshape(-1, 3)
     radii = np.asarray(graph.radii, dtype=np.float64).reshape(-1)
@@ -115,7 +114,6 @@ def write_skeleton_ply(graph: SkeletonGraph, path, units: str = "unknown") -> Pa
 
 def read_skeleton_ply(path) -> SkeletonGraph:
     """Return the SkeletonGraph stored by ``write_skeleton_ply`` (units are in the comments)."""
-    from plyfile import PlyData
 
     path = Path(path)
     if not path.is_file():
@@ -234,3 +232,15 @@ def write_traits_csv(rows: list, path) -> Path:
         header.remove("file")
         header.insert(0, "file")
     return _write_csv(path, header, rows)
+
+
+def check_writable_dir(path) -> Path:
+    """Return the folder, created if needed; RootscopeError when it cannot be written."""
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RootscopeError(f"cannot create output folder ({e.strerror})", d)
+    if not os.access(d, os.W_OK):
+        raise RootscopeError("output folder is not writable", d)
+    return d
