@@ -2,7 +2,6 @@
 
 
 from rootscope.corpus.evidence import (
-    FIELD_NAMES,
     LEVELS,
     Reference,
     build_references,
@@ -10,6 +9,7 @@ from rootscope.corpus.evidence import (
     evidence_text,
     traits_values,
 )
+from rootscope.corpus.fields import FIELD_NAMES
 
 
 def _rows(values, name="root_count"):

@@ -16,13 +16,12 @@ from rootscope import synthetic
 from rootscope.corpus import extract as X
 from rootscope.corpus.build import CorpusBuilder, _Positions, choose_parts, load_plants
 from rootscope.corpus.evidence import (
-    FIELD_NAMES,
-    FIELDS,
     Reference,
     ReferenceSet,
     shape_values,
     traits_values,
 )
+from rootscope.corpus.fields import FIELD_NAMES, FIELDS
 from rootscope.corpus.observation import describe
 from rootscope.corpus.render import format_value
 from rootscope.corpus.verify import verify

@@ -15,7 +15,8 @@ import pytest
 
 from rootscope import synthetic
 from rootscope.batch import traits_row
-from rootscope.corpus.evidence import FIELDS, Reference, ReferenceSet, extracted_values
+from rootscope.corpus.evidence import Reference, ReferenceSet, extracted_values
+from rootscope.corpus.fields import FIELDS
 from rootscope.corpus.extract import traits_record
 from rootscope.corpus.render import format_value, render
 from rootscope.corpus.verify import verify

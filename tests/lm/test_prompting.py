@@ -7,7 +7,8 @@ import re
 import pytest
 
 from rootscope.corpus.build import prompt_text
-from rootscope.corpus.evidence import FIELDS, LEVELS
+from rootscope.corpus.evidence import LEVELS
+from rootscope.corpus.fields import FIELDS
 from rootscope.corpus.render import format_value
 from rootscope.errors import RootscopeError
 from rootscope.lm.prompting import ANSWER_SUFFIX, format_prompt, to_compact

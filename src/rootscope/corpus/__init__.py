@@ -10,12 +10,14 @@ the consistency filter (for generated pairs now, for model outputs later); ``bui
 makes the train/val/test corpus with few-shot and zero-shot parts; ``export`` writes
 OpenAI and Hugging Face fine-tuning files and checks them.
 
-Modules: extract, evidence, observation, templates, render, verify, build, export, cli.
+Modules: extract, fields (the field vocabulary), evidence, observation, templates, render,
+verify, build, export, cli.
 """
 
 from .build import BuildResult, build_corpus, choose_parts, prompt_text
-from .evidence import FIELDS, LEVELS, Reference, ReferenceSet
+from .evidence import LEVELS, Reference, ReferenceSet
 from .extract import extract_dataset, extract_plant, tree_features
+from .fields import FIELDS
 from .observation import RuleObserver, VisionObserver, describe
 from .render import format_value, render
 from .templates import KINDS

@@ -70,9 +70,7 @@ from ..dataset import read_manifest
 from ..errors import RootscopeError
 from . import templates as T
 from .evidence import (
-    FIELD_NAMES,
     LEVELS,
-    TRUTH_FIELDS,
     ReferenceSet,
     build_references,
     evidence_block,
@@ -80,6 +78,7 @@ from .evidence import (
     extracted_values,
     traits_values,
 )
+from .fields import FIELD_BY_NAME, FIELD_NAMES, TRUTH_FIELDS
 from .render import format_value, render
 from .verify import tally, verify
 
@@ -328,7 +327,7 @@ class CorpusBuilder:
         else:
             entries, plant = [self.plant_entry(p, 1, species_given)], None
         q = T.VALUE_Q[int(rng.integers(len(T.VALUE_Q)))].format(
-            label=T.FIELD_BY_NAME[name].label, of=T._of(plant))
+            label=FIELD_BY_NAME[name].label, of=T._of(plant))
         ans = T.value_answer(entries[(plant or 1) - 1]["fields"], name, plant)
         return self._item("value", entries, q, ans,
                           {"field": name, "plant": plant, "true_value": p.truth[name],
@@ -342,7 +341,7 @@ class CorpusBuilder:
         name = names[int(rng.integers(len(names)))]
         entry = self.plant_entry(p, 1, species_given)
         ref = self.refs.for_species(p.species if species_given else None)
-        kind = T.FIELD_BY_NAME[name].kind
+        kind = FIELD_BY_NAME[name].kind
         q = ref.quantile(name, float(rng.choice([0.25, 0.5, 0.75])))
         if q is None:
             return None
@@ -354,7 +353,7 @@ class CorpusBuilder:
         holds = truth > thr if op == ">" else truth < thr
         phr = T.JUDGMENT_Q[op]
         question = phr[int(rng.integers(len(phr)))].format(
-            label=T.FIELD_BY_NAME[name].label, of=T._of(None), thr=format_value(name, thr, self.units))
+            label=FIELD_BY_NAME[name].label, of=T._of(None), thr=format_value(name, thr, self.units))
         ans = T.judgment_answer(entry["fields"], name, op, holds, None)
         return self._item("judgment", [entry], question, ans,
                           {"answer": bool(holds), "field": name, "true_value": truth,
@@ -430,7 +429,7 @@ class CorpusBuilder:
         order = sorted(truth, key=lambda k: -truth[k] if direction == "max" else truth[k])
         sup = T.SUPERLATIVES[name][0 if direction == "max" else 1]
         phr = T.COMPARE_Q[int(rng.integers(len(T.COMPARE_Q)))]
-        q = phr.format(sup=sup, n=len(group), label=T.FIELD_BY_NAME[name].label)
+        q = phr.format(sup=sup, n=len(group), label=FIELD_BY_NAME[name].label)
         ans = T.compare_answer(entries, name, direction, order)
         return self._item("compare", entries, q, ans,
                           {"plant": order[0], "field": name, "direction": direction,

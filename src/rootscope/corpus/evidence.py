@@ -1,12 +1,11 @@
 """The Evidence block: extracted traits as named fields with value, unit and level.
 
-Every number a corpus shows comes from a fixed vocabulary of *evidence fields*
-(``FIELDS``). A field has a name that answers cite as ``[[name]]`` (one plant in the
-prompt) or ``[[plant_k.name]]`` (several), a human label without digits, a unit kind
-that ``render`` turns into the unit of the data (cm, cm^2, deg, ...), and a source:
-``traits`` fields exist in both the extracted record and the simulator's truth.json
-(so they can carry true labels), ``shape`` fields come from ``extract.tree_features``
-and exist for extracted trees only.
+Every number a corpus shows is one of the *evidence fields* of ``fields.FIELDS``. This
+module reads their values from an extracted record or a Traits.to_dict()
+(``extracted_values``, ``traits_values``, ``shape_values``), holds the reference
+populations that give them levels (``Reference``, ``ReferenceSet``,
+``build_references``) and makes one plant's evidence block and its prompt text
+(``evidence_block``, ``evidence_text``, with ``render.format_value``).
 
 Levels
 ------
@@ -26,55 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .fields import FIELD_NAMES, FIELDS, MAX_ORDER
+from .render import format_value
+
 LEVELS = ("very low", "low", "typical", "high", "very high")
 LEVEL_CUTS = (0.10, 0.30, 0.70, 0.90)
 MIN_SPECIES_REFERENCE = 8
-#: orders 1..MAX_ORDER get a count field; the last one counts that order and higher
-MAX_ORDER = 4
-
-
-@dataclass(frozen=True)
-class Field:
-    """One evidence field: ``name`` (cited as [[name]]), ``label`` (no digits), unit kind."""
-
-    name: str
-    label: str
-    kind: str  # count, length, angle, density, volume, ratio, percent, per_length, index
-    source: str  # "traits" (also in truth.json) or "shape" (extracted tree only)
-    group: str  # "traits", "orders" or "shape": the evidence block's sections
-
-
-_ORDER_WORDS = {1: "first", 2: "second", 3: "third", 4: "fourth"}
-
-FIELDS: tuple = (
-    Field("root_count", "root count", "count", "traits", "traits"),
-    Field("total_length", "total root length", "length", "traits", "traits"),
-    Field("longest_root_length", "longest root length", "length", "traits", "traits"),
-    Field("depth", "hierarchical depth", "length", "traits", "traits"),
-    Field("max_depth", "maximum depth", "length", "traits", "traits"),
-    Field("width", "horizontal width", "length", "traits", "traits"),
-    Field("mean_branching_angle_deg", "mean branching angle", "angle", "traits", "traits"),
-    Field("root_density", "root density", "density", "traits", "traits"),
-    Field("mean_radius", "mean root radius", "length", "traits", "traits"),
-    Field("convex_hull_volume", "convex hull volume", "volume", "traits", "traits"),
-    *(Field(f"count_order_{k}",
-            f"{_ORDER_WORDS[k]}-order roots" + (" and higher" if k == MAX_ORDER else ""),
-            "count", "traits", "orders") for k in range(1, MAX_ORDER + 1)),
-    Field("spread_ratio", "width-to-depth ratio", "ratio", "shape", "shape"),
-    Field("length_share_upper", "length share in the upper third", "percent", "shape", "shape"),
-    Field("length_share_middle", "length share in the middle third", "percent", "shape", "shape"),
-    Field("length_share_lower", "length share in the lower third", "percent", "shape", "shape"),
-    Field("branching_density_upper", "branching density in the upper third", "per_length", "shape", "shape"),
-    Field("branching_density_middle", "branching density in the middle third", "per_length", "shape", "shape"),
-    Field("branching_density_lower", "branching density in the lower third", "per_length", "shape", "shape"),
-    Field("asymmetry", "asymmetry index", "index", "shape", "shape"),
-    Field("tortuosity", "tortuosity", "ratio", "shape", "shape"),
-    Field("axial_angle_deg", "angle of first-order roots from vertical", "angle", "shape", "shape"),
-    Field("lateral_length_share", "length share in laterals", "percent", "shape", "shape"),
-)
-FIELD_BY_NAME: dict = {f.name: f for f in FIELDS}
-FIELD_NAMES: tuple = tuple(f.name for f in FIELDS)
-TRUTH_FIELDS: tuple = tuple(f.name for f in FIELDS if f.source == "traits")
 
 
 def level_index(level: str) -> int:
@@ -228,8 +184,6 @@ def evidence_text(plant: dict, units: str, multi: bool) -> str:
     ``plant`` has ``index`` (1-based), ``species_label`` (None when not given),
     ``reference_label`` and ``fields`` ({field: {"value", "level"}}).
     """
-    from .render import format_value
-
     head = f"Plant {plant['index']}." if multi else "Plant."
     sp = plant.get("species_label")
     head += f" Species: {sp}." if sp else " Species: not given."

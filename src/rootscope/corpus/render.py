@@ -6,7 +6,7 @@ Syntax (regular on purpose: the next issue's tokenizer makes every reference one
 - ``[[plant_k.name]]``  a field of plant k (1-based) when the prompt has several plants
 - ``[[threshold]]``     the threshold of a judgment question
 
-``name`` is a field of ``evidence.FIELDS``. Answers contain numbers only through
+``name`` is a field of ``fields.FIELDS``. Answers contain numbers only through
 references; the renderer substitutes the measured value and its unit.
 
 Number format: counts as integers; other values with three significant digits below
@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 import re
+
+from .fields import FIELD_BY_NAME
 
 REF_RE = re.compile(r"\[\[(?:plant_(\d+)\.)?([a-z][a-z0-9_]*)\]\]")
 THRESHOLD = "threshold"
@@ -50,8 +52,6 @@ def _number(v: float, kind: str) -> str:
 
 def format_value(name: str, value: float | None, units: str, kind: str | None = None) -> str:
     """Return a field value as text with its unit ("23.4 cm", "54.2 deg", "312")."""
-    from .evidence import FIELD_BY_NAME
-
     if value is None:
         return "n/a"
     kind = kind or FIELD_BY_NAME[name].kind
@@ -72,8 +72,6 @@ def lookup(item: dict, plant: int | None, name: str):
     ``[[name]]`` resolves only when the item has one plant; ``[[plant_k.name]]`` when
     plant k exists (for one plant, ``plant_1`` is accepted too).
     """
-    from .evidence import FIELD_BY_NAME
-
     if name == THRESHOLD and plant is None:
         t = item.get("threshold")
         return None if t is None else {"value": t["value"], "level": None, "kind": t["kind"]}

@@ -30,7 +30,8 @@ compaction -> short, thick, tortuous roots (Bengough et al. 2011).
 
 from __future__ import annotations
 
-from .evidence import FIELD_BY_NAME, LEVELS
+from .evidence import LEVELS
+from .fields import FIELD_BY_NAME
 
 KINDS = ("value", "judgment", "mc_species", "mc_system_type", "mc_condition", "compare", "inference")
 LETTERS = "ABCDE"

@@ -34,13 +34,13 @@ import numpy as np
 from ..corpus import templates as T
 from ..corpus.build import prompt_text
 from ..corpus.evidence import (
-    FIELD_NAMES,
     Reference,
     ReferenceSet,
     shape_values,
     traits_values,
 )
 from ..corpus.extract import tree_features
+from ..corpus.fields import FIELD_NAMES
 from ..corpus.observation import RuleObserver
 from ..corpus.render import render
 from ..corpus.verify import verify

@@ -44,15 +44,13 @@ from typing import TextIO
 
 from ..corpus.build import prompt_text
 from ..corpus.evidence import (
-    FIELD_BY_NAME,
-    FIELD_NAMES,
-    FIELDS,
     Reference,
     ReferenceSet,
     evidence_block,
     extracted_values,
     traits_values,
 )
+from ..corpus.fields import FIELD_BY_NAME, FIELD_NAMES, FIELDS
 from ..corpus.render import render
 from ..corpus.templates import LETTERS
 from ..corpus.verify import verify
