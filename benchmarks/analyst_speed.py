@@ -27,7 +27,7 @@ def main() -> None:
     ap.add_argument("--json", help="write the timings here")
     args = ap.parse_args()
 
-    from rootscope.lm.backend import load_backend
+    from rootscope.lm.default import load_backend
     from rootscope.lm.chat import Analyst
     from rootscope.lm.chat import _prompt as chat_prompt
 

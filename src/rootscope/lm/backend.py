@@ -15,7 +15,8 @@ A backend answers a corpus prompt (the ``[Evidence] ... [Question]`` text of
 
 ``LocalBackend`` runs any Hugging Face causal LM directory (transformers) on the CPU or a
 GPU. ``rootscope.lm.openai_backend.OpenAIBackend`` talks to OpenAI or any
-OpenAI-compatible server. ``load_backend`` picks one from command-line style arguments.
+OpenAI-compatible server. ``rootscope.lm.default.load_backend`` picks one from
+command-line style arguments.
 """
 
 from __future__ import annotations
@@ -209,21 +210,3 @@ class LocalBackend(Backend):
         scores = [self.loglik(text + prefix, c, end=False) for c in continuations]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
-
-def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,
-                 device: str | None = None) -> Backend:
-    """Return the backend a command line names: a local model directory (default: the
-    shipped analyst) or an OpenAI(-compatible) model by name."""
-    if backend == "openai":
-        from .openai_backend import OpenAIBackend
-
-        if not model:
-            raise RootscopeError("--backend openai needs --model NAME")
-        return OpenAIBackend(model, base_url=base_url)
-    if backend != "local":
-        raise RootscopeError(f"unknown backend {backend!r} (local or openai)")
-    if model is None:
-        from .default import default_model_dir
-
-        model = default_model_dir()
-    return LocalBackend(model, device=device)

@@ -490,7 +490,7 @@ class Analyst:
 
     def _backend(self) -> Backend:
         if self.backend is None:
-            from .backend import load_backend
+            from .default import load_backend
 
             try:
                 self.backend = load_backend()

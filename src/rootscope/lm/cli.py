@@ -193,7 +193,7 @@ def cmd_finetune(args) -> int:
 def _backend(args):
     if args.backend == "local":
         _need_lm()
-    from .backend import load_backend
+    from .default import load_backend
 
     return load_backend(args.model, backend=args.backend, base_url=args.base_url, device=args.device)
 

@@ -1,10 +1,18 @@
-"""Where the shipped default analyst lives."""
+"""Which backend answers: the shipped default analyst, a model directory or an OpenAI model.
+
+``default_model_dir`` is where the shipped analyst lives; ``load_backend`` returns the
+backend a command line names (``--model``, ``--backend``, ``--base-url``, ``--device``).
+Both implementations are imported here, so that ``backend`` (the interface and
+``LocalBackend``) and ``openai_backend`` need not know each other's module.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from ..errors import RootscopeError
+from .backend import Backend, LocalBackend
+from .openai_backend import OpenAIBackend
 
 DEFAULT_DIR = Path(__file__).resolve().parent.parent / "data" / "analyst"
 
@@ -15,3 +23,18 @@ def default_model_dir() -> Path:
         raise RootscopeError(f"{DEFAULT_DIR}: the default analyst is not installed; "
                              "train it with `rootscope lm train-default` or name --model DIR")
     return DEFAULT_DIR
+
+
+def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,
+                 device: str | None = None) -> Backend:
+    """Return the backend a command line names: a local model directory (default: the
+    shipped analyst) or an OpenAI(-compatible) model by name."""
+    if backend == "openai":
+        if not model:
+            raise RootscopeError("--backend openai needs --model NAME")
+        return OpenAIBackend(model, base_url=base_url)
+    if backend != "local":
+        raise RootscopeError(f"unknown backend {backend!r} (local or openai)")
+    if model is None:
+        model = default_model_dir()
+    return LocalBackend(model, device=device)
