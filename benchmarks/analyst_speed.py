@@ -27,9 +27,9 @@ def main() -> None:
     ap.add_argument("--json", help="write the timings here")
     args = ap.parse_args()
 
+    from rootscope.lm.analyst import Analyst
+    from rootscope.lm.analyst import _prompt as chat_prompt
     from rootscope.lm.default import load_backend
-    from rootscope.lm.chat import Analyst
-    from rootscope.lm.chat import _prompt as chat_prompt
 
     t0 = time.perf_counter()
     backend = load_backend(args.model)

@@ -23,13 +23,9 @@ from rootscope.corpus.verify import verify
 from rootscope.errors import RootscopeError
 from rootscope.io import write_point_cloud_ply, write_rsml, write_traits_csv
 from rootscope.lm.backend import Backend
-from rootscope.lm.chat import (
-    NO_OBSERVATION,
-    Analyst,
-    StreamRenderer,
-    run_chat,
-    skeleton_config,
-)
+from rootscope.lm.analyst import Analyst, StreamRenderer
+from rootscope.lm.chat import run_chat
+from rootscope.lm.plants import NO_OBSERVATION, skeleton_config
 from rootscope.outputs import write_skeleton_outputs
 from rootscope.skeleton import skeletonize
 from rootscope.types import PointCloud

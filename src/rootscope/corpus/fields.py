@@ -7,6 +7,10 @@ that ``render`` turns into the unit of the data (cm, cm^2, deg, ...), and a sour
 (so they can carry true labels), ``shape`` fields come from ``extract.tree_features``
 and exist for extracted trees only.
 
+A kind's dimension in length is ``LENGTH_POWER`` (length^1, volume^3, ...);
+``unit_factor`` and ``in_units`` convert values between length units with it
+(through ``rootscope.units.Units``; ``length_unit`` reads a unit name).
+
 This module imports no other module of the corpus: ``evidence``, ``render``,
 ``templates`` and the analyst all read the vocabulary from here.
 """
@@ -14,6 +18,8 @@ This module imports no other module of the corpus: ``evidence``, ``render``,
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from ..units import Units
 
 #: orders 1..MAX_ORDER get a count field; the last one counts that order and higher
 MAX_ORDER = 4
@@ -61,3 +67,32 @@ FIELDS: tuple = (
 FIELD_BY_NAME: dict = {f.name: f for f in FIELDS}
 FIELD_NAMES: tuple = tuple(f.name for f in FIELDS)
 TRUTH_FIELDS: tuple = tuple(f.name for f in FIELDS if f.source == "traits")
+
+#: how a field kind's value scales with the length unit (length^power); the kinds not
+#: named (count, angle, ratio, percent, index) do not depend on it
+LENGTH_POWER = {"length": 1, "volume": 3, "density": -2, "per_length": -1}
+
+
+def length_unit(text: str | None) -> Units:
+    """Return the Units a name says; None, "" and a name that is not a length unit are
+    UNKNOWN (a traits file may say anything)."""
+    try:
+        return Units.parse(text)
+    except ValueError:
+        return Units.UNKNOWN
+
+
+def unit_factor(kind: str, units: str | None, to: str | None) -> float:
+    """Return the factor that takes a value of field kind ``kind`` from length unit
+    ``units`` to ``to`` (mm, cm, m); 1 when either unit is unknown or the kind has none."""
+    power = LENGTH_POWER.get(kind)
+    if power is None:
+        return 1.0
+    return length_unit(units).factor(length_unit(to), power)
+
+
+def in_units(values: dict, units: str | None, to: str | None) -> dict:
+    """Return field values converted from length unit ``units`` to ``to`` (see ``unit_factor``)."""
+    return {name: v if v is None or name not in FIELD_BY_NAME
+            else v * unit_factor(FIELD_BY_NAME[name].kind, units, to)
+            for name, v in values.items()}

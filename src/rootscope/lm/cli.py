@@ -199,7 +199,8 @@ def _backend(args):
 
 
 def cmd_chat(args) -> int:
-    from .chat import Analyst, run_chat
+    from .analyst import Analyst
+    from .chat import run_chat
 
     analyst = Analyst(backend=_backend(args), reference=args.reference)
     return run_chat(analyst, args.files)
