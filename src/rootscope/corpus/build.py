@@ -66,8 +66,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..batch import check_writable_dir
 from ..dataset import read_manifest
 from ..errors import RootscopeError
+from ..simulation.species import SPECIES
 from . import templates as T
 from .evidence import (
     LEVELS,
@@ -78,7 +80,10 @@ from .evidence import (
     extracted_values,
     traits_values,
 )
+from .export import write_corpus_files, write_stats
+from .extract import extract_dataset, skeleton_fingerprint
 from .fields import FIELD_BY_NAME, FIELD_NAMES, TRUTH_FIELDS
+from .observation import RuleObserver, skeleton_png
 from .render import format_value, render
 from .verify import tally, verify
 
@@ -169,8 +174,6 @@ def choose_parts(species: list, seed: int = 0) -> Parts:
 def load_plants(dataset, progress: Callable | None = None, workers: int = 1,
                 reuse_stale: bool = False) -> tuple:
     """Return ({plant_id: Plant}, {plant_id: error}) after extracting every scan (cached)."""
-    from .extract import extract_dataset
-
     dataset = Path(dataset)
     if not dataset.is_dir():
         raise RootscopeError("no such data set folder", dataset)
@@ -257,8 +260,6 @@ class CorpusBuilder:
     def _observe(self, p: Plant, observer, dataset, png_dir) -> str:
         """The plant's observation; an image observer gets the skeleton PNG (drawn into
         ``png_dir``, never into the data set)."""
-        from .observation import RuleObserver, skeleton_png
-
         obs = observer or RuleObserver()
         png = None
         if getattr(obs, "name", "") != "rules" and dataset is not None:
@@ -438,8 +439,6 @@ class CorpusBuilder:
 
 def _species_label(key: str) -> str:
     try:
-        from ..simulation.species import SPECIES
-
         s = SPECIES[key]
         return f"{s.name} ({s.common_name})"
     except Exception:  # noqa: BLE001 - any other key shows as it is
@@ -521,9 +520,6 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
     Writes train/val/test.jsonl (rich records), openai_train/val.jsonl, hf_train/val/test.jsonl,
     reference.json, stats.json and card.md.
     """
-    from ..batch import check_writable_dir
-    from .export import write_corpus_files
-
     t0 = time.perf_counter()
     if n_train < 1:
         raise RootscopeError(f"--n-train must be at least 1, got {n_train}")
@@ -541,8 +537,6 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
             progress("extract", done[0], total)
 
     plants, failed = load_plants(dataset, on_plant, workers=workers, reuse_stale=reuse_stale)
-    from .extract import skeleton_fingerprint
-
     fp = skeleton_fingerprint()
     stale = sorted(pid for pid, p in plants.items() if p.record.get("skeleton_fingerprint") != fp)
     t_extract = time.perf_counter() - t0
@@ -681,16 +675,9 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
             "units": b.units}
     files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info)
     stats["seconds"]["total"] = round(time.perf_counter() - t0, 1)
-    from .export import write_stats
-
     write_stats(out, stats)
     return BuildResult(out, stats, files)
 
 
 def _extra_species() -> list:
-    try:
-        from ..simulation.species import SPECIES
-
-        return list(SPECIES)
-    except Exception:  # noqa: BLE001
-        return []
+    return list(SPECIES)

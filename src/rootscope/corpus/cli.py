@@ -6,10 +6,14 @@ The thin CLI layer: parses, calls ``rootscope.corpus``, shows a tqdm bar, prints
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
 from ..errors import RootscopeError
+from .build import build_corpus
+from .export import read_stats, stats_text
+from .observation import VisionObserver
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -61,13 +65,8 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_build(args) -> int:
-    from .build import build_corpus
-    from .export import stats_text
-
     observer = None
     if args.observer == "vision":
-        from .observation import VisionObserver
-
         if not args.vision_url:
             raise RootscopeError("--observer vision needs --vision-url (or $ROOTSCOPE_VISION_URL)")
         observer = VisionObserver(args.vision_url, args.vision_model, api_key=os.environ.get("OPENAI_API_KEY"))
@@ -80,7 +79,7 @@ def cmd_build(args) -> int:
             return
         if stage == "extract":
             if bar is None:
-                from tqdm import tqdm
+                from tqdm import tqdm  # 60 ms to import: only a build that shows its bar pays it
 
                 bar = tqdm(total=total, unit="scan", desc="extract", file=sys.stderr)
             bar.update(done - bar.n)
@@ -114,10 +113,6 @@ def cmd_build(args) -> int:
 
 
 def cmd_stats(args) -> int:
-    import json
-
-    from .export import read_stats, stats_text
-
     stats = read_stats(args.qa_dir)
     print(json.dumps(stats, indent=1) if args.json else stats_text(stats))
     return 0

@@ -11,14 +11,20 @@ An optional ``VisionObserver`` asks a vision model behind any OpenAI-compatible
 ``/chat/completions`` endpoint (OpenAI, vLLM, Ollama, llama.cpp server) to write the
 observation from the skeleton PNG instead, as the paper does with GPT-4o; it falls back
 to nothing clever: errors are raised as RootscopeError so a build can decide.
+``skeleton_png`` draws (once) the PNG of a plant's extracted skeleton that it reads.
 """
 
 from __future__ import annotations
 
 import base64
 import json
+import urllib.error
+import urllib.request
+from pathlib import Path
 
 from ..errors import RootscopeError
+from ..render import render_tree_png
+from .extract import EXTRACTED_TREE, read_tree
 
 THIRD_NAMES = ("upper", "middle", "lower")
 
@@ -143,9 +149,6 @@ class VisionObserver:
         return self._post(body, png_path)
 
     def _post(self, body: dict, png_path) -> str:
-        import urllib.error
-        import urllib.request
-
         headers = {"Content-Type": "application/json"}
         if self.api_key:
             headers["Authorization"] = f"Bearer {self.api_key}"
@@ -167,11 +170,6 @@ class VisionObserver:
 
 def skeleton_png(plant_dir, path=None):
     """Return the path of a PNG of the plant's extracted skeleton (drawn once, cached)."""
-    from pathlib import Path
-
-    from ..render import render_tree_png
-    from .extract import EXTRACTED_TREE, read_tree
-
     plant_dir = Path(plant_dir)
     out = Path(path) if path else plant_dir / "extracted.png"
     if not out.is_file():

@@ -245,7 +245,7 @@ def _train_rows(items: list) -> dict:
 def _class_probabilities(rows: dict, target: str, x: np.ndarray, seed: int) -> list:
     """Return one {class: probability} per row of ``x`` from a classifier of ``target``
     fitted on the train rows that know it."""
-    try:
+    try:  # scikit-learn (the [lm] extra; threadpoolctl comes with it) only for this baseline
         from sklearn.ensemble import HistGradientBoostingClassifier
         from threadpoolctl import threadpool_limits
     except ImportError:

@@ -79,7 +79,7 @@ def continuation_nll(model, tokenizer, context: str, continuation: str, end: boo
     The continuation starts where the tokens of ``context`` and of ``context +
     continuation`` first differ (a merge across the boundary moves it left).
     """
-    import torch
+    import torch  # the [lm] extra, imported when a model runs: chat over OpenAI needs none
 
     ctx = tokenizer(context)["input_ids"]
     full = tokenizer(context + continuation)["input_ids"] + ([tokenizer.eos_token_id] if end else [])
@@ -108,12 +108,12 @@ class LocalBackend(Backend):
     name = "local"
 
     def __init__(self, model_dir, device: str | None = None, *, model=None, tokenizer=None):
-        import torch
+        import torch  # the [lm] extra, imported when a model runs: chat over OpenAI needs none
 
         self.torch = torch
         self.model_dir = Path(model_dir) if model_dir is not None else None
         if model is None or tokenizer is None:
-            from transformers import AutoModelForCausalLM, AutoTokenizer
+            from transformers import AutoModelForCausalLM, AutoTokenizer  # the [lm] extra, as torch
 
             d = self.model_dir
             if d is None or not d.is_dir():

@@ -1,6 +1,8 @@
 """Command line of the analyst: ``rootscope lm ...``, ``rootscope chat``, ``rootscope evaluate vqa``.
 
-torch and transformers are imported only when one of these commands runs.
+The modules imported here import torch and transformers only when a model is built,
+trained or run, so ``rootscope --help`` and the corpus commands work without the
+``[lm]`` extra; a command that needs it checks first (``_need_lm``).
 """
 
 from __future__ import annotations
@@ -10,11 +12,19 @@ import json
 import shlex
 import shutil
 import sys
+from importlib.util import find_spec
 from pathlib import Path
 
 from ..errors import RootscopeError
-from .evaluate import MC_PROTOCOLS
+from ..io import atomic_open
+from .analyst import Analyst
+from .backend import LocalBackend
+from .chat import run_chat
+from .default import DEFAULT_DIR, load_backend
+from .evaluate import MC_PROTOCOLS, evaluate_vqa, markdown_report
+from .openai_backend import openai_finetune
 from .prompting import FORMATS
+from .train import Schedule, finetune, train_default
 
 
 def _command() -> str:
@@ -22,8 +32,6 @@ def _command() -> str:
 
 
 def _need_lm() -> None:
-    from importlib.util import find_spec
-
     # find_spec looks the packages up without importing them (trl alone takes seconds)
     missing = [m for m in ("torch", "transformers", "trl", "peft", "tokenizers") if find_spec(m) is None]
     if missing:
@@ -136,9 +144,6 @@ def register_evaluate(esub) -> None:
 
 def cmd_train_default(args) -> int:
     _need_lm()
-    from .default import DEFAULT_DIR
-    from .train import Schedule, train_default
-
     sched = Schedule()
     if args.pretrain_epochs is not None:
         sched.pretrain_epochs = args.pretrain_epochs
@@ -162,8 +167,6 @@ def cmd_train_default(args) -> int:
 
 def cmd_finetune(args) -> int:
     if args.backend == "openai":
-        from .openai_backend import openai_finetune
-
         if not args.model:
             raise RootscopeError("--backend openai needs --model, e.g. gpt-4o-2024-08-06")
         out = args.out or str(Path(args.data) / "openai_job.json")
@@ -171,8 +174,6 @@ def cmd_finetune(args) -> int:
         print(f"fine-tuned model: {rec.get('fine_tuned_model')} (record: {out})")
         return 0
     _need_lm()
-    from .train import Schedule, finetune
-
     if not args.base or not args.out:
         raise RootscopeError("local fine-tuning needs --base MODEL_DIR and --out DIR")
     sched = Schedule()
@@ -193,24 +194,15 @@ def cmd_finetune(args) -> int:
 def _backend(args):
     if args.backend == "local":
         _need_lm()
-    from .default import load_backend
-
     return load_backend(args.model, backend=args.backend, base_url=args.base_url, device=args.device)
 
 
 def cmd_chat(args) -> int:
-    from .analyst import Analyst
-    from .chat import run_chat
-
     analyst = Analyst(backend=_backend(args), reference=args.reference)
     return run_chat(analyst, args.files)
 
 
 def cmd_evaluate_vqa(args) -> int:
-    from ..io import atomic_open
-    from .backend import LocalBackend
-    from .evaluate import evaluate_vqa, markdown_report
-
     backend = _backend(args)
     base = LocalBackend(args.base_model, device=args.device) if args.base_model else None
     noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None

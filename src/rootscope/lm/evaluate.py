@@ -44,10 +44,14 @@ from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 
+from ..corpus import templates as T
+from ..corpus.export import read_jsonl
 from ..corpus.render import REF_RE, lookup, parse_ref, render
 from ..corpus.verify import read_conclusion, verify
 from ..errors import RootscopeError
+from . import ablations
 from .backend import Backend, Choice, cut_at_marker
+from .train import strip_evidence
 
 MC_KINDS = ("mc_species", "mc_system_type", "mc_condition", "judgment")
 DA_KINDS = ("value", "compare", "inference")
@@ -59,8 +63,6 @@ _ANSWER_LINE = re.compile(r"(?im)^\s*answer\s*:\s*(.*)$")
 
 def read_items(qa_dir, split: str = "test", limit: int | None = None) -> list:
     """Return the rich corpus records of a split (``<split>.jsonl``)."""
-    from ..corpus.export import read_jsonl
-
     path = Path(qa_dir) / f"{split}.jsonl"
     if not path.is_file():
         raise RootscopeError(f"{path}: not found (build the corpus with `rootscope qa build`)")
@@ -88,9 +90,7 @@ def choices_of(item: dict) -> list:
     """Return the answer choices of an MC item (option letters, or True/False)."""
     if item["kind"] == "judgment":
         return ["True", "False"]
-    from ..corpus.templates import LETTERS
-
-    return [LETTERS[i] for i in range(len(item["options"]))]
+    return [T.LETTERS[i] for i in range(len(item["options"]))]
 
 
 def truth_choice(item: dict) -> int:
@@ -151,8 +151,6 @@ def _traceable(reasons: list) -> bool:
 
 def without_evidence(item: dict) -> dict:
     """Return a copy of ``item`` whose prompt and fields hold no evidence (``no_evidence``)."""
-    from .train import strip_evidence
-
     it = copy.deepcopy(item)
     it["prompt"] = strip_evidence(it["prompt"])
     for p in it["plants"]:
@@ -169,8 +167,6 @@ def cloze_options(item: dict) -> tuple | None:
     there (after the model's first reasoning sentence) the default model chose 0.20 of
     the validation items right against 0.23 by the letter, so it keeps the letter.
     """
-    from ..corpus import templates as T
-
     kind, options = item["kind"], item.get("options") or []
     if kind == "mc_species":
         return "\n", f"Reasoning: {T.PROFILE_HEAD}", list(options)
@@ -291,8 +287,6 @@ def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = Non
 
     ``mc_protocol`` is ``letter`` or ``cloze`` (see the module docstring).
     """
-    from . import ablations
-
     if mc_protocol not in MC_PROTOCOLS:
         raise RootscopeError(f"unknown MC protocol {mc_protocol!r} ({' or '.join(MC_PROTOCOLS)})")
     items = select(read_items(qa_dir, split), limit_per_kind)

@@ -38,6 +38,7 @@ def reference_tokens(max_plants: int = MAX_PLANTS) -> list:
 
 def train_tokenizer(texts: Iterable[str], vocab_size: int = 4096, max_plants: int = MAX_PLANTS):
     """Train the BPE tokenizer on ``texts`` and return it as a PreTrainedTokenizerFast."""
+    # the [lm] extra, imported on use: every `rootscope` command imports this module (lm.cli)
     from tokenizers import (
         AddedToken,
         Tokenizer,

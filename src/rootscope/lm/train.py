@@ -16,6 +16,10 @@ optionally with a PEFT LoRA adapter that is merged into the saved model). Each s
 directory has the model (safetensors), its tokenizer, ``rootscope.json`` (how rootscope
 prompts it and what it was trained on), the corpus ``reference.json`` the levels of the
 evidence come from, and a model card ``README.md``.
+
+torch, transformers, datasets, TRL and PEFT (the ``[lm]`` extra) are imported inside the
+functions that use them: ``rootscope.lm.cli`` imports this module for every command,
+and ``strip_evidence`` and ``read_pairs`` serve the evaluation without them.
 """
 
 from __future__ import annotations
@@ -30,9 +34,12 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..batch import check_writable_dir
+from ..corpus.export import read_jsonl
 from ..errors import RootscopeError
 from .backend import ANSWER_SUFFIX, MODEL_INFO, continuation_nll
 from .prompting import check_format, format_prompt
+from .tokenizer import train_tokenizer
 
 _EVIDENCE_HEAD = "[Evidence]\n"
 _OBSERVATION_HEAD = "[Observation]\n"
@@ -80,8 +87,6 @@ def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None =
                prompt_format: str = "corpus") -> list:
     """Return the prompt/completion records of ``hf_<split>.jsonl`` in a corpus folder,
     each prompt in ``prompt_format`` (``lm.prompting``) and ending in the answer suffix."""
-    from ..corpus.export import read_jsonl
-
     path = Path(qa_dir) / f"hf_{split}.jsonl"
     if not path.is_file():
         raise RootscopeError(f"{path}: not found (build the corpus with `rootscope qa build`)")
@@ -108,6 +113,7 @@ def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None =
 
 def new_model(tokenizer, size: ModelSize | None = None, seed: int = 0):
     """Return a freshly initialised Llama causal LM sized by ``size`` for ``tokenizer``."""
+    # the [lm] extra, imported on use (see the module notes)
     import torch
     from transformers import LlamaConfig, LlamaForCausalLM
 
@@ -142,6 +148,7 @@ def answer_loss(model, tokenizer, pairs: list) -> float:
 
 
 def _progress_callback(progress: Callable | None, label: str):
+    # the [lm] extra, imported on use (see the module notes)
     from transformers import TrainerCallback
 
     class Printer(TrainerCallback):
@@ -157,6 +164,7 @@ def _sft(model, tokenizer, rows: list, out: Path, *, epochs: float, lr: float, s
          completion_only: bool, progress: Callable | None, label: str, peft_config=None,
          max_steps: int | None = None):
     """Run TRL's SFTTrainer on ``rows`` and return (trained model, log history, seconds)."""
+    # the [lm] extra, imported on use (see the module notes)
     import torch
     from datasets import Dataset
     from transformers.utils import logging as hf_logging
@@ -164,6 +172,7 @@ def _sft(model, tokenizer, rows: list, out: Path, *, epochs: float, lr: float, s
 
     hf_logging.set_verbosity_error()
     if progress is not None:
+        # the [lm] extra, imported on use (see the module notes)
         import datasets
 
         datasets.disable_progress_bars()
@@ -184,6 +193,7 @@ def _sft(model, tokenizer, rows: list, out: Path, *, epochs: float, lr: float, s
                          processing_class=tokenizer, peft_config=peft_config,
                          callbacks=[_progress_callback(progress, label)])
     if progress is not None:
+        # the [lm] extra, imported on use (see the module notes)
         from transformers.trainer_callback import PrinterCallback
 
         trainer.remove_callback(PrinterCallback)  # our callback prints the loss instead
@@ -207,8 +217,6 @@ def _save(model, tokenizer, out: Path, info: dict, qa_dir=None) -> None:
 
 
 def _check_out(out) -> Path:
-    from ..batch import check_writable_dir
-
     out = Path(out)
     check_writable_dir(out)
     return out
@@ -217,6 +225,7 @@ def _check_out(out) -> Path:
 def use_bf16() -> bool:
     """bf16 mixed precision where the hardware has it (a GPU with bf16, a CPU with AMX or
     AVX512-BF16: about twice as fast here); weights stay float32 and are saved so."""
+    # the [lm] extra, imported on use (see the module notes)
     import torch
 
     if torch.cuda.is_available():
@@ -227,6 +236,7 @@ def use_bf16() -> bool:
 
 
 def _torch_threads() -> None:
+    # the [lm] extra, imported on use (see the module notes)
     import torch
 
     n = int(os.environ.get("ROOTSCOPE_THREADS", "0")) or os.cpu_count() or 1
@@ -247,6 +257,7 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
     model; the adapter is also kept in ``out/adapter``. Returns the metrics recorded in
     the card: answer-token loss on the validation pairs before and after, train loss.
     """
+    # the [lm] extra, imported on use (see the module notes)
     from transformers import AutoModelForCausalLM, AutoTokenizer
 
     _torch_threads()
@@ -270,6 +281,7 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
         progress(f"fine-tuning {base} on {len(train)} pairs; validation answer loss before {before:.4f}")
     peft_config = None
     if lora:
+        # the [lm] extra, imported on use (see the module notes)
         from peft import LoraConfig
 
         peft_config = LoraConfig(r=16, lora_alpha=32, lora_dropout=0.05, task_type="CAUSAL_LM",
@@ -319,8 +331,6 @@ def train_default(qa_dir, out, *, evidence: bool = True, size: ModelSize | None 
     Writes ``out/base`` (the model before fine-tuning) and ``out/analyst`` (the model
     ``rootscope chat`` ships). Returns the fine-tuned model's info.
     """
-    from .tokenizer import train_tokenizer
-
     _torch_threads()
     size = size or ModelSize()
     sched = sched or Schedule()

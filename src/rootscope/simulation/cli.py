@@ -9,15 +9,14 @@ import argparse
 import sys
 
 from ..errors import RootscopeError
+from .conditions import CONDITIONS
+from .dataset import PRESETS, dataset_table, generate_dataset, plan_dataset
+from .scanner import SCANNERS
+from .species import SPECIES
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``simulate`` command to the rootscope CLI's subparsers."""
-    from .conditions import CONDITIONS
-    from .dataset import PRESETS
-    from .scanner import SCANNERS
-    from .species import SPECIES
-
     p = subparsers.add_parser(
         "simulate",
         help="make a simulated benchmark data set (CPlantBox root systems, virtual scans, exact truth)",
@@ -52,8 +51,6 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from .dataset import dataset_table, generate_dataset, plan_dataset
-
     if args.describe:
         sys.stdout.write(dataset_table(args.describe))
         return 0
@@ -63,7 +60,7 @@ def run(args) -> int:
     plan = plan_dataset(args.preset, args.species, args.conditions, args.n_per_cell, args.seed)
     bar = None
     if not args.quiet:
-        from tqdm import tqdm
+        from tqdm import tqdm  # 60 ms to import: only a run that shows its bar pays it
 
         bar = tqdm(total=len(plan), unit="plant", desc="simulate", file=sys.stderr)
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..errors import RootscopeError
+from .engine import require_plantbox
 from .species import THETA_MAX, root_classes
 
 
@@ -151,8 +152,6 @@ def apply_condition(plant, condition: Condition) -> dict:
 
     Returns {subType: "axial"/"lateral"} (which class each root type was treated as).
     """
-    from .engine import require_plantbox
-
     pb = require_plantbox()
     classes = root_classes(plant)
     for rp in plant.getOrganRandomParameter(pb.root):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
@@ -31,6 +32,7 @@ from ..io import write_point_cloud_ply, write_rsml, write_traits_json
 from ..io.writers import atomic_write
 from ..skeleton.traits import compute_traits, visible_tree
 from .conditions import CONDITIONS, apply_condition, get_condition, parse_conditions
+from .engine import grow, require_plantbox
 from .scanner import get_scanner, scan
 from .species import (
     PLANT_JITTER,
@@ -154,8 +156,6 @@ def simulate_tree(species: str, condition: str = "control", age: float | None = 
 
     ``age`` defaults to one drawn from the species' range with ``seed``.
     """
-    from .engine import grow
-
     sp = get_species(species)
     cond = get_condition(condition)
     seed = int(seed) & 0x7FFFFFFF
@@ -317,8 +317,6 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
     (skipped ones included, first). ``workers`` processes (default: all usable CPUs) make
     the plants in parallel; 1 makes them in this process.
     """
-    from .engine import require_plantbox
-
     t0 = time.perf_counter()
     require_plantbox()
     p = get_preset(preset)
@@ -365,8 +363,6 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
             for j in jobs:
                 record(*_work(j))
         elif jobs:
-            import multiprocessing as mp
-
             # spawn: fresh interpreters, no C++ state of CPlantBox inherited by fork
             ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
                                      mp_context=mp.get_context("spawn"))

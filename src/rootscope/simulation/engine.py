@@ -42,7 +42,7 @@ ROOT_ORGAN = 2  # CPlantBox organ type number of roots (pb.root)
 
 def require_plantbox():
     """Return the ``plantbox`` module or raise a RootscopeError saying how to install it."""
-    try:
+    try:  # GPL-3 and optional (the [sim] extra): imported only when a plant grows
         import plantbox
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise RootscopeError(

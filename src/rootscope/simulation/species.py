@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import RootscopeError
+from .engine import require_plantbox
 
 #: within-plant coefficient of variation set where a file's deviation is smaller
 VARIATION_CV = 0.15
@@ -149,8 +150,6 @@ def root_classes(plant) -> dict:
     seed makes any) and shoot-borne roots (subType 5, when active), unless a file also
     lists that subType as someone's lateral. Everything else is a lateral.
     """
-    from .engine import require_plantbox
-
     pb = require_plantbox()
     rps = [rp for rp in plant.getOrganRandomParameter(pb.root) if rp.subType > 0]
     seed = plant.getOrganRandomParameter(pb.seed)[0]
@@ -175,8 +174,6 @@ def add_variation(plant, rng: np.random.Generator, cv: float = VARIATION_CV,
     and the seed's number of basal roots. Between plants: one log-normal factor per
     parameter (sd ``jitter``) multiplies that parameter's mean for all root types.
     """
-    from .engine import require_plantbox
-
     pb = require_plantbox()
     factors = {p: float(np.exp(rng.normal(0.0, jitter))) for p, _ in VARIED}
     for rp in plant.getOrganRandomParameter(pb.root):
