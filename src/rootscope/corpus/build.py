@@ -3,6 +3,10 @@
 Pipeline: extract every scan (cached, ``extract``) -> reference populations from the
 train split -> one evidence block and one observation per plant -> candidate pairs of
 seven kinds per split -> the consistency filter on train and val -> selection -> files.
+``build_corpus`` runs these steps: ``load_plants`` reads the plants, a ``CorpusBuilder``
+holds their evidence and makes one item of a kind at a time, ``_Draw`` draws each
+split's items from it, and ``export.write_corpus_files`` writes them. ``prompt_text`` is
+the user prompt of an item (the analyst's chat builds its prompts with it too).
 
 Splits follow the data set's manifest (70/20/10 within every species x condition
 cell), so no plant's scan appears in two splits.
@@ -519,6 +523,9 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
     ``reuse_stale`` reuses extractions made by another version of the skeleton code.
     Writes train/val/test.jsonl (rich records), openai_train/val.jsonl, hf_train/val/test.jsonl,
     reference.json, stats.json and card.md.
+
+    The steps: ``_extract`` (every scan, cached), a ``CorpusBuilder`` over the plants,
+    ``_Draw`` (the train, val and test items), ``_tag`` (ids, splits, parts), the files.
     """
     t0 = time.perf_counter()
     if n_train < 1:
@@ -528,15 +535,7 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
         raise RootscopeError("no such data set folder", dataset)
     out = check_writable_dir(out_dir)
 
-    total = len(read_manifest(dataset))
-    done = [0]
-
-    def on_plant(pid, rec):
-        done[0] += 1
-        if progress:
-            progress("extract", done[0], total)
-
-    plants, failed = load_plants(dataset, on_plant, workers=workers, reuse_stale=reuse_stale)
+    plants, failed = _extract(dataset, progress, workers, reuse_stale)
     fp = skeleton_fingerprint()
     stale = sorted(pid for pid, p in plants.items() if p.record.get("skeleton_fingerprint") != fp)
     t_extract = time.perf_counter() - t0
@@ -545,22 +544,80 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
                       png_dir=out / "png")
     if progress:
         progress("generate", 0, 1)
+    by_split = _by_split(plants)
+    draw = _Draw(b, parts, seed)
+    train, few_items = draw.train(by_split["train"], n_train)
+    n_val = n_train // 5 if n_val is None else n_val
+    val = draw.val(by_split["val"], n_val)
+    test = draw.test(by_split["test"])
+    _tag(train, val, test, parts, few_items)
+
+    if progress:
+        progress("write", 0, 1)
+    info = {"dataset": str(dataset), "seed": seed, "n_train_requested": n_train, "n_val_requested": n_val,
+            "parts": parts.to_dict(), "checks": draw.checks, "failed_plants": failed,
+            "skeleton_fingerprint": fp, "stale_extractions": stale,
+            "n_plants": {s: len(v) for s, v in by_split.items()},
+            "references": {"global": b.refs.global_ref.n,
+                           "species": {k: v.n for k, v in b.refs.species.items()}},
+            "seconds": {"extract": round(t_extract, 1)}, "system_prompt": SYSTEM_PROMPT,
+            "units": b.units}
+    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info)
+    stats["seconds"]["total"] = round(time.perf_counter() - t0, 1)
+    write_stats(out, stats)
+    return BuildResult(out, stats, files)
+
+
+def _extract(dataset: Path, progress: Callable | None, workers: int, reuse_stale: bool) -> tuple:
+    """``load_plants`` with ``progress("extract", done, total)`` after each plant."""
+    total = len(read_manifest(dataset))
+    done = [0]
+
+    def on_plant(pid, rec):
+        done[0] += 1
+        if progress:
+            progress("extract", done[0], total)
+
+    return load_plants(dataset, on_plant, workers=workers, reuse_stale=reuse_stale)
+
+
+def _by_split(plants: dict) -> dict:
+    """Return {"train", "val", "test": [Plant]} in the plants' order."""
     by_split: dict = {"train": [], "val": [], "test": []}
     for p in plants.values():
         if p.split in by_split:
             by_split[p.split].append(p)
-    all_species = sorted({p.species for p in plants.values()})
-    known = [s for s in all_species if s not in parts.zero_species]
-    pool_train = known + [s for s in _extra_species() if s not in all_species][:max(0, 5 - len(known))]
-    pool_test = all_species + [s for s in _extra_species() if s not in all_species][:max(0, 5 - len(all_species))]
+    return by_split
 
-    def regular(ps):
-        return [p for p in ps if p.species not in parts.zero_species and p.species not in parts.few_species]
 
-    # ---- train and val candidates (regular kinds, regular species)
-    def candidates(ps, split):
-        rng = _rng(seed, split, "cand")
-        pos = _Positions(_rng(seed, split, "pos"))
+class _Draw:
+    """Draws the items of each split from a CorpusBuilder (see the module: candidates,
+    the consistency filter, selection by ``KIND_WEIGHTS``, the few-shot parts, the test
+    items) and keeps the filter's tallies in ``checks``, in the order they were made."""
+
+    def __init__(self, builder: CorpusBuilder, parts: Parts, seed: int):
+        self.b = builder
+        self.parts = parts
+        self.seed = seed
+        self.checks: dict = {}
+        all_species = sorted({p.species for p in builder.plants.values()})
+        known = [s for s in all_species if s not in parts.zero_species]
+        # the species a multiple-choice question may offer: at least five, padded with the
+        # simulator's other species
+        self.pool_train = known + [s for s in _extra_species() if s not in all_species][:max(0, 5 - len(known))]
+        self.pool_test = all_species + [s for s in _extra_species()
+                                        if s not in all_species][:max(0, 5 - len(all_species))]
+
+    def regular(self, ps: list) -> list:
+        """The plants of regular species (neither zero-shot nor few-shot)."""
+        return [p for p in ps if p.species not in self.parts.zero_species
+                and p.species not in self.parts.few_species]
+
+    def candidates(self, ps: list, split: str) -> list:
+        """Train or val candidates: the regular kinds about regular plants, deduplicated."""
+        b = self.b
+        rng = _rng(self.seed, split, "cand")
+        pos = _Positions(_rng(self.seed, split, "pos"))
         items = []
         for p in ps:
             for _ in range(CANDIDATES_PER_PLANT["value"]):
@@ -568,7 +625,7 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
                 it = b.value(p, rng, bool(rng.integers(2)), other if other is not p else None)
                 if it:
                     items.append(it)
-            items += [b.mc_species(p, rng, pos, pool_train) for _ in range(CANDIDATES_PER_PLANT["mc_species"])]
+            items += [b.mc_species(p, rng, pos, self.pool_train) for _ in range(CANDIDATES_PER_PLANT["mc_species"])]
             items += [b.mc_condition(p, rng, pos) for _ in range(CANDIDATES_PER_PLANT["mc_condition"])]
             items += [b.inference(p, rng) for _ in range(CANDIDATES_PER_PLANT["inference"])]
         if len(ps) >= 2:
@@ -580,19 +637,19 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
                     items.append(it)
         return _dedupe(items)
 
-    checks = {}
-
-    def filtered(items, name):
+    def filtered(self, items: list, name: str) -> list:
+        """The items whose answer passes ``verify``; the tally goes to ``checks[name]``."""
         res = [verify(it["answer"], it) for it in items]
-        checks[name] = tally(res)
+        self.checks[name] = tally(res)
         by_kind: dict = {}
         for it, r in zip(items, res):
             by_kind.setdefault(it["kind"], []).append(r)
-        checks[name]["by_kind"] = {k: tally(v) for k, v in sorted(by_kind.items())}
+        self.checks[name]["by_kind"] = {k: tally(v) for k, v in sorted(by_kind.items())}
         return [it for it, r in zip(items, res) if not r]
 
-    def select(items, n, split):
-        rng = _rng(seed, split, "select")
+    def select(self, items: list, n: int, split: str) -> list:
+        """Draw n items by ``KIND_WEIGHTS`` (``_quota``), grouped by kind."""
+        rng = _rng(self.seed, split, "select")
         groups: dict = {}
         for it in items:
             groups.setdefault(it["kind"], []).append(it)
@@ -603,59 +660,67 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
             out += [v[i] for i in sorted(rng.permutation(len(v))[:take.get(k, 0)])]
         return out
 
-    train_c = filtered(candidates(regular(by_split["train"]), "train"), "train")
-    # few-shot species: single-plant pairs of the regular kinds about their train plants
-    few_sp_items = []
-    rng_f = _rng(seed, "fewshot")
-    pos_f = _Positions(_rng(seed, "fewshot", "pos"))
-    for s in parts.few_species:
-        ps = [p for p in by_split["train"] if p.species == s]
-        cand = []
+    def train(self, ps: list, n_train: int) -> tuple:
+        """Return (the shuffled training pairs, the few-shot ones among them)."""
+        b, parts = self.b, self.parts
+        train_c = self.filtered(self.candidates(self.regular(ps), "train"), "train")
+        # few-shot species: single-plant pairs of the regular kinds about their train plants
+        few_sp_items = []
+        rng_f = _rng(self.seed, "fewshot")
+        pos_f = _Positions(_rng(self.seed, "fewshot", "pos"))
+        for s in parts.few_species:
+            cand = []
+            for p in (q for q in ps if q.species == s):
+                cand += [b.value(p, rng_f, True), b.mc_species(p, rng_f, pos_f, self.pool_train),
+                         b.mc_condition(p, rng_f, pos_f), b.inference(p, rng_f)]
+            cand = self.filtered([c for c in cand if c], f"train_fewshot_{s}")
+            k = parts.few_species_pairs[s]
+            few_sp_items += [cand[i] for i in sorted(rng_f.permutation(len(cand))[:k])]
+        # few-shot kind: judgment pairs about regular train plants
+        jc = [b.judgment(p, rng_f, bool(rng_f.integers(2))) for p in self.regular(ps)]
+        jc = self.filtered([c for c in jc if c], "train_fewshot_kind")
+        few_kind_items = [jc[i] for i in sorted(rng_f.permutation(len(jc))[:parts.few_kind_pairs])]
+        n_regular = max(0, n_train - len(few_sp_items) - len(few_kind_items))
+        train = self.select(train_c, n_regular, "train") + few_sp_items + few_kind_items
+        rng_s = _rng(self.seed, "train", "shuffle")
+        return [train[i] for i in rng_s.permutation(len(train))], few_sp_items + few_kind_items
+
+    def val(self, ps: list, n_val: int) -> list:
+        """Return the validation pairs: regular only, filtered and selected like train's."""
+        return self.select(self.filtered(self.candidates(self.regular(ps), "val"), "val"), n_val, "val")
+
+    def test(self, ps: list) -> list:
+        """Return the test items: every part, unfiltered, ground-truth labels, each with its
+        reference answer's check as ``reference_check``."""
+        b = self.b
+        rng_t = _rng(self.seed, "test", "cand")
+        pos_t = _Positions(_rng(self.seed, "test", "pos"))
+        test = []
         for p in ps:
-            cand += [b.value(p, rng_f, True), b.mc_species(p, rng_f, pos_f, pool_train),
-                     b.mc_condition(p, rng_f, pos_f), b.inference(p, rng_f)]
-        cand = filtered([c for c in cand if c], f"train_fewshot_{s}")
-        k = parts.few_species_pairs[s]
-        few_sp_items += [cand[i] for i in sorted(rng_f.permutation(len(cand))[:k])]
-    # few-shot kind: judgment pairs about regular train plants
-    jc = [b.judgment(p, rng_f, bool(rng_f.integers(2))) for p in regular(by_split["train"])]
-    jc = filtered([c for c in jc if c], "train_fewshot_kind")
-    few_kind_items = [jc[i] for i in sorted(rng_f.permutation(len(jc))[:parts.few_kind_pairs])]
-    n_regular = max(0, n_train - len(few_sp_items) - len(few_kind_items))
-    train = select(train_c, n_regular, "train") + few_sp_items + few_kind_items
-    rng_s = _rng(seed, "train", "shuffle")
-    train = [train[i] for i in rng_s.permutation(len(train))]
+            names = [f for f in TRUTH_FIELDS if p.values.get(f) is not None and p.truth.get(f) is not None]
+            for i in rng_t.permutation(len(names))[:TEST_PER_PLANT["value"]]:
+                test.append(b.value(p, rng_t, bool(rng_t.integers(2)), name=names[i]))
+            for _ in range(TEST_PER_PLANT["judgment"]):
+                test.append(b.judgment(p, rng_t, bool(rng_t.integers(2))))
+            test += [b.mc_species(p, rng_t, pos_t, self.pool_test) for _ in range(TEST_PER_PLANT["mc_species"])]
+            test += [b.mc_system(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_system_type"])]
+            test += [b.mc_condition(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_condition"])]
+            test += [b.inference(p, rng_t) for _ in range(TEST_PER_PLANT["inference"])]
+        if len(ps) >= 2:
+            for _ in range(TEST_COMPARE_GROUPS_PER_PLANT * len(ps)):
+                n = int(rng_t.integers(2, min(4, len(ps)) + 1))
+                test.append(b.compare([ps[i] for i in rng_t.permutation(len(ps))[:n]], rng_t))
+        test = _dedupe([t for t in test if t])
+        test_checks = [verify(it["answer"], it) for it in test]
+        for it, r in zip(test, test_checks):
+            it["reference_check"] = r
+        self.checks["test_reference_answers"] = tally(test_checks)
+        return test
 
-    val_c = filtered(candidates(regular(by_split["val"]), "val"), "val")
-    n_val = n_train // 5 if n_val is None else n_val
-    val = select(val_c, n_val, "val")
 
-    # ---- test: every part, unfiltered, ground-truth labels
-    rng_t = _rng(seed, "test", "cand")
-    pos_t = _Positions(_rng(seed, "test", "pos"))
-    test = []
-    tp = by_split["test"]
-    for p in tp:
-        names = [f for f in TRUTH_FIELDS if p.values.get(f) is not None and p.truth.get(f) is not None]
-        for i in rng_t.permutation(len(names))[:TEST_PER_PLANT["value"]]:
-            test.append(b.value(p, rng_t, bool(rng_t.integers(2)), name=names[i]))
-        for _ in range(TEST_PER_PLANT["judgment"]):
-            test.append(b.judgment(p, rng_t, bool(rng_t.integers(2))))
-        test += [b.mc_species(p, rng_t, pos_t, pool_test) for _ in range(TEST_PER_PLANT["mc_species"])]
-        test += [b.mc_system(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_system_type"])]
-        test += [b.mc_condition(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_condition"])]
-        test += [b.inference(p, rng_t) for _ in range(TEST_PER_PLANT["inference"])]
-    if len(tp) >= 2:
-        for _ in range(TEST_COMPARE_GROUPS_PER_PLANT * len(tp)):
-            n = int(rng_t.integers(2, min(4, len(tp)) + 1))
-            test.append(b.compare([tp[i] for i in rng_t.permutation(len(tp))[:n]], rng_t))
-    test = _dedupe([t for t in test if t])
-    test_checks = [verify(it["answer"], it) for it in test]
-    for it, r in zip(test, test_checks):
-        it["reference_check"] = r
-    checks["test_reference_answers"] = tally(test_checks)
-
-    few_ids = {id(it) for it in few_sp_items + few_kind_items}
+def _tag(train: list, val: list, test: list, parts: Parts, few_items: list) -> None:
+    """Give every item its ``id``, ``split`` and ``part`` (few-shot train pairs are "fewshot")."""
+    few_ids = {id(it) for it in few_items}
     for split, items in (("train", train), ("val", val), ("test", test)):
         for i, it in enumerate(items):
             it["id"] = f"{split}-{i:05d}"
@@ -663,20 +728,6 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
             it["part"] = "regular" if split != "test" else _part(it, parts)
             if split == "train" and id(it) in few_ids:
                 it["part"] = "fewshot"
-    if progress:
-        progress("write", 0, 1)
-    info = {"dataset": str(dataset), "seed": seed, "n_train_requested": n_train, "n_val_requested": n_val,
-            "parts": parts.to_dict(), "checks": checks, "failed_plants": failed,
-            "skeleton_fingerprint": fp, "stale_extractions": stale,
-            "n_plants": {s: len(v) for s, v in by_split.items()},
-            "references": {"global": b.refs.global_ref.n,
-                           "species": {k: v.n for k, v in b.refs.species.items()}},
-            "seconds": {"extract": round(t_extract, 1)}, "system_prompt": SYSTEM_PROMPT,
-            "units": b.units}
-    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info)
-    stats["seconds"]["total"] = round(time.perf_counter() - t0, 1)
-    write_stats(out, stats)
-    return BuildResult(out, stats, files)
 
 
 def _extra_species() -> list:
