@@ -2,16 +2,22 @@
 
 import pytest
 
-from rootscope.corpus.fields import FIELD_BY_NAME, FIELDS, LENGTH_POWER, in_units, unit_factor
+from rootscope.corpus.fields import (
+    FIELD_BY_NAME,
+    FIELDS,
+    LENGTH_POWER,
+    in_units,
+    unit_factor,
+)
 
 METRES = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 
 
 @pytest.mark.parametrize("kind", sorted({f.kind for f in FIELDS}))
 def test_unit_factor_scales_by_the_kinds_power_between_known_units(kind):
-    for a in METRES:
-        for b in METRES:
-            want = (METRES[a] / METRES[b]) ** LENGTH_POWER[kind] if kind in LENGTH_POWER else 1.0
+    for a, ma in METRES.items():
+        for b, mb in METRES.items():
+            want = (ma / mb) ** LENGTH_POWER[kind] if kind in LENGTH_POWER else 1.0
             assert unit_factor(kind, a, b) == want
 
 

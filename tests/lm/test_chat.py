@@ -16,14 +16,14 @@ import pytest
 from rootscope import synthetic
 from rootscope.batch import traits_row
 from rootscope.corpus.evidence import Reference, ReferenceSet, extracted_values
-from rootscope.corpus.fields import FIELDS
 from rootscope.corpus.extract import traits_record
+from rootscope.corpus.fields import FIELDS
 from rootscope.corpus.render import format_value, render
 from rootscope.corpus.verify import verify
 from rootscope.errors import RootscopeError
 from rootscope.io import write_point_cloud_ply, write_rsml, write_traits_csv
-from rootscope.lm.backend import Backend
 from rootscope.lm.analyst import Analyst, StreamRenderer
+from rootscope.lm.backend import Backend
 from rootscope.lm.chat import run_chat
 from rootscope.lm.plants import NO_OBSERVATION, skeleton_config
 from rootscope.outputs import write_skeleton_outputs

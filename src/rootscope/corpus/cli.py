@@ -79,7 +79,8 @@ def cmd_build(args) -> int:
             return
         if stage == "extract":
             if bar is None:
-                from tqdm import tqdm  # 60 ms to import: only a build that shows its bar pays it
+                # tqdm takes 60 ms to import: only a build that shows its bar pays it
+                from tqdm import tqdm
 
                 bar = tqdm(total=total, unit="scan", desc="extract", file=sys.stderr)
             bar.update(done - bar.n)

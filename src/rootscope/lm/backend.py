@@ -113,7 +113,8 @@ class LocalBackend(Backend):
         self.torch = torch
         self.model_dir = Path(model_dir) if model_dir is not None else None
         if model is None or tokenizer is None:
-            from transformers import AutoModelForCausalLM, AutoTokenizer  # the [lm] extra, as torch
+            # the [lm] extra, as torch above
+            from transformers import AutoModelForCausalLM, AutoTokenizer
 
             d = self.model_dir
             if d is None or not d.is_dir():

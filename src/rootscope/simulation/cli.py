@@ -60,7 +60,8 @@ def run(args) -> int:
     plan = plan_dataset(args.preset, args.species, args.conditions, args.n_per_cell, args.seed)
     bar = None
     if not args.quiet:
-        from tqdm import tqdm  # 60 ms to import: only a run that shows its bar pays it
+        # tqdm takes 60 ms to import: only a run that shows its bar pays it
+        from tqdm import tqdm
 
         bar = tqdm(total=len(plan), unit="plant", desc="simulate", file=sys.stderr)
 
