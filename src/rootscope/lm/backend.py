@@ -15,7 +15,8 @@ A backend answers a corpus prompt (the ``[Evidence] ... [Question]`` text of
 
 ``LocalBackend`` runs any Hugging Face causal LM directory (transformers) on the CPU or a
 GPU. ``rootscope.lm.openai_backend.OpenAIBackend`` talks to OpenAI or any
-OpenAI-compatible server. ``load_backend`` picks one from command-line style arguments.
+OpenAI-compatible server. ``rootscope.lm.default.load_backend`` picks one from
+command-line style arguments.
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ def continuation_nll(model, tokenizer, context: str, continuation: str, end: boo
     The continuation starts where the tokens of ``context`` and of ``context +
     continuation`` first differ (a merge across the boundary moves it left).
     """
-    import torch
+    import torch  # the [lm] extra, imported when a model runs: chat over OpenAI needs none
 
     ctx = tokenizer(context)["input_ids"]
     full = tokenizer(context + continuation)["input_ids"] + ([tokenizer.eos_token_id] if end else [])
@@ -107,11 +108,12 @@ class LocalBackend(Backend):
     name = "local"
 
     def __init__(self, model_dir, device: str | None = None, *, model=None, tokenizer=None):
-        import torch
+        import torch  # the [lm] extra, imported when a model runs: chat over OpenAI needs none
 
         self.torch = torch
         self.model_dir = Path(model_dir) if model_dir is not None else None
         if model is None or tokenizer is None:
+            # the [lm] extra, as torch above
             from transformers import AutoModelForCausalLM, AutoTokenizer
 
             d = self.model_dir
@@ -209,21 +211,3 @@ class LocalBackend(Backend):
         scores = [self.loglik(text + prefix, c, end=False) for c in continuations]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
-
-def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,
-                 device: str | None = None) -> Backend:
-    """Return the backend a command line names: a local model directory (default: the
-    shipped analyst) or an OpenAI(-compatible) model by name."""
-    if backend == "openai":
-        from .openai_backend import OpenAIBackend
-
-        if not model:
-            raise RootscopeError("--backend openai needs --model NAME")
-        return OpenAIBackend(model, base_url=base_url)
-    if backend != "local":
-        raise RootscopeError(f"unknown backend {backend!r} (local or openai)")
-    if model is None:
-        from .default import default_model_dir
-
-        model = default_model_dir()
-    return LocalBackend(model, device=device)

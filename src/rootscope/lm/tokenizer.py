@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from ..corpus.evidence import FIELD_NAMES
+from ..corpus.fields import FIELD_NAMES
 
 BOS, EOS, PAD, UNK = "<s>", "</s>", "<pad>", "<unk>"
 SPECIAL_TOKENS = (PAD, BOS, EOS, UNK)
@@ -38,6 +38,7 @@ def reference_tokens(max_plants: int = MAX_PLANTS) -> list:
 
 def train_tokenizer(texts: Iterable[str], vocab_size: int = 4096, max_plants: int = MAX_PLANTS):
     """Train the BPE tokenizer on ``texts`` and return it as a PreTrainedTokenizerFast."""
+    # the [lm] extra, imported on use: every `rootscope` command imports this module (lm.cli)
     from tokenizers import (
         AddedToken,
         Tokenizer,
