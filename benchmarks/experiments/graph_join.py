@@ -6,7 +6,6 @@ Usage: python benchmarks/experiments/graph_join.py NODE_SPACING TAU_D JOIN_GAP T
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
 from _harness import ARGS, legacy, run
-
 from rootscope.skeleton import Stages
 from rootscope.skeleton.edges import gap_pieces, join_pieces, tip_neighbours
 from rootscope.skeleton.nodes import node_tangents

@@ -6,8 +6,8 @@ Usage: python benchmarks/experiments/graph_local_edge.py NODE_SPACING TAU_SHORT 
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
 import numpy as np
-from _harness import ARGS, legacy, run
 
+from _harness import ARGS, legacy, run
 from rootscope.skeleton import Stages
 from rootscope.skeleton.edges import candidate_edges, minimum_spanning_forest
 from rootscope.skeleton.nodes import node_tangents

@@ -18,7 +18,6 @@ Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN
 ``--set straightness_slack_deg=20``). Measured results: docs/benchmarks.md.
 """
 from _harness import ARGS, run
-
 from rootscope.skeleton import Crossings, GraphConfig, LoopCut, SkeletonConfig
 
 turn, memory, max_steps, min_cos, min_radii = (float(ARGS[0]), float(ARGS[1]), int(ARGS[2]), float(ARGS[3]),

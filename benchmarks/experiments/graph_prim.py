@@ -26,8 +26,8 @@ import heapq
 import sys
 
 import numpy as np
-from _harness import ARGS, legacy, run
 
+from _harness import ARGS, legacy, run
 from rootscope.skeleton import Stages
 from rootscope.skeleton.edges import minimum_spanning_forest
 from rootscope.skeleton.loops import grow_from_base

@@ -12,9 +12,9 @@ Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
 import numpy as np
+
 from _harness import ARGS, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
-
 from rootscope.skeleton import Stages
 from rootscope.skeleton.edges import minimum_spanning_forest
 from rootscope.skeleton.tree import RootedTree

@@ -9,7 +9,6 @@ Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [v
 """
 from _harness import ARGS, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
-
 from rootscope.skeleton import Stages
 from rootscope.skeleton.edges import minimum_spanning_forest
 

@@ -10,7 +10,6 @@ from typing import Callable, Optional
 
 from .api import traits
 from .errors import RootscopeError
-from .io.writers import check_writable_dir  # noqa: F401  (kept here for callers of rootscope.batch)
 from .skeleton.config import SkeletonConfig
 
 

@@ -16,8 +16,7 @@ import pytest
 
 from rootscope import synthetic
 from rootscope.evaluation import peers as P
-from rootscope.evaluation.peers import (PEERS, PeerError, graph_from_cylinders,
-                                        graph_from_pcskeletor_json)
+from rootscope.evaluation.peers import PEERS, PeerError, graph_from_cylinders, graph_from_pcskeletor_json
 from rootscope.skeleton.roots import decompose
 from rootscope.skeleton.traits import compute_traits
 

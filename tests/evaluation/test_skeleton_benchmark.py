@@ -7,11 +7,16 @@ import numpy as np
 import pytest
 
 from rootscope import synthetic
-from rootscope.dataset import bucket
-from rootscope.evaluation.skeleton import (BUCKETS, METRICS, accuracy, evaluate_skeleton,
-                                           markdown_report, precision_recall)
+from rootscope.dataset import MANIFEST_COLUMNS, bucket
+from rootscope.evaluation.skeleton import (
+    BUCKETS,
+    METRICS,
+    accuracy,
+    evaluate_skeleton,
+    markdown_report,
+    precision_recall,
+)
 from rootscope.io import write_point_cloud_ply, write_rsml
-from rootscope.dataset import MANIFEST_COLUMNS
 from rootscope.skeleton.traits import compute_traits, visible_tree
 from rootscope.types import Root, RootTree
 

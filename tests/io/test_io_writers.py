@@ -8,9 +8,17 @@ import numpy as np
 import pytest
 
 from rootscope.errors import RootscopeError
-from rootscope.io import (atomic_open, atomic_write, read_point_cloud, read_skeleton_ply,
-                          write_point_cloud_ply, write_roots_csv, write_skeleton_ply,
-                          write_traits_csv, write_traits_json)
+from rootscope.io import (
+    atomic_open,
+    atomic_write,
+    read_point_cloud,
+    read_skeleton_ply,
+    write_point_cloud_ply,
+    write_roots_csv,
+    write_skeleton_ply,
+    write_traits_csv,
+    write_traits_json,
+)
 from rootscope.skeleton.traits import compute_traits, per_root_table
 from rootscope.types import RootTree, SkeletonGraph
 

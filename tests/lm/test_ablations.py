@@ -25,11 +25,10 @@ from rootscope.corpus.fields import FIELD_NAMES, FIELDS
 from rootscope.corpus.observation import describe
 from rootscope.corpus.render import format_value
 from rootscope.corpus.verify import verify
+from rootscope.dataset import MANIFEST_COLUMNS, load_truth
 from rootscope.errors import RootscopeError
-from rootscope.dataset import load_truth
 from rootscope.io import write_rsml, write_traits_json
 from rootscope.lm import ablations as A
-from rootscope.dataset import MANIFEST_COLUMNS
 from rootscope.simulation.species import SPECIES
 from rootscope.skeleton.traits import compute_traits, visible_tree
 from rootscope.types import Root, RootTree

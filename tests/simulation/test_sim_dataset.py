@@ -11,6 +11,7 @@ import pytest
 from rootscope.dataset import MANIFEST_COLUMNS, assign_splits, bucket
 from rootscope.errors import RootscopeError
 from rootscope.io import read_point_cloud, read_rsml
+from rootscope.simulation import dataset as ds
 from rootscope.simulation import (
     dataset_table,
     generate_dataset,
@@ -18,7 +19,6 @@ from rootscope.simulation import (
     plan_dataset,
     plant_seed,
 )
-from rootscope.simulation import dataset as ds
 from rootscope.skeleton.traits import compute_traits, visible_tree
 
 

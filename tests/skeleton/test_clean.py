@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from rootscope.errors import RootscopeError
 from rootscope.skeleton.clean import (
     CleanResult,
     clean,
@@ -14,7 +15,6 @@ from rootscope.skeleton.clean import (
     statistical_outlier_removal,
     voxel_downsample,
 )
-from rootscope.errors import RootscopeError
 from rootscope.skeleton.config import CleanConfig
 from rootscope.types import PointCloud
 

@@ -5,8 +5,16 @@ import pytest
 from scipy.spatial import cKDTree
 
 from rootscope import synthetic
-from rootscope.skeleton.contract import (LaplacianPattern, WLBCConfig, _pairs, contract, explicit_step,
-                                   implicit_step, laplacians, weighted_laplacian)
+from rootscope.skeleton.contract import (
+    LaplacianPattern,
+    WLBCConfig,
+    _pairs,
+    contract,
+    explicit_step,
+    implicit_step,
+    laplacians,
+    weighted_laplacian,
+)
 from rootscope.skeleton.directions import GeometricProvider, knn
 
 

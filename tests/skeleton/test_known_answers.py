@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from rootscope import synthetic
-from rootscope import skeletonize
+from rootscope import skeletonize, synthetic
 from rootscope.skeleton.traits import compute_traits
 from rootscope.types import PointCloud
 

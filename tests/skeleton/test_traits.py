@@ -11,8 +11,14 @@ import numpy as np
 import pytest
 
 from rootscope.skeleton.config import TraitsConfig, Visibility
-from rootscope.skeleton.traits import (branching_angle, compute_traits, is_visible, path_lengths, per_root_table,
-                                       visible_tree)
+from rootscope.skeleton.traits import (
+    branching_angle,
+    compute_traits,
+    is_visible,
+    path_lengths,
+    per_root_table,
+    visible_tree,
+)
 from rootscope.types import Root, RootTree
 
 S2 = sqrt(2.0)

@@ -70,9 +70,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..batch import check_writable_dir
 from ..dataset import read_manifest
 from ..errors import RootscopeError
+from ..io.writers import check_writable_dir
 from ..simulation.species import SPECIES
 from . import templates as T
 from .evidence import (

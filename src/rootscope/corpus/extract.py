@@ -38,12 +38,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import skeleton as skeleton_package
 from ..dataset import read_manifest, truth_resolution
 from ..errors import RootscopeError
 from ..evaluation.skeleton import own_config
-from ..io import read_point_cloud
-from .. import skeleton as skeleton_package
-from ..io import atomic_open
+from ..io import atomic_open, read_point_cloud
 from ..render import view_frame
 from ..skeleton import compute_traits, skeletonize
 from ..skeleton.traits import max_extent_2d

@@ -19,7 +19,6 @@ from ..errors import RootscopeError
 from ..skeleton.traits import Traits, per_root_table
 from ..types import PointCloud, Root, RootTree, SkeletonGraph
 
-
 # --------------------------------------------------------------------------- atomic writes
 
 

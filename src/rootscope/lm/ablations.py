@@ -44,8 +44,8 @@ from ..corpus.fields import FIELD_NAMES
 from ..corpus.observation import RuleObserver
 from ..corpus.render import render
 from ..corpus.verify import verify
-from ..errors import RootscopeError
 from ..dataset import load_truth
+from ..errors import RootscopeError
 
 #: the multiple-choice kinds ``classical_mc`` answers, and the plant class each one asks for
 MC_TARGETS = {"mc_species": "species", "mc_condition": "condition"}

@@ -34,9 +34,9 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..batch import check_writable_dir
 from ..corpus.export import read_jsonl
 from ..errors import RootscopeError
+from ..io.writers import check_writable_dir
 from .backend import ANSWER_SUFFIX, MODEL_INFO, continuation_nll
 from .prompting import check_format, format_prompt
 from .tokenizer import train_tokenizer

@@ -25,8 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset import (FORMAT_VERSION, SPLITS, bucket, finished_meta, read_manifest, row_from_meta, truth_visibility,
-                       write_manifest)
+from ..dataset import (
+    FORMAT_VERSION,
+    SPLITS,
+    bucket,
+    finished_meta,
+    read_manifest,
+    row_from_meta,
+    truth_visibility,
+    write_manifest,
+)
 from ..errors import RootscopeError
 from ..io import write_point_cloud_ply, write_rsml, write_traits_json
 from ..io.writers import atomic_write
@@ -42,7 +50,6 @@ from .species import (
     get_species,
     parse_species,
 )
-
 
 
 @dataclass(frozen=True)

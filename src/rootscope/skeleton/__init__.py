@@ -21,8 +21,20 @@ module                  stage
 ======================= ==============================================================
 """
 
-from .config import (BaseRule, CleanConfig, Crossings, GraphConfig, LoopCut, Pruning, RootsConfig, SkeletonConfig,
-                     TraitsConfig, Visibility, WLBCConfig, with_settings)
+from .config import (
+                     BaseRule,
+                     CleanConfig,
+                     Crossings,
+                     GraphConfig,
+                     LoopCut,
+                     Pruning,
+                     RootsConfig,
+                     SkeletonConfig,
+                     TraitsConfig,
+                     Visibility,
+                     WLBCConfig,
+                     with_settings,
+)
 from .pipeline import Skeleton, skeletonize
 from .stages import Stages
 from .traits import Traits, compute_traits, per_root_table

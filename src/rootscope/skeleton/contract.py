@@ -31,7 +31,6 @@ from ..types import Contraction
 from .config import WLBCConfig
 from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_frame, pca_linearity
 
-
 # --------------------------------------------------------------------------- Laplacians
 
 

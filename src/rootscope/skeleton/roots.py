@@ -8,6 +8,7 @@ from ..types import Root, RootTree, SkeletonGraph
 from .config import RootsConfig
 from .tree import RootedTree
 
+
 def _walk(nodes, start, first, children, arc):
     """Return the point reached by following ``first`` then longest children for ``arc``."""
     prev, u, s = start, first, 0.0
