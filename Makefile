@@ -4,12 +4,13 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-slow bench bench-peers vqa clean
+.PHONY: setup demo test test-slow lint bench bench-peers vqa clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml requirements/analyst-base.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test]"
+	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test,dev]"
+	$(BIN)/python -m pip install --quiet --no-deps --require-hashes -r requirements/analyst-base.txt
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -23,6 +24,11 @@ test: setup
 
 test-slow: setup
 	$(BIN)/python -m pytest -q -m slow
+
+# ruff (lint) and mypy, with the settings in pyproject.toml; CI runs this before make test
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 bench: setup
 	$(BIN)/python benchmarks/skeleton_speed.py
