@@ -392,14 +392,18 @@ def test_shipped_analyst_is_small_and_documented():
 
 def test_rootscope_chat_answers_about_the_demo_scan_with_the_shipped_model():
     """The whole path a user types: rootscope chat SCAN, a question, /quit."""
+    import os
     import subprocess
     import sys
 
     _shipped()
     demo = Path(__file__).resolve().parents[2] / "src" / "rootscope" / "data" / "demo_root.ply"
+    # one torch/BLAS thread: on 2 shared cores two threads spin against each other and the
+    # other tests' work (about 9 s instead of 20+ s here); the answer is the same
+    env = {**os.environ, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
     r = subprocess.run([sys.executable, "-m", "rootscope.cli", "chat", str(demo)], check=False,
                        input="/plants\nWhat is the total root length of this plant?\n/quit\n",
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "demo_root" in out

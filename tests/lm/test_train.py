@@ -19,12 +19,17 @@ from rootscope.lm.train import (
     train_default,
 )
 
+# ``trained`` and ``planted_model`` (conftest.py) are tiny analysts trained once and cached.
+
 
 @pytest.fixture(scope="module")
-def trained(tiny_corpus, tiny_size, tmp_path_factory):
-    out = tmp_path_factory.mktemp("model")
-    sched = Schedule(pretrain_epochs=2, finetune_epochs=6, batch_size=8, pretrain_lr=3e-3,
-                     finetune_lr=3e-3, warmup_steps=5, max_length=512)
+def quick_trained(tiny_corpus, tiny_size, tmp_path_factory):
+    """train_default run in every session, with a short schedule (2 pretraining and 36
+    fine-tuning steps, a few seconds): enough to halve the answer loss, and it can only
+    do so if training works."""
+    out = tmp_path_factory.mktemp("quick")
+    sched = Schedule(pretrain_epochs=0.1, finetune_epochs=3, batch_size=8, pretrain_lr=3e-3,
+                     finetune_lr=5e-3, warmup_steps=5, max_length=512)
     info = train_default(tiny_corpus, out, size=tiny_size, sched=sched, progress=None)
     return out, info
 
@@ -71,8 +76,8 @@ def test_prompt_tokens_carry_no_loss(tiny_corpus, tiny_size, tmp_path):
         assert tok.decode(answer, skip_special_tokens=True).strip() == r["completion"].strip()
 
 
-def test_finetuning_lowers_the_answer_loss(trained, tiny_corpus):
-    out, info = trained
+def test_finetuning_lowers_the_answer_loss(quick_trained, tiny_corpus):
+    out, info = quick_trained
     m = info["metrics"]
     assert m["val_answer_loss_after"] < 0.5 * m["val_answer_loss_before"]
     assert (out / "analyst" / "model.safetensors").is_file()
@@ -98,12 +103,9 @@ def test_finetuned_model_answers_in_the_corpus_format(trained, tiny_corpus):
     assert len(pieces) > 3 and "".join(pieces) == text
 
 
-def test_mc_scoring_picks_a_planted_answer(planted_corpus, tiny_size, tmp_path):
+def test_mc_scoring_picks_a_planted_answer(planted_model, planted_corpus):
     """Trained to answer C whatever the evidence, the model's likeliest option is C."""
-    sched = Schedule(pretrain_epochs=1, finetune_epochs=6, batch_size=8, pretrain_lr=3e-3,
-                     finetune_lr=3e-3, warmup_steps=5, max_length=512)
-    train_default(planted_corpus, tmp_path, size=tiny_size, sched=sched, progress=None)
-    be = LocalBackend(tmp_path / "analyst", device="cpu")
+    be = LocalBackend(planted_model / "analyst", device="cpu")
     rows = read_pairs(planted_corpus, "val", limit=6)
     for r in rows:
         prompt = r["prompt"].removesuffix("\n\n[Answer]\n")
