@@ -68,14 +68,15 @@ def tiny_size():
 # --------------------------------------------------------------------------- trained tiny models
 #
 # Training a tiny model to the point where it writes the corpus format takes about a
-# hundred optimizer steps (10 s on 2 idle cores, minutes on busy ones). The tests that only *use* such a model (generation, MC scoring, LoRA on
-# its base) get one trained once and cached under pytest's cache folder
-# (.pytest_cache/d/rootscope-tiny-lm/), keyed by a hash of everything the training
-# depends on: the rootscope sources it runs, the corpus files, the model size and
-# schedule, the library versions and the precision. Any change to those trains it again;
-# `pytest --cache-clear` (or `-p no:cacheprovider`) does too. Tests get a copy, so nothing
-# they do can change the cache. The test that asserts that training works trains its own
-# model in every run (test_train.py::quick_trained).
+# hundred optimizer steps (10 s on 2 idle cores, minutes on busy ones). The tests that
+# only *use* such a model (generation, MC scoring, LoRA on its base) get one trained once
+# and cached under pytest's cache folder (.pytest_cache/d/rootscope-tiny-lm/), keyed by a
+# hash of everything the training depends on: the rootscope sources it runs, the corpus
+# files, the model size and schedule, the library versions, the device and the precision.
+# Any change to those trains it again; `pytest --cache-clear` (or `-p no:cacheprovider`)
+# does too. Tests get a copy, so nothing they do can change the cache. The test that
+# asserts that training works trains its own model in every run
+# (test_train.py::quick_trained).
 
 #: the rootscope sources train_default runs (a change to any of them retrains the cache)
 TRAINING_SOURCES = ("lm", "corpus/evidence.py", "corpus/export.py", "errors.py", "batch.py")
@@ -109,7 +110,8 @@ def _training_key(corpus: Path, size, sched) -> str:
             versions[lib] = None
     h.update(json.dumps({"size": asdict(size), "sched": asdict(sched), "versions": versions,
                          "python": platform.python_version(), "machine": platform.machine(),
-                         "bf16": use_bf16()}, sort_keys=True).encode())
+                         "bf16": use_bf16(), "cuda": torch.cuda.is_available()},
+                        sort_keys=True).encode())
     return h.hexdigest()[:20]
 
 
