@@ -88,6 +88,7 @@ from .export import write_corpus_files, write_stats
 from .extract import extract_dataset, skeleton_fingerprint
 from .fields import FIELD_BY_NAME, FIELD_NAMES, TRUTH_FIELDS
 from .observation import RuleObserver, skeleton_png
+from .reads import ReadModel, item_reads, plant_features, reads_block
 from .render import format_value, render
 from .verify import tally, verify
 
@@ -132,6 +133,12 @@ class Plant:
     truth: dict  # true values of the traits fields
     record: dict  # the extracted record
     observation: str = ""
+
+    @property
+    def read_features(self) -> dict:
+        """The reads' classifier features (``reads.plant_features``), None for a missing one."""
+        f = plant_features(self.values, self.record.get("read_features"))
+        return {k: (v if math.isfinite(v) else None) for k, v in f.items()}
 
 
 @dataclass
@@ -252,12 +259,31 @@ class CorpusBuilder:
             ref_plants, {pid: plants[pid].species for pid in ref_plants}, names,
             units=self.units if self.units != "unknown" else None)
         self.species_labels = names
+        self.reads = self._fit_reads()
         self._blocks: dict = {}
         self.species_profiles = self._profiles(lambda p: p.species)
         self.system_profiles = self._profiles(lambda p: p.system)
         self.counter = Counter()
         for p in plants.values():
             p.observation = self._observe(p, observer, dataset, png_dir)
+
+    # ---- reads
+
+    def _fit_reads(self) -> ReadModel:
+        """Fit the reads on the train plants of the training species (never the zero-shot
+        ones): their extracted features, their labels, and measured-vs-true pairs."""
+        rows = []
+        for p in self.plants.values():
+            if p.split != "train" or p.species in self.parts.zero_species:
+                continue
+            feats = {k: (float("nan") if v is None else v) for k, v in p.read_features.items()}
+            pairs = {f: (p.values[f], p.truth[f]) for f in TRUTH_FIELDS
+                     if p.values.get(f) is not None and p.truth.get(f) is not None}
+            rows.append({"features": feats, "species": p.species, "system": p.system, "condition": p.condition,
+                         "pairs": pairs})
+        systems = {p.species: p.system for p in self.plants.values()}
+        labels = {s: (SPECIES[s].name if s in SPECIES else s.replace("_", " ")) for s in systems}
+        return ReadModel.fit(rows, systems, labels, seed=self.seed)
 
     # ---- evidence
 
@@ -305,17 +331,20 @@ class CorpusBuilder:
         return {"index": index, "plant_id": p.plant_id, "species": p.species,
                 "species_label": p.species_label if species_given else None,
                 "reference": ref.name, "reference_label": label,
-                "fields": fields, "observation": p.observation}
+                "fields": fields, "observation": p.observation, "read_features": p.read_features}
 
     # ---- items
 
     def _item(self, kind: str, plants: list, question: str, answer: str, label: dict, *,
-              options=None, threshold=None, profile=None) -> dict:
+              options=None, threshold=None, profile=None, option_classes=None, compare=None) -> dict:
         item = {"kind": kind, "units": self.units, "plants": plants, "question": question,
                 "options": options, "threshold": threshold, "label": label, "profile": profile,
-                "answer": answer}
+                "option_classes": option_classes, "compare": compare}
+        item["reads"] = item_reads(item, self.reads)
+        read = T.KIND_READ.get(kind)
+        item["answer"] = T.cite_read(answer, read, item["reads"].get(read)) if read else answer
         item["prompt"] = prompt_text(item)
-        item["rendered_answer"] = render(answer, item)
+        item["rendered_answer"] = render(item["answer"], item)
         return item
 
     def value(self, p: Plant, rng, species_given: bool, other: Plant | None = None,
@@ -379,7 +408,8 @@ class CorpusBuilder:
         q = T.SPECIES_Q[int(rng.integers(len(T.SPECIES_Q)))]
         return self._item("mc_species", [entry], q, ans,
                           {"letter": letter, "class": p.species, "option_keys": keys},
-                          options=options, profile={"type": "index", "fields": prof} if prof else None)
+                          options=options, profile={"type": "index", "fields": prof} if prof else None,
+                          option_classes=("species", keys))
 
     def mc_system(self, p: Plant, rng, pos: _Positions) -> dict:
         entry = self.plant_entry(p, 1, False)
@@ -398,7 +428,8 @@ class CorpusBuilder:
         return self._item("mc_system_type", [entry], q, ans,
                           {"letter": letter, "class": p.system, "option_keys": keys},
                           options=[T.SYSTEM_OPTIONS.get(s, s) for s in keys],
-                          profile={"type": "index", "fields": prof} if prof else None)
+                          profile={"type": "index", "fields": prof} if prof else None,
+                          option_classes=("system", keys))
 
     def mc_condition(self, p: Plant, rng, pos: _Positions) -> dict:
         entry = self.plant_entry(p, 1, True)
@@ -412,7 +443,7 @@ class CorpusBuilder:
         return self._item("mc_condition", [entry], q, ans,
                           {"letter": letter, "class": p.condition, "option_keys": keys},
                           options=[T.CONDITION_OPTIONS.get(c, c) for c in keys],
-                          profile=T.condition_profile(p.condition))
+                          profile=T.condition_profile(p.condition), option_classes=("condition", keys))
 
     def inference(self, p: Plant, rng) -> dict:
         entry = self.plant_entry(p, 1, True)
@@ -438,7 +469,8 @@ class CorpusBuilder:
         ans = T.compare_answer(entries, name, direction, order)
         return self._item("compare", entries, q, ans,
                           {"plant": order[0], "field": name, "direction": direction,
-                           "true_values": {str(k): v for k, v in truth.items()}})
+                           "true_values": {str(k): v for k, v in truth.items()}},
+                          compare=(name, direction))
 
 
 def _species_label(key: str) -> str:
@@ -457,7 +489,10 @@ def prompt_text(item: dict) -> str:
         obs = "\n".join(f"Plant {p['index']}: {p['observation']}" for p in item["plants"])
     else:
         obs = item["plants"][0]["observation"]
-    text = f"[Evidence]\n{blocks}\n\n[Observation]\n{obs}\n\n[Question]\n{item['question']}"
+    text = f"[Evidence]\n{blocks}\n\n"
+    if item.get("reads"):
+        text += f"[Reads]\n{reads_block(item['reads'])}\n\n"
+    text += f"[Observation]\n{obs}\n\n[Question]\n{item['question']}"
     if item.get("options"):
         text += "\nOptions:\n" + "\n".join(f"{T.LETTERS[i]}) {o}" for i, o in enumerate(item["options"]))
     return text
@@ -562,7 +597,9 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
                            "species": {k: v.n for k, v in b.refs.species.items()}},
             "seconds": {"extract": round(t_extract, 1)}, "system_prompt": SYSTEM_PROMPT,
             "units": b.units}
-    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info)
+    info["reads"] = b.reads.info
+    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info,
+                                      reads=b.reads.to_dict())
     stats["seconds"]["total"] = round(time.perf_counter() - t0, 1)
     write_stats(out, stats)
     return BuildResult(out, stats, files)

@@ -13,6 +13,7 @@ Files written into QA_DIR:
   format, loadable with ``datasets.load_dataset("json", data_files=...)``), plus id,
   kind and part columns (and the label as JSON text in hf_test).
 - ``reference.json``: the reference populations (sorted extracted values per field).
+- ``reads.json``: the calibrated reads' models (``reads.ReadModel``), fitted on the train split.
 - ``stats.json``: counts by split, kind, part and species, rejection counts by reason,
   lengths, token statistics, answer-position balance, timings.
 - ``card.md``: what the corpus is, for a person.
@@ -315,7 +316,7 @@ def corpus_stats(splits: dict) -> dict:
     return out
 
 
-def write_corpus_files(out: Path, splits: dict, refs, info: dict) -> tuple:
+def write_corpus_files(out: Path, splits: dict, refs, info: dict, reads: dict | None = None) -> tuple:
     """Write every corpus file (see module); return (paths, stats)."""
     t0 = time.perf_counter()
     out = Path(out)
@@ -332,6 +333,10 @@ def write_corpus_files(out: Path, splits: dict, refs, info: dict) -> tuple:
     with atomic_open(out / "reference.json") as f:
         json.dump(refs.to_dict(), f)
     files["reference"] = out / "reference.json"
+    if reads is not None:
+        with atomic_open(out / "reads.json") as f:
+            json.dump(reads, f)
+        files["reads"] = out / "reads.json"
     stats = {k: v for k, v in info.items() if k != "system_prompt"}
     stats.update(corpus_stats(splits))
     stats["exports"] = {"openai": {s: validate_openai(files[f"openai_{s}"]) for s in ("train", "val")},

@@ -46,12 +46,13 @@ from ..io import atomic_open, read_point_cloud
 from ..render import view_frame
 from ..skeleton import compute_traits, skeletonize
 from ..skeleton.traits import max_extent_2d
+from .reads import tree_read_features
 from ..types import Root, RootTree
 
 #: bump when the skeleton settings or the cache format change (forces re-skeletonizing)
 EXTRACT_VERSION = 2
 #: bump when ``tree_features`` changes (recomputed from the cached tree, cheap)
-FEATURES_VERSION = 1
+FEATURES_VERSION = 2  # 2: read_features (corpus.reads.tree_read_features)
 
 #: the modules whose code decides the extracted skeleton and traits: every module of
 #: ``rootscope.skeleton`` (found by ``skeleton_modules``) and these
@@ -194,10 +195,12 @@ def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
 
 
 def traits_record(tree: RootTree) -> dict:
-    """Return Traits.to_dict() of the tree with non-finite floats as None, plus features."""
+    """Return Traits.to_dict() of the tree with non-finite floats as None, plus the shape
+    features and the distribution features the reads' classifiers use."""
     t = compute_traits(tree).to_dict()
     t = {k: (_clean_float(v) if isinstance(v, float) else v) for k, v in t.items()}
-    return {"traits": t, "features": tree_features(tree), "features_version": FEATURES_VERSION}
+    return {"traits": t, "features": tree_features(tree), "read_features": tree_read_features(tree),
+            "features_version": FEATURES_VERSION}
 
 
 # --------------------------------------------------------------------------- cache

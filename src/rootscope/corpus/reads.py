@@ -185,7 +185,16 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
 
     y = np.asarray(y)
     classes = sorted(set(y.tolist()))
+    if len(classes) < 2:  # one class (a tiny data set): the read is certain, and says so
+        return Logistic(classes, np.zeros((Z.shape[1], len(classes))), np.zeros(len(classes)), 1.0,
+                        {"cv_accuracy": None, "n": int(len(y)), "note": "a single class"})
     n_min = min(int((y == c).sum()) for c in classes)
+    if n_min < 2:  # too few plants of a class to cross-validate: default settings
+        m = LogisticRegression(C=1.0, max_iter=4000).fit(Z, y)
+        coef, b = m.coef_.T, m.intercept_
+        if len(classes) == 2:
+            coef, b = np.concatenate([-coef / 2, coef / 2], axis=1), np.array([-b[0] / 2, b[0] / 2])
+        return Logistic(classes, coef, b, 1.0, {"C": 1.0, "cv_accuracy": None, "n": int(len(y))})
     k = max(2, min(folds, n_min))
     skf = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
     best = None
@@ -261,3 +270,279 @@ class ErrorModel:
     @classmethod
     def from_dict(cls, d: dict) -> ErrorModel:
         return cls({k: np.asarray(v, float) for k, v in d.items()})
+
+
+# --------------------------------------------------------------------------- novelty
+
+
+@dataclass
+class Novelty:
+    """P(the plant is of none of the training species) from its distance to the nearest one.
+
+    The distance is the smallest Mahalanobis distance (pooled within-species covariance,
+    shrunk) from the plant to a training species' centre. Its calibration holds each
+    training species out in turn: the held-out species' plants are novel, the others'
+    plants (scored against the model without them) are not; a logistic curve on the log
+    distance, with the novel plants weighted to ``prior`` of the whole.
+    """
+
+    centres: np.ndarray  # (n_species, d)
+    precision: np.ndarray  # (d, d)
+    a: float
+    b: float
+
+    def distance(self, Z: np.ndarray) -> np.ndarray:
+        D = np.atleast_2d(Z)[:, None, :] - self.centres[None, :, :]
+        m = np.einsum("nsd,de,nse->ns", D, self.precision, D)
+        return np.sqrt(np.maximum(m.min(axis=1), 0.0))
+
+    def p_novel(self, Z: np.ndarray) -> np.ndarray:
+        d = np.log(np.maximum(self.distance(Z), 1e-9))
+        return 1.0 / (1.0 + np.exp(-(self.a + self.b * d)))
+
+    @staticmethod
+    def _geometry(Z: np.ndarray, y: np.ndarray, shrink: float = 0.3) -> tuple:
+        classes = sorted(set(y.tolist()))
+        centres = np.array([Z[y == c].mean(0) for c in classes])
+        R = Z - centres[[classes.index(v) for v in y]]
+        cov = R.T @ R / max(len(Z) - len(classes), 1)
+        cov = (1 - shrink) * cov + shrink * np.eye(len(cov)) * np.trace(cov) / len(cov)
+        return centres, np.linalg.inv(cov)
+
+    @classmethod
+    def fit(cls, Z: np.ndarray, y: list, prior: float = 1 / 6, folds: int = 5, seed: int = 0) -> Novelty:
+        """Fit the geometry on every plant; calibrate on held-out species (novel) and
+        held-out folds of every species (not novel)."""
+        from sklearn.linear_model import LogisticRegression  # fitting only
+        from sklearn.model_selection import StratifiedKFold
+
+        y = np.asarray(y)
+        if len(set(y.tolist())) < 3 or min(int((y == c).sum()) for c in set(y.tolist())) < 2:
+            # too few species to hold one out: the prior stands for novelty
+            return cls(*cls._geometry(Z, y), float(math.log(prior / (1 - prior))), 0.0)
+        xs, ts = [], []
+        for held in sorted(set(y.tolist())):
+            keep = y != held
+            probe = cls(*cls._geometry(Z[keep], y[keep]), 0.0, 1.0)
+            xs.append(probe.distance(Z[~keep]))
+            ts.append(np.ones((~keep).sum()))
+        k = max(2, min(folds, min(int((y == c).sum()) for c in set(y.tolist()))))
+        for tr, te in StratifiedKFold(k, shuffle=True, random_state=seed).split(Z, y):
+            probe = cls(*cls._geometry(Z[tr], y[tr]), 0.0, 1.0)
+            xs.append(probe.distance(Z[te]))
+            ts.append(np.zeros(len(te)))
+        x = np.log(np.maximum(np.concatenate(xs), 1e-9))[:, None]
+        t = np.concatenate(ts)
+        w = np.where(t == 1, prior / max(t.mean(), 1e-9), (1 - prior) / max(1 - t.mean(), 1e-9))
+        lr = LogisticRegression(C=10.0).fit(x, t, sample_weight=w)
+        return cls(*cls._geometry(Z, y), float(lr.intercept_[0]), float(lr.coef_[0, 0]))
+
+    def to_dict(self) -> dict:
+        return {"centres": self.centres.tolist(), "precision": self.precision.tolist(), "a": self.a, "b": self.b}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Novelty:
+        return cls(np.asarray(d["centres"], float), np.asarray(d["precision"], float), float(d["a"]), float(d["b"]))
+
+
+# --------------------------------------------------------------------------- the read model
+
+
+@dataclass
+class ReadModel:
+    """Everything the reads need, fitted on the training split (``fit``), storable as JSON.
+
+    ``species_system`` maps every species the corpus names (training or not) to its
+    root-system type (botany, from the species table); ``species_labels`` to its name.
+    """
+
+    scaler: Scaler
+    species: Logistic
+    system: Logistic
+    condition: Logistic
+    novelty: Novelty
+    errors: ErrorModel
+    species_medians: dict  # species key -> standardised median features (condition reads)
+    species_system: dict
+    species_labels: dict
+    info: dict = field(default_factory=dict)
+
+    # ---- fitting
+
+    @classmethod
+    def fit(cls, plants: list, species_system: dict, species_labels: dict, seed: int = 0) -> ReadModel:
+        """``plants``: dicts with ``features`` (``plant_features``), ``species``, ``system``,
+        ``condition`` and ``pairs`` ({field: (measured, true)}) of the training plants."""
+        names = sorted({k for p in plants for k in p["features"]})
+        X = np.array([[p["features"].get(n, np.nan) for n in names] for p in plants], float)
+        scaler = Scaler.fit(names, X)
+        Z = scaler.transform(X)
+        sp = [p["species"] for p in plants]
+        medians = {s: np.median(Z[np.asarray(sp) == s], axis=0) for s in sorted(set(sp))}
+        species = fit_logistic(Z, sp, seed=seed)
+        system = fit_logistic(Z, [p["system"] for p in plants], seed=seed)
+        condition = fit_logistic(cls._relative(Z, sp, medians), [p["condition"] for p in plants], seed=seed)
+        novelty = Novelty.fit(Z, sp, seed=seed)
+        pairs: dict = {}
+        for p in plants:
+            for name, mt in p.get("pairs", {}).items():
+                pairs.setdefault(name, []).append(mt)
+        info = {"version": READS_VERSION, "train_plants": len(plants), "features": len(names),
+                "species_cv_accuracy": species.info["cv_accuracy"], "system_cv_accuracy": system.info["cv_accuracy"],
+                "condition_cv_accuracy": condition.info["cv_accuracy"]}
+        return cls(scaler, species, system, condition, novelty, ErrorModel.fit(pairs),
+                   {k: v.tolist() for k, v in medians.items()}, dict(species_system), dict(species_labels), info)
+
+    @staticmethod
+    def _relative(Z: np.ndarray, species: list, medians: dict) -> np.ndarray:
+        """[Z - the species' median, Z]: each plant against its species, and as it is."""
+        glob = np.median(np.array(list(medians.values())), axis=0) if medians else np.zeros(Z.shape[1])
+        M = np.array([np.asarray(medians[s]) if s in medians else glob for s in species])
+        return np.hstack([Z - M, Z])
+
+    # ---- reading
+
+    def standardise(self, features: dict) -> np.ndarray:
+        x = np.array([[features.get(n, np.nan) for n in self.scaler.names]], float)
+        return self.scaler.transform(x)[0]
+
+    def class_probabilities(self, z: np.ndarray, what: str, species: str | None = None) -> dict:
+        """Return {class key: probability} of a standardised plant for ``what`` (species,
+        system, condition); species adds ``None`` for "none of the training species"."""
+        if what == "species":
+            p = self.species.proba(z)[0]
+            nov = float(self.novelty.p_novel(z)[0])
+            out = {c: float(x) * (1 - nov) for c, x in zip(self.species.classes, p)}
+            out[None] = nov
+            return out
+        if what == "system":
+            return {c: float(x) for c, x in zip(self.system.classes, self.system.proba(z)[0])}
+        if species is None or species not in self.species_medians:
+            # the species read's best guess stands in for an unnamed or unseen species
+            sp = self.class_probabilities(z, "species")
+            species = max((k for k in sp if k is not None), key=lambda k: sp[k])
+        rel = self._relative(z[None, :], [species], {k: np.asarray(v) for k, v in self.species_medians.items()})
+        return {c: float(x) for c, x in zip(self.condition.classes, self.condition.proba(rel)[0])}
+
+    def option_probabilities(self, z: np.ndarray, what: str, keys: list, species: str | None = None) -> list:
+        """Return the probability of each option (class keys; None for an unmatched option),
+        renormalised over the options: the answer is one of them."""
+        probs = self.class_probabilities(z, what, species)
+        if what == "species":
+            unseen = [k for k in keys if k is not None and k not in self.species.classes]
+            sysp = self.class_probabilities(z, "system")
+            w = {k: sysp.get(self.species_system.get(k, ""), 0.5) for k in unseen}
+            tot = sum(w.values()) or 1.0
+            raw = [probs.get(k, 0.0) if k in self.species.classes else
+                   (probs[None] * w[k] / tot if k in w else 0.0) for k in keys]
+        else:
+            raw = [probs.get(k, 0.0) if k is not None else 0.0 for k in keys]
+        s = sum(raw)
+        return [r / s for r in raw] if s > 0 else [1.0 / len(keys)] * len(keys)
+
+    # ---- storage
+
+    def to_dict(self) -> dict:
+        return {"version": READS_VERSION, "scaler": self.scaler.to_dict(), "species": self.species.to_dict(),
+                "system": self.system.to_dict(), "condition": self.condition.to_dict(),
+                "novelty": self.novelty.to_dict(), "errors": self.errors.to_dict(),
+                "species_medians": self.species_medians, "species_system": self.species_system,
+                "species_labels": self.species_labels, "info": self.info}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ReadModel:
+        return cls(Scaler.from_dict(d["scaler"]), Logistic.from_dict(d["species"]), Logistic.from_dict(d["system"]),
+                   Logistic.from_dict(d["condition"]), Novelty.from_dict(d["novelty"]),
+                   ErrorModel.from_dict(d["errors"]), dict(d["species_medians"]), dict(d["species_system"]),
+                   dict(d["species_labels"]), dict(d.get("info", {})))
+
+
+# --------------------------------------------------------------------------- reads of an item
+
+#: short names of the classes in a read
+SYSTEM_NAMES = {"tap": "tap", "fibrous": "fibrous", "heart": "heart", "plate": "plate", "adventitious": "adventitious"}
+CONDITION_NAMES = {"control": "control", "drought": "drought", "nitrogen_deficit": "nitrogen deficiency",
+                   "phosphorus_deficit": "phosphorus deficiency", "compaction": "soil compaction"}
+_WHAT_READ = {"species": "species_read", "system": "system_read", "condition": "condition_read"}
+
+
+def _name(model: ReadModel, what: str, key, option_text: str | None = None) -> str:
+    if key is None:
+        return option_text or "none of the training species"
+    if what == "species":
+        return model.species_labels.get(key, str(key).replace("_", " "))
+    return (SYSTEM_NAMES if what == "system" else CONDITION_NAMES).get(key, str(key))
+
+
+def _ranked(entries: list, top: int | None = None) -> list:
+    out = sorted(entries, key=lambda e: -e["p"])
+    return out[:top] if top else out
+
+
+def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
+    """Return the reads of an item (see the module docstring): class reads for a one-plant
+    item (ranked over its options, with their letters, when the options are of that class,
+    else the likeliest classes), a threshold read when the item has a threshold, a compare
+    read when several plants are compared on a field.
+
+    The item needs ``plants`` (each with ``read_features``, and ``species`` +
+    ``species_label`` when the prompt names the species), optionally ``option_classes``
+    ((what, keys) of its options), ``threshold`` and ``compare`` ((field, "max"|"min")).
+    """
+    reads: dict = {}
+    plants = item["plants"]
+    what_opts, keys = item.get("option_classes") or (None, None)
+    if len(plants) == 1 and plants[0].get("read_features") is not None:
+        p = plants[0]
+        z = model.standardise(p["read_features"])
+        named = p.get("species") if p.get("species_label") else None
+        for what in ("species", "system", "condition"):
+            if what_opts == what and keys:
+                probs = model.option_probabilities(z, what, list(keys), named)
+                opts = item.get("options") or [None] * len(keys)
+                entries = [{"letter": letters[i], "key": k, "label": _name(model, what, k, opts[i]), "p": pr}
+                           for i, (k, pr) in enumerate(zip(keys, probs))]
+                reads[_WHAT_READ[what]] = {"what": what, "ranked": _ranked(entries)}
+                continue
+            probs = model.class_probabilities(z, what, named)
+            entries = [{"letter": None, "key": k, "label": _name(model, what, k), "p": pr} for k, pr in probs.items()]
+            reads[_WHAT_READ[what]] = {"what": what, "ranked": _ranked(entries, 3)}
+    thr = item.get("threshold")
+    if thr:
+        k = thr.get("plant") or (1 if len(plants) == 1 else None)
+        e = plants[k - 1]["fields"].get(thr["field"]) if k else None
+        pa = model.errors.p_above(thr["field"], None if e is None else e.get("value"), float(thr["value"]))
+        if pa is not None:
+            holds = pa if thr["op"] == ">" else 1.0 - pa
+            reads["threshold_read"] = {"what": "boolean", "ranked": _ranked([
+                {"letter": None, "key": True, "label": "True", "p": holds},
+                {"letter": None, "key": False, "label": "False", "p": 1.0 - holds}])}
+    cmp_ = item.get("compare")
+    if cmp_ and len(plants) > 1:
+        name, direction = cmp_
+        vals = [(q["fields"].get(name) or {}).get("value") for q in plants]
+        pe = model.errors.p_extreme(name, vals, largest=direction == "max")
+        if pe is not None:
+            reads["compare_read"] = {"what": "plant", "field": name, "direction": direction, "ranked": _ranked([
+                {"letter": None, "key": i + 1, "label": f"plant {i + 1}", "p": pr} for i, pr in enumerate(pe)])}
+    return reads
+
+
+def entry_text(e: dict) -> str:
+    return (f"({e['letter']}) " if e.get("letter") else "") + f"{e['label']} {e['p']:.2f}"
+
+
+def read_text(read: dict) -> str:
+    """Return a read as the prompt shows it: ``(B) Lupinus albus 0.81, then (D) ... 0.12``."""
+    return ", then ".join(entry_text(e) for e in read["ranked"])
+
+
+def reads_block(reads: dict) -> str:
+    """Return the ``[Reads]`` lines of a prompt, one ``name: ranked read`` per read."""
+    return "\n".join(f"{name}: {read_text(reads[name])}" for name in READ_NAMES if name in reads)
+
+
+def top(read: dict):
+    """Return the key of a read's likeliest entry (its letter when the options have letters)."""
+    e = read["ranked"][0]
+    return e["letter"] or e["key"]

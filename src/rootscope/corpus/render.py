@@ -5,6 +5,8 @@ Syntax (regular on purpose: the next issue's tokenizer makes every reference one
 - ``[[name]]``          a field of the only plant in the prompt
 - ``[[plant_k.name]]``  a field of plant k (1-based) when the prompt has several plants
 - ``[[threshold]]``     the threshold of a judgment question
+- ``[[species_read]]`` (and the other names of ``reads.READ_NAMES``) a calibrated read
+  of the item (``item["reads"]``); it renders as its likeliest entry and probability
 
 ``name`` is a field of ``fields.FIELDS``. Answers contain numbers only through
 references; the renderer substitutes the measured value and its unit.
@@ -22,6 +24,7 @@ import math
 import re
 
 from .fields import FIELD_BY_NAME
+from .reads import READ_NAMES, entry_text
 
 REF_RE = re.compile(r"\[\[(?:plant_(\d+)\.)?([a-z][a-z0-9_]*)\]\]")
 THRESHOLD = "threshold"
@@ -75,6 +78,9 @@ def lookup(item: dict, plant: int | None, name: str):
     if name == THRESHOLD and plant is None:
         t = item.get("threshold")
         return None if t is None else {"value": t["value"], "level": None, "kind": t["kind"]}
+    if name in READ_NAMES:
+        read = (item.get("reads") or {}).get(name) if plant is None else None
+        return None if read is None else {"value": None, "level": None, "kind": "read", "read": read}
     plants = item["plants"]
     if plant is None:
         if len(plants) != 1:
@@ -103,6 +109,9 @@ def render(text: str, item: dict) -> str:
         e = lookup(item, plant, name)
         if e is None:
             return f"[[?{m.group(0)[2:-2]}]]"
+        if e["kind"] == "read":
+            top = e["read"]["ranked"][0]
+            return entry_text({**top, "label": f"{top['label']} (p ="}) + ")"
         return format_value(name, e["value"], units, kind=e["kind"])
 
     return REF_RE.sub(sub, text)

@@ -408,3 +408,35 @@ def condition_profile(condition: str) -> dict:
     if condition == "control":
         return {"type": "control", "fields": {n: 2 for n in CONTROL_FIELDS}}
     return {"type": "direction", "fields": dict(SIGNATURES[condition])}
+
+
+# --------------------------------------------------------------------------- reads
+
+#: the read an answer of each kind cites (``cite_read``); value answers cite none
+KIND_READ = {"mc_species": "species_read", "mc_system_type": "system_read", "mc_condition": "condition_read",
+             "inference": "condition_read", "judgment": "threshold_read", "compare": "compare_read"}
+READ_LABELS = {"species_read": "species read", "system_read": "root-system read",
+               "condition_read": "condition read", "threshold_read": "threshold read",
+               "compare_read": "comparison read"}
+
+
+def read_top_words(read: dict) -> str:
+    """Return how a reasoning names a read's likeliest entry: "(B) Lupinus albus", "True"."""
+    e = read["ranked"][0]
+    return (f"({e['letter']}) " if e.get("letter") else "") + str(e["label"])
+
+
+def cite_read(answer: str, name: str, read: dict | None) -> str:
+    """Return the answer citing the read ``name`` first in its Evidence line, and its
+    Reasoning opening with what the read ranks first (nothing changes without the read)."""
+    if read is None:
+        return answer
+    lines = answer.split("\n")
+    label = READ_LABELS[name]
+    for i, line in enumerate(lines):
+        if line.startswith("Evidence: "):
+            lines[i] = f"Evidence: {label} [[{name}]], " + line[len("Evidence: "):]
+        elif line.startswith("Reasoning: "):
+            rest = line[len("Reasoning: "):]
+            lines[i] = f"Reasoning: the {label} ranks {read_top_words(read)} first; " + rest[:1].lower() + rest[1:]
+    return "\n".join(lines)

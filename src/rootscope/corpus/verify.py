@@ -17,6 +17,9 @@ most basic first (empty list: consistent). Reasons:
   that does not hold on the evidence values; a judgment whose True/False disagrees with
   the evidence value against the threshold; a compare conclusion that is not the
   extreme plant on the evidence.
+- ``read_contradiction``: the answer cites a read (``[[species_read]]``, ...) but concludes
+  something other than what that read ranks first, and its reasoning does not say why
+  ("despite the read" / "although the read").
 - ``conclusion_not_label``: the conclusion differs from the label.
 - ``conclusion_unsupported``: a class conclusion (species, system, condition) that the
   evidence levels do not support (its profile, see ``support``).
@@ -45,8 +48,9 @@ from .templates import (
 )
 
 REASONS = ("bad_format", "missing_conclusion", "unknown_reference", "number_outside_reference",
-           "level_contradiction", "comparison_false", "conclusion_not_label",
+           "level_contradiction", "comparison_false", "read_contradiction", "conclusion_not_label",
            "conclusion_unsupported")
+_READ_EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
 
 _REF = r"\[\[(?:plant_\d+\.)?[a-z][a-z0-9_]*\]\]"
 _LEVEL_CLAIM = re.compile(rf"({_REF})\s*\(([^()]*)\)")
@@ -191,7 +195,7 @@ def verify(answer: str, item: dict) -> list:
             if r:
                 p, n = parse_ref(REF_RE.match(r))
                 e = lookup(item, p, n)
-                vals.append(None if e is None else float(e["value"]))
+                vals.append(None if e is None or e["value"] is None else float(e["value"]))
             else:
                 ops.append(op)
         for a, op, b in zip(vals, ops, vals[1:]):
@@ -219,6 +223,12 @@ def verify(answer: str, item: dict) -> list:
             strict = all(_compare(vals[got], ">" if direction == "max" else "<", v) for v in others)
             if vals[got] != best or not strict:
                 add("comparison_false")
+    if got is not None and not _READ_EXCUSE.search(text):
+        for m in REF_RE.finditer(text):
+            plant, name = parse_ref(m)
+            e = lookup(item, plant, name)
+            if e is not None and e["kind"] == "read" and not _agrees(kind, got, e["read"]):
+                add("read_contradiction")
     if got is not None and labelled and got != label_conclusion(item):
         add("conclusion_not_label")
     if got is not None and labelled and got == label_conclusion(item) and kind in (
@@ -228,6 +238,22 @@ def verify(answer: str, item: dict) -> list:
             and LETTERS.index(got) >= len(item["options"]):
         add("missing_conclusion")
     return sorted(reasons, key=REASONS.index)
+
+
+def _agrees(kind: str, got, read: dict) -> bool:
+    """Does a conclusion (``read_conclusion``'s form) agree with a read's likeliest entry?
+    A read of another question (a species read cited in a condition answer) always does."""
+    top = read["ranked"][0]
+    what = read["what"]
+    if kind.startswith("mc_") and top.get("letter"):
+        return got == top["letter"]
+    if kind == "judgment" and what == "boolean":
+        return got == top["key"]
+    if kind == "compare" and what == "plant":
+        return got == top["key"]
+    if kind == "inference" and what == "condition":
+        return got == top["key"]
+    return True
 
 
 def tally(results) -> dict:

@@ -23,7 +23,16 @@ prompt into it, so the rest of rootscope never needs to know.
       which the lines already hold.
 
     No number, level, species or option is dropped: every ``[[field]]`` an answer can
-    cite has its line.
+    cite has its line. The ``[Reads]`` block is left out too: the compact model was
+    trained before reads existed.
+
+``chat`` (rootscope's default analyst: a pretrained instruct model)
+    the model's own chat template (ChatML: ``<|im_start|>role ... <|im_end|>``): a short
+    system message that states the answer format, then one user message with the
+    compact evidence lines, the ``[Reads]`` lines and, last, the question with its
+    options; the answer is the assistant's message. The question comes last, as
+    instruct models are trained to read it, and so that the evidence of a chat session
+    is a prefix that does not change between its questions.
 """
 
 from __future__ import annotations
@@ -32,11 +41,18 @@ import re
 
 from ..errors import RootscopeError
 
-FORMATS = ("corpus", "compact")
+FORMATS = ("corpus", "compact", "chat")
 #: what a model sees after the prompt (``corpus.export.hf_record``)
 ANSWER_SUFFIX = "\n\n[Answer]\n"
+#: the chat format's system message
+SYSTEM = ("You are rootscope's root-phenotyping analyst. Answer from the evidence in three lines: "
+          "Evidence: the fields you use, cited as [[name]] with their level; Reasoning; Answer. Never write "
+          "a number: cite its field. The reads are calibrated probabilities; cite them as [[name]] too.")
+#: where the chat format's answer starts (the assistant's turn), and how it ends
+CHAT_ANSWER = "<|im_start|>assistant\n"
+CHAT_END = "<|im_end|>"
 
-_HEADS = ("[Evidence]\n", "[Observation]\n", "[Question]\n")
+_HEADS = ("[Evidence]\n", "[Reads]\n", "[Observation]\n", "[Question]\n")
 _PLANT_RE = re.compile(r"^Plant( \d+)?\. Species: (.*?)\.(?: Levels against (.*?)\.)?$")
 _LINE_RE = re.compile(r"^- (\S+) = (.*?)(?: \((very low|low|typical|high|very high)\))?$")
 _SECTION_RE = re.compile(r"^(Traits|Roots per order|Shape):$")
@@ -95,6 +111,22 @@ def to_compact(prompt: str) -> str:
     return text
 
 
+def to_chat(prompt: str) -> str:
+    """Return the ``chat`` form of a corpus prompt, up to and including the assistant's turn."""
+    s = sections(prompt)
+    parts = []
+    if "evidence" in s:
+        parts.append(compact_evidence(s["evidence"]))
+    else:  # the no_evidence ablation: the observation is all it has of the plant
+        parts.append("Observation: " + s.get("observation", ""))
+    if s.get("reads"):
+        parts.append("Reads:\n" + s["reads"])
+    parts.append("Question: " + s["question"])
+    user = "\n\n".join(parts)
+    return (f"<|im_start|>system\n{SYSTEM}{CHAT_END}\n<|im_start|>user\n{user}{CHAT_END}\n"
+            + CHAT_ANSWER)
+
+
 def check_format(fmt: str) -> str:
     if fmt not in FORMATS:
         raise RootscopeError(f"unknown prompt format {fmt!r} (one of {', '.join(FORMATS)})")
@@ -106,6 +138,8 @@ def format_prompt(prompt: str, fmt: str = "corpus", suffix: str = ANSWER_SUFFIX)
     format, then the answer suffix. A prompt that already ends in the suffix keeps one."""
     check_format(fmt)
     body = prompt.removesuffix(suffix)
+    if fmt == "chat":  # the chat template ends in the assistant's turn: no suffix
+        return to_chat(body.removesuffix(ANSWER_SUFFIX))
     if fmt == "compact":
         body = to_compact(body)
     return body + suffix
