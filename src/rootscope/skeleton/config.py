@@ -415,9 +415,15 @@ _CONFIGS = {c.__name__: c for c in (CleanConfig, WLBCConfig, Visibility, BaseRul
 
 
 def _nested_type(f):
+    """The config class a field holds, or None; ``X | None`` and ``Optional[X]`` both give X.
+
+    The annotations are strings (``from __future__ import annotations``), so the optional
+    wrapper is stripped from the text in either spelling.
+    """
     name = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
     name = name.replace("Optional[", "").rstrip("]")
-    return _CONFIGS.get(name)
+    parts = [p.strip() for p in name.split("|") if p.strip() != "None"]
+    return _CONFIGS.get(parts[0]) if len(parts) == 1 else None
 
 
 def _replace_path(obj, path: tuple, value):
