@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable, Optional
 
 from .api import traits
 from .errors import RootscopeError
@@ -21,7 +20,7 @@ class BatchResult:
     failures: list = field(default_factory=list)
 
 
-def traits_row(path: str, units: Optional[str], config: Optional[SkeletonConfig]) -> dict:
+def traits_row(path: str, units: str | None, config: SkeletonConfig | None) -> dict:
     """Return the traits CSV row of one scan or RSML file."""
     t = traits(path, units=units, config=config)
     return {"file": str(path), **t.row()}
@@ -46,8 +45,8 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def batch_traits(paths, units: Optional[str] = None, config: Optional[SkeletonConfig] = None,
-                 workers: Optional[int] = None, progress: Optional[Callable[[str, bool], None]] = None
+def batch_traits(paths, units: str | None = None, config: SkeletonConfig | None = None,
+                 workers: int | None = None, progress: Callable[[str, bool], None] | None = None
                  ) -> BatchResult:
     """Return the traits rows of many files, computed in parallel, failures listed apart.
 

@@ -10,7 +10,6 @@ the target directory is renamed over the destination only once it is complete.
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 import numpy as np
 
@@ -125,7 +124,7 @@ def _setup_axes(ax, lim_h, lim_v, xlabel, ylabel, title):
     ax.tick_params(labelsize=8)
 
 
-def render_tree_png(tree: RootTree, path, *, points=None, title: Optional[str] = None,
+def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = None,
                     dpi: int = 110) -> str:
     """Write a PNG with front, side and top orthographic views of ``tree``.
 
@@ -188,9 +187,9 @@ def _graph_arrays(graph):
     return nodes, edges
 
 
-def render_debug_png(path, *, original, contracted=None, graph: Optional[SkeletonGraph] = None,
-                     pruned_graph: Optional[SkeletonGraph] = None, up=None, units: Optional[str] = None,
-                     title: Optional[str] = None, dpi: int = 100) -> str:
+def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | None = None,
+                     pruned_graph: SkeletonGraph | None = None, up=None, units: str | None = None,
+                     title: str | None = None, dpi: int = 100) -> str:
     """Write a PlantCV-style debug picture: the stages side by side in the front view.
 
     Panels, in order and only for the inputs given: original points, contracted

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -20,7 +19,7 @@ class PointCloud:
 
     points: np.ndarray
     units: str = Units.UNKNOWN  # any unit name; a Units value once constructed
-    source: Optional[str] = None
+    source: str | None = None
 
     def __post_init__(self):
         self.points = np.ascontiguousarray(self.points, dtype=np.float64).reshape(-1, 3)
@@ -46,7 +45,7 @@ class Contraction:
     iterations: int
     energy: list = field(default_factory=list)
     converged: bool = False
-    pairs: Optional[tuple] = None  # (i, j) input-neighbour pairs of the fixed connectivity
+    pairs: tuple | None = None  # (i, j) input-neighbour pairs of the fixed connectivity
     spacing: float = 0.0  # h: median nearest-neighbour distance of the input
 
 
@@ -115,8 +114,8 @@ class RootTree:
     roots: list
     units: str = Units.UNKNOWN  # any unit name; a Units value once constructed
     up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
-    base: Optional[np.ndarray] = None
-    source: Optional[str] = None
+    base: np.ndarray | None = None
+    source: str | None = None
     metadata: dict = field(default_factory=dict)
 
     def __post_init__(self):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import enum
 import re
-from typing import Optional
 
 
 class Units(str, enum.Enum):
@@ -34,7 +33,7 @@ class Units(str, enum.Enum):
         return str.__eq__(self, other)
 
     @classmethod
-    def parse(cls, text: Optional[str]) -> Units:
+    def parse(cls, text: str | None) -> Units:
         """Return the unit a name says ("mm", "millimetres", "Meter" ...); None or "" is
         UNKNOWN; anything else raises ValueError."""
         if text is None or (isinstance(text, str) and not text.strip()):
@@ -51,7 +50,7 @@ class Units(str, enum.Enum):
         return self is not Units.UNKNOWN
 
     @property
-    def metres(self) -> Optional[float]:
+    def metres(self) -> float | None:
         """Return one unit in metres (None for UNKNOWN)."""
         return _METRES.get(self)
 
@@ -80,7 +79,7 @@ UNIT_COMMENT = re.compile(
 )
 
 
-def unit_word(text: str) -> Optional[Units]:
+def unit_word(text: str) -> Units | None:
     """Return the known unit a word names, or None (for "unknown" and anything else)."""
     u = _WORDS.get(str(text).strip().lower())
     return u if u is not None and u.known else None

@@ -2,7 +2,6 @@
 
 import numpy as np
 
-from rootscope.skeleton.config import LoopCut
 from rootscope.skeleton.crossings import continue_crossings
 from rootscope.skeleton.edges import minimum_spanning_forest
 from rootscope.skeleton.loops import cut_loops_at_fronts, grow_from_base

@@ -35,9 +35,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 import scipy.sparse as sp
@@ -171,7 +171,7 @@ def estimate_edge_radii(nodes, edges, points) -> np.ndarray:
 # --------------------------------------------------------------------------- converters
 
 
-def graph_from_pcskeletor_json(data: dict, points: Optional[np.ndarray] = None, up=(0, 0, 1),
+def graph_from_pcskeletor_json(data: dict, points: np.ndarray | None = None, up=(0, 0, 1),
                                which: str = "topology") -> SkeletonGraph:
     """Return the SkeletonGraph (a tree) of pc-skeletor's output.
 
@@ -309,7 +309,7 @@ class Peer:
         return cmd + list(self.extra_args)
 
     def run(self, points: np.ndarray, units: str = "unknown", up=(0, 0, 1),
-            workdir: Optional[Path] = None, timeout: float = 900.0) -> PeerResult:
+            workdir: Path | None = None, timeout: float = 900.0) -> PeerResult:
         """Run the peer on an (N, 3) point cloud and return its PeerResult.
 
         The points go to the peer as given (the raw scan, no cleaning by rootscope);

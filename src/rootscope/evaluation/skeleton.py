@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -102,7 +102,7 @@ class ScanScore:
     true: dict
     precision: float = float("nan")
     recall: float = float("nan")
-    error: Optional[str] = None
+    error: str | None = None
     extra: dict = field(default_factory=dict)
 
     def scores(self) -> dict:
@@ -122,7 +122,7 @@ class ScanScore:
         }
 
 
-def own_config(method: str, resolution: Optional[float], config: Optional[SkeletonConfig] = None) -> SkeletonConfig:
+def own_config(method: str, resolution: float | None, config: SkeletonConfig | None = None) -> SkeletonConfig:
     """Return the settings rootscope's ``method`` runs with on a scan of that resolution:
     ``config`` (default ``SkeletonConfig()``) with the method and the scanner resolution."""
     cfg = config or SkeletonConfig()
@@ -131,17 +131,17 @@ def own_config(method: str, resolution: Optional[float], config: Optional[Skelet
     return dataclasses.replace(cfg, method=method, contraction=contraction, graph=graph)
 
 
-def run_own_method(method: str, scan: Path, resolution: float, config: Optional[SkeletonConfig] = None,
-                   stages: Optional[Stages] = None):
+def run_own_method(method: str, scan: Path, resolution: float, config: SkeletonConfig | None = None,
+                   stages: Stages | None = None):
     """Return (RootTree, seconds) of rootscope's own ``wlbc`` or ``lbc`` on a scan."""
     t0 = time.perf_counter()
     sk = skeletonize(read_point_cloud(scan), own_config(method, resolution, config), stages=stages)
     return sk.tree, time.perf_counter() - t0
 
 
-def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Optional[Path] = None,
-               timeout: float = 900.0, config: Optional[SkeletonConfig] = None,
-               stages: Optional[Stages] = None) -> ScanScore:
+def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Path | None = None,
+               timeout: float = 900.0, config: SkeletonConfig | None = None,
+               stages: Stages | None = None) -> ScanScore:
     """Return the ScanScore of one method on one manifest row (errors are recorded, not raised)."""
     plant_dir = dataset / row["plant_id"]
     truth, true_tree, res = load_truth(plant_dir)
@@ -183,9 +183,9 @@ def aggregate(scores: list) -> dict:
 
 
 def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), workers: int = 1,
-                      limit: Optional[int] = None, progress: Optional[Callable] = None,
-                      timeout: float = 900.0, config: Optional[SkeletonConfig] = None,
-                      stages: Optional[Stages] = None) -> dict:
+                      limit: int | None = None, progress: Callable | None = None,
+                      timeout: float = 900.0, config: SkeletonConfig | None = None,
+                      stages: Stages | None = None) -> dict:
     """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set.
 
     rootscope's own methods run with ``config`` (default ``SkeletonConfig()``; each scan's
@@ -277,8 +277,8 @@ def resample(points: np.ndarray, n: int, rng) -> np.ndarray:
     return np.vstack([points, extra + jitter])
 
 
-def speed_test(scan: Path, methods, sizes=(10_000, 30_000, 100_000, 300_000), workdir: Optional[Path] = None,
-               timeout: float = 900.0, progress: Optional[Callable] = None) -> dict:
+def speed_test(scan: Path, methods, sizes=(10_000, 30_000, 100_000, 300_000), workdir: Path | None = None,
+               timeout: float = 900.0, progress: Callable | None = None) -> dict:
     """Return seconds per method and size on one scan resampled to each size, and ratios to wlbc."""
     cloud = read_point_cloud(scan)
     rng = np.random.default_rng(0)

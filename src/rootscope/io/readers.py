@@ -11,7 +11,6 @@ import io
 import re
 import struct
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 from plyfile import PlyData
@@ -28,7 +27,7 @@ COLLINEAR_TOLERANCE = 1e-9
 
 
 
-def read_point_cloud(path, units: Optional[str] = None) -> PointCloud:
+def read_point_cloud(path, units: str | None = None) -> PointCloud:
     """Return the validated PointCloud (float64 points, units, source) stored in ``path``.
 
     The format follows the extension (case-insensitive), see ``SUPPORTED_EXTENSIONS``.
@@ -105,7 +104,7 @@ def _check_file(path: Path) -> None:
         raise RootscopeError("file is empty (0 bytes)", path)
 
 
-def units_from_text(text: str) -> Optional[str]:
+def units_from_text(text: str) -> str | None:
     """Return "mm"/"cm"/"m" when ``text`` says e.g. ``units mm`` or ``unit: cm``, else None."""
     m = UNIT_COMMENT.search(text)
     return unit_word(m.group(1)) if m else None
@@ -376,7 +375,7 @@ def _read_text(path: Path):
     return pts, units
 
 
-def _bad_text_line(text, offset, first_no, split, cols) -> Optional[str]:
+def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
     """Return a message naming the first data line without numbers in ``cols``, if any."""
     for n, _, s in _lines(text, offset):
         if not s or s.startswith(("#", "//")):
@@ -410,7 +409,7 @@ def _read_las(path: Path):
 _EPSG_METRE_UNIT = 9001
 
 
-def _las_units(las) -> Optional[str]:
+def _las_units(las) -> str | None:
     """Return "m" when the LAS CRS says its linear unit is the metre, else None."""
     vlrs = list(getattr(las.header, "vlrs", [])) + list(getattr(las, "evlrs", None) or [])
     for vlr in vlrs:

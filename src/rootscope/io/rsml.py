@@ -41,7 +41,6 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -82,7 +81,7 @@ def _add_metadata(parent: ET.Element, data: dict) -> None:
 
 
 def write_rsml(tree: RootTree, path, *, plant_label: str = "plant", software: str = "rootscope",
-               extra_metadata: Optional[dict] = None) -> Path:
+               extra_metadata: dict | None = None) -> Path:
     """Return ``path`` after writing ``tree`` as an RSML 1.0 file (one plant, nested roots)."""
     units = tree.units or "unknown"
     rsml = ET.Element("rsml")
@@ -152,9 +151,9 @@ class _Raw:
     el: ET.Element
     rsml_id: str
     pts: np.ndarray           # (M, 3) as stored in the file
-    per_point_radius: Optional[np.ndarray]
+    per_point_radius: np.ndarray | None
     props: dict               # normalised property/attribute name -> text
-    parent: Optional[int]     # index into the raw list
+    parent: int | None     # index into the raw list
     doc_index: int
     children: list = field(default_factory=list)
 
@@ -175,7 +174,7 @@ def _resample(values: np.ndarray, m: int) -> np.ndarray:
     return np.interp(np.linspace(0.0, 1.0, m), np.linspace(0.0, 1.0, len(values)), values)
 
 
-def _parse_root(el: ET.Element, parent: Optional[int], raws: list, path, flags: dict) -> None:
+def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dict) -> None:
     attrs = {_key(k): v for k, v in el.attrib.items()}
     rsml_id = attrs.get("id", "")
     what = f"root {rsml_id!r}" if rsml_id else "a root"
@@ -355,7 +354,7 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
                     metadata=metadata)
 
 
-def _parse_up(text) -> Optional[tuple]:
+def _parse_up(text) -> tuple | None:
     if not text:
         return None
     try:

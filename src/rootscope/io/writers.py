@@ -8,9 +8,9 @@ import math
 import os
 import re
 import uuid
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 from plyfile import PlyData, PlyElement
@@ -23,7 +23,7 @@ from ..types import PointCloud, Root, RootTree, SkeletonGraph
 
 
 @contextmanager
-def atomic_open(path, mode: str = "w", encoding: Optional[str] = "utf-8", newline: Optional[str] = None):
+def atomic_open(path, mode: str = "w", encoding: str | None = "utf-8", newline: str | None = None):
     """Yield a file object on a temporary file next to ``path``; on success it replaces ``path``.
 
     The temporary file lives in the same directory so ``os.replace`` is atomic; when the
@@ -164,7 +164,7 @@ def _plain(value):
     return value
 
 
-def write_traits_json(traits: Traits, path, extra: Optional[dict] = None) -> Path:
+def write_traits_json(traits: Traits, path, extra: dict | None = None) -> Path:
     """Return ``path`` after writing the traits (plus ``extra`` keys) as indented JSON.
 
     NaN and infinite values are written as null, so the file is strict JSON.

@@ -8,7 +8,6 @@ in a few seconds on two cores.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -139,7 +138,7 @@ def _voxel_count(points: np.ndarray, voxel_size: float, origin: np.ndarray) -> i
     return int(np.count_nonzero(np.diff(keys))) + 1
 
 
-def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: Optional[float] = None,
+def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: float | None = None,
                         max_iter: int = 16):
     """Voxel-downsample to roughly ``target`` points.
 
@@ -269,7 +268,7 @@ class CleanResult:
     n_input: int
     n_outliers: int
     n_output: int
-    labels: Optional[np.ndarray] = None
+    labels: np.ndarray | None = None
     units: str = "unknown"
 
 

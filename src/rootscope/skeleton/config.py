@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 from ..errors import RootscopeError
 
@@ -46,7 +46,7 @@ class CleanConfig:
     outlier_k: int = 16
     outlier_std: float = 3.0
     keep_largest: bool = False
-    component_radius: Optional[float] = None
+    component_radius: float | None = None
 
 
 @dataclass
@@ -157,7 +157,7 @@ class Visibility:
 
     parent_radii: float = 3.0
     resolutions: float = 2.0
-    resolution: Optional[float] = None
+    resolution: float | None = None
     min_root_length: float = 0.0
 
 
@@ -368,11 +368,11 @@ class SkeletonConfig:
     """
 
     up: tuple = (0.0, 0.0, 1.0)
-    base_point: Optional[tuple] = None
+    base_point: tuple | None = None
     method: str = "wlbc"
     provider: str = "geometric"
     clean: CleanConfig = field(default_factory=CleanConfig)
-    contraction: Optional[WLBCConfig] = None
+    contraction: WLBCConfig | None = None
     graph: GraphConfig = field(default_factory=GraphConfig)
     roots: RootsConfig = field(default_factory=RootsConfig)
     traits: TraitsConfig = field(default_factory=TraitsConfig)
@@ -438,7 +438,7 @@ def _replace_path(obj, path: tuple, value):
     return dataclasses.replace(obj, **{path[0]: _replace_path(child, path[1:], value)})
 
 
-def with_settings(config: Optional[SkeletonConfig] = None, **settings) -> SkeletonConfig:
+def with_settings(config: SkeletonConfig | None = None, **settings) -> SkeletonConfig:
     """Return ``config`` (default ``SkeletonConfig()``) with settings replaced by field name.
 
     A name is a field of ``SkeletonConfig`` or of any config nested in it

@@ -31,8 +31,8 @@ Lengths (``spacing``, the node grid) are in cloud units; ``nodes`` are (K, 3) po
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from . import base, clean, contract, crossings, edges, loops, prune, roots, traits
 

@@ -25,7 +25,6 @@ Definitions (paper Sec. III-C, made precise where it is loose):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Optional
 
 import numpy as np
 from scipy.spatial import ConvexHull
@@ -148,12 +147,12 @@ def _point_at(points: np.ndarray, s: np.ndarray, at: float) -> np.ndarray:
     return np.array([np.interp(at, s, points[:, k]) for k in range(3)])
 
 
-def _unit(v: np.ndarray) -> Optional[np.ndarray]:
+def _unit(v: np.ndarray) -> np.ndarray | None:
     n = np.linalg.norm(v)
     return v / n if n > 1e-12 else None
 
 
-def branching_angle(parent: Root, child: Root, arc_radii: float = 8.0) -> Optional[float]:
+def branching_angle(parent: Root, child: Root, arc_radii: float = 8.0) -> float | None:
     """Angle in degrees between parent direction and child's initial direction, each a chord
     over ``arc_radii`` x the parent's radius at the branching node (at most half the child)."""
     if len(child.points) < 2 or len(parent.points) < 2:
