@@ -67,13 +67,13 @@ def _tree_path(par, depth, a, b):
 
 def repair(nodes, labels, tangents, e, ln, sup, mst, spacing, rounds=3):
     k = len(nodes)
-    support = {(int(a), int(b)): int(s) for (a, b), s in zip(e, sup)}
+    support = {(int(a), int(b)): int(s) for (a, b), s in zip(e, sup, strict=True)}
     tree = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in mst}
     axes = node_axes(labels, tangents, k)
     for _ in range(rounds):
         par, dist, comp, depth = _rooted(nodes, tree)
         cand = []
-        for (a, b), length, s in zip(e, ln, sup):
+        for (a, b), length, s in zip(e, ln, sup, strict=True):
             a, b = int(a), int(b)
             if (a, b) in tree or comp[a] != comp[b] or length > 2 * spacing:
                 continue

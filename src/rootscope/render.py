@@ -151,7 +151,7 @@ def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = No
     fig = _new_figure(15.0, 6.2)
     axes = fig.subplots(1, 3)
     units = tree.units
-    for ax, (vname, h, v) in zip(axes, _VIEWS):
+    for ax, (vname, h, v) in zip(axes, _VIEWS, strict=True):
         _draw_points(ax, pts[:, [h, v]])
         if polys:
             lc = LineCollection([q[:, [h, v]] for q in polys], colors=line_c, linewidths=line_w,
@@ -213,7 +213,7 @@ def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | 
     h, v = 0, 2
     fig = _new_figure(4.2 * len(panels), 6.0)
     axes = np.atleast_1d(fig.subplots(1, len(panels), sharex=True, sharey=True))
-    for ax, (name, p, g) in zip(axes, panels):
+    for ax, (name, p, g) in zip(axes, panels, strict=True):
         extra = ""
         if p is not None:
             if name == "original":

@@ -60,7 +60,7 @@ def test_cached_tree_round_trips_exactly(tmp_path):
     X.write_tree(t, tmp_path / "t.npz")
     r = X.read_tree(tmp_path / "t.npz")
     assert r.units == "cm" and np.array_equal(r.base, t.base) and np.array_equal(r.up, t.up)
-    for a, b in zip(t.roots, r.roots):
+    for a, b in zip(t.roots, r.roots, strict=False):
         assert (a.id, a.parent, a.parent_node, a.order) == (b.id, b.parent, b.parent_node, b.order)
         assert np.array_equal(a.points, b.points) and np.array_equal(a.radii, b.radii)
 

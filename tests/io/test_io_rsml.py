@@ -35,7 +35,7 @@ def test_roundtrip_restores_points_radii_parent_parent_node_and_order(tmp_path, 
     tree = make_tree()
     back = read_rsml(write_rsml(tree, tmp_path / "t.rsml"))
     assert len(back) == len(tree)
-    for a, b in zip(tree.roots, back.roots):
+    for a, b in zip(tree.roots, back.roots, strict=True):
         assert (b.id, b.parent, b.parent_node, b.order) == (a.id, a.parent, a.parent_node, a.order)
         np.testing.assert_array_equal(b.points, a.points)
         np.testing.assert_array_equal(b.radii, a.radii)

@@ -126,8 +126,8 @@ def test_truth_items_carry_true_values_and_observation(fake, items):
     new = A.truth_evidence_items(items, dataset, ref_path)
     assert json.dumps(items) == before  # copies: the corpus items are untouched
     assert [it["id"] for it in new] == [it["id"] for it in items]
-    for old_it, it in zip(items, new):
-        for old, entry in zip(old_it["plants"], it["plants"]):
+    for old_it, it in zip(items, new, strict=True):
+        for old, entry in zip(old_it["plants"], it["plants"], strict=True):
             true, observation = _true_values(dataset, entry["plant_id"])
             assert entry["observation"] == observation
             for f in FIELD_NAMES:
@@ -154,8 +154,8 @@ def test_truth_items_relevel_against_the_entry_reference(fake, items, tmp_path):
     path.write_text(json.dumps(refs.to_dict()))
     new = A.truth_evidence_items(items, dataset, path)
     seen = set()
-    for old_it, it in zip(items, new):
-        for old, entry in zip(old_it["plants"], it["plants"]):
+    for old_it, it in zip(items, new, strict=True):
+        for old, entry in zip(old_it["plants"], it["plants"], strict=True):
             assert entry["reference"] == old["reference"]
             seen.add(entry["reference"])
             want = "very high" if entry["reference"] == "daucus_carota" else "very low"
@@ -169,7 +169,7 @@ def test_truth_items_prompt_answer_and_label_follow_the_evidence(fake, items):
     dataset, ref_path, _, _ = fake
     new = A.truth_evidence_items(items, dataset, ref_path)
     stale = 0
-    for old_it, it in zip(items, new):
+    for old_it, it in zip(items, new, strict=True):
         # the answer is written again: right levels, true comparisons (a class profile the
         # true levels do not support is possible: test items are not filtered)
         assert it["reference_check"] == verify(it["answer"], it)

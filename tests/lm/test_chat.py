@@ -204,7 +204,7 @@ def test_items_read_options_and_thresholds(files):
 
 
 def test_levels_come_from_the_reference_and_are_left_out_without_one(files, tmp_path):
-    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20))]
+    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20), strict=True)]
     refs = ReferenceSet(Reference.from_values("all", "twenty test plants", rows))
     a = analyst(reference=refs)
     a.add(files["traits_json"])
@@ -226,7 +226,7 @@ def test_levels_come_from_the_reference_and_are_left_out_without_one(files, tmp_
 
 
 def test_a_plant_in_mm_is_levelled_against_a_reference_in_cm(files, tmp_path):
-    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20))]
+    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20), strict=True)]
     refs = ReferenceSet(Reference.from_values("all", "twenty test plants", rows), units="cm")
     refs = ReferenceSet.from_dict(json.loads(json.dumps(refs.to_dict())))  # the unit survives the file
     assert refs.units == "cm"

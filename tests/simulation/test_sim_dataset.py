@@ -146,7 +146,7 @@ def test_seed_reproduces_a_plant_exactly(small_dataset, tmp_path):
     tb = json.loads((tmp_path / spec.plant_id / "truth.json").read_text())
     assert ta == tb
     ra, rb = read_rsml(out / spec.plant_id / "truth.rsml"), read_rsml(tmp_path / spec.plant_id / "truth.rsml")
-    assert all(np.array_equal(x.points, y.points) for x, y in zip(ra.roots, rb.roots))
+    assert all(np.array_equal(x.points, y.points) for x, y in zip(ra.roots, rb.roots, strict=False))
 
 
 def test_describe_table(small_dataset):

@@ -91,9 +91,9 @@ def test_same_seed_same_plant_other_seed_other_plant():
     b, _ = simulate_tree("pisum_sativum", "control", age=18, seed=11)
     c, _ = simulate_tree("pisum_sativum", "control", age=18, seed=12)
     assert len(a) == len(b)
-    assert all(np.array_equal(x.points, y.points) for x, y in zip(a.roots, b.roots))
+    assert all(np.array_equal(x.points, y.points) for x, y in zip(a.roots, b.roots, strict=True))
     assert not (len(a) == len(c) and all(np.array_equal(x.points, y.points)
-                                         for x, y in zip(a.roots, c.roots)))
+                                         for x, y in zip(a.roots, c.roots, strict=True)))
 
 
 def _mean_traits(species, condition, age, seeds):

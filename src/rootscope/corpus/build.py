@@ -642,10 +642,10 @@ class _Draw:
         res = [verify(it["answer"], it) for it in items]
         self.checks[name] = tally(res)
         by_kind: dict = {}
-        for it, r in zip(items, res):
+        for it, r in zip(items, res, strict=True):
             by_kind.setdefault(it["kind"], []).append(r)
         self.checks[name]["by_kind"] = {k: tally(v) for k, v in sorted(by_kind.items())}
-        return [it for it, r in zip(items, res) if not r]
+        return [it for it, r in zip(items, res, strict=True) if not r]
 
     def select(self, items: list, n: int, split: str) -> list:
         """Draw n items by ``KIND_WEIGHTS`` (``_quota``), grouped by kind."""
@@ -712,7 +712,7 @@ class _Draw:
                 test.append(b.compare([ps[i] for i in rng_t.permutation(len(ps))[:n]], rng_t))
         test = _dedupe([t for t in test if t])
         test_checks = [verify(it["answer"], it) for it in test]
-        for it, r in zip(test, test_checks):
+        for it, r in zip(test, test_checks, strict=True):
             it["reference_check"] = r
         self.checks["test_reference_answers"] = tally(test_checks)
         return test

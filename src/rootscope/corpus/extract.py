@@ -143,7 +143,7 @@ def tree_features(tree: RootTree) -> dict:
         starts = np.array([r.points[0] for r in lat]) @ R.T
         n_third = np.bincount(third(top - starts[:, 2]), minlength=3)
         out["branching_density_by_third"] = [float(n / l) if l > 0 else 0.0
-                                             for n, l in zip(n_third, len_third)]
+                                             for n, l in zip(n_third, len_third, strict=True)]
     horiz = mid[:, :2] - base[:2]
     rad = np.linalg.norm(horiz, axis=1)
     for k in range(3):
@@ -170,7 +170,7 @@ def tree_features(tree: RootTree) -> dict:
         out["tortuosity_axial"] = float((tort[ax] * lengths[ax]).sum() / lengths[ax].sum())
         down = -R[2]
         angs, w = [], []
-        for r, L in zip([r for r in roots if r.parent < 0], lengths[ax]):
+        for r, L in zip([r for r in roots if r.parent < 0], lengths[ax], strict=True):
             c = r.points[-1] - r.points[0]
             n = np.linalg.norm(c)
             if n > 1e-9:

@@ -194,7 +194,7 @@ def verify(answer: str, item: dict) -> list:
                 vals.append(None if e is None else float(e["value"]))
             else:
                 ops.append(op)
-        for a, op, b in zip(vals, ops, vals[1:]):
+        for a, op, b in zip(vals, ops, vals[1:], strict=False):
             if a is not None and b is not None and not _compare(a, op, b):
                 add("comparison_false")
     # the conclusion against the evidence itself

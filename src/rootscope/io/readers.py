@@ -207,7 +207,7 @@ def _read_pcd(path: Path):
         return pts, units
 
     dtypes = []
-    for name, size, typ, count in zip(fields, sizes, types, counts):
+    for name, size, typ, count in zip(fields, sizes, types, counts, strict=True):
         code = _PCD_TYPES.get((typ, size))
         if code is None:
             raise RootscopeError(f"corrupt PCD header: unsupported TYPE {typ} with SIZE {size}", path)
@@ -216,7 +216,7 @@ def _read_pcd(path: Path):
     xyz = [names[lower.index(c)] for c in "xyz"]
 
     if mode == "binary":
-        dt = np.dtype(list(zip(names, dtypes)))
+        dt = np.dtype(list(zip(names, dtypes, strict=True)))
         need = n * dt.itemsize
         if len(body) < need:
             raise RootscopeError(f"truncated PCD file: {len(body)} of {need} data bytes present", path)
@@ -236,7 +236,7 @@ def _read_pcd(path: Path):
         # binary_compressed stores each field for all points, one field after another
         cols = {}
         off = 0
-        for name, dt in zip(names, dtypes):
+        for name, dt in zip(names, dtypes, strict=True):
             nbytes = n * dt.itemsize
             if off + nbytes > len(data):
                 raise RootscopeError("corrupt PCD compressed data: too few bytes", path)

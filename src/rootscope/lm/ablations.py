@@ -210,7 +210,7 @@ def classical_mc(train_items: list, test_items: list, *, seed: int = 0) -> dict:
             continue
         probs = _class_probabilities(rows, target, np.vstack([_features(it["plants"][0]) for it in items]),
                                      seed)
-        for it, p in zip(items, probs):
+        for it, p in zip(items, probs, strict=True):
             letter = T.LETTERS[int(np.argmax([p.get(k, 0.0) for k in it["label"]["option_keys"]]))]
             predictions[it["id"]] = letter
             results.append((kind, it["part"], letter == it["label"]["letter"]))
@@ -260,7 +260,7 @@ def _class_probabilities(rows: dict, target: str, x: np.ndarray, seed: int) -> l
     with threadpool_limits(1):
         clf = HistGradientBoostingClassifier(random_state=seed).fit(X[:, keep], y)
         proba = clf.predict_proba(np.asarray(x)[:, keep])
-    return [dict(zip(clf.classes_, p)) for p in proba]
+    return [dict(zip(clf.classes_, p, strict=True)) for p in proba]
 
 
 def _accuracy(hits: list) -> dict:

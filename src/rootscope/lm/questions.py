@@ -35,7 +35,7 @@ def split_options(question: str) -> tuple:
     if len(marks) < 2 or "".join(m.group(1) for m in marks) != LETTERS[:len(marks)]:
         return question, None
     ends = [m.start() for m in marks[1:]] + [len(question)]
-    options = [question[m.end():e].strip(" ,;") for m, e in zip(marks, ends)]
+    options = [question[m.end():e].strip(" ,;") for m, e in zip(marks, ends, strict=True)]
     head = re.sub(r"(?i)\s*options?\s*:?\s*$", "", question[:marks[0].start()]).strip()
     return head, options
 

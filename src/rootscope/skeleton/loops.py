@@ -31,7 +31,7 @@ def grow_from_base(nodes, edges, base, down, turn, memory=LoopCut.memory):
     k = len(nodes)
     lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
     adj: list = [[] for _ in range(k)]
-    for (u, v), ln in zip(edges.tolist(), lengths.tolist()):
+    for (u, v), ln in zip(edges.tolist(), lengths.tolist(), strict=True):
         adj[u].append((v, ln))
         adj[v].append((u, ln))
     direction = np.zeros((k, 3))

@@ -75,7 +75,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
                 dv /= max(np.linalg.norm(dv), 1e-12)
                 turns.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
             turns = np.array(turns)
-            ok = [v for v, t in zip(kids, turns) if t <= turns.min() + cfg.straightness_slack_deg]
+            ok = [v for v, t in zip(kids, turns, strict=True) if t <= turns.min() + cfg.straightness_slack_deg]
             cont = max(ok, key=lambda v: down[v] + np.linalg.norm(nodes[v] - nodes[u]))
             laterals += [(u, v, len(path) - 1) for v in kids if v != cont]
             path.append(cont)
