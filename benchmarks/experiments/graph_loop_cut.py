@@ -13,7 +13,8 @@ MIN_COS -1 re-cuts at every such edge; TURN 0 with the loop cut on is a plain
 shortest-path growth. CROSSINGS 0 leaves out the crossings step; REACH and CROSS_COS are
 its reach and least cos.
 
-Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN_COS MIN_RADII CROSSINGS [REACH CROSS_COS] [val|test|known|one P1,P2]
+Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN_COS MIN_RADII CROSSINGS
+[REACH CROSS_COS] [val|test|known|one P1,P2]
 [--set NAME=VALUE ...] (see _harness.py; the slack of 20 degrees of the earlier rows is
 ``--set straightness_slack_deg=20``). Measured results: docs/benchmarks.md.
 """

@@ -36,7 +36,7 @@ def _vector(text: str):
     try:
         v = tuple(float(x) for x in text.replace(",", " ").split())
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}") from None
     if len(v) != 3:
         raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}")
     return v

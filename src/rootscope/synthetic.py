@@ -139,7 +139,10 @@ def polyline(start, direction, length, step, bend=None, bend_rate=0.0):
     return np.array(pts)
 
 
-def _dir(angle_deg: float, azimuth_deg: float, parent_dir=np.array([0, 0, -1.0])):
+_DOWN = np.array([0, 0, -1.0])
+
+
+def _dir(angle_deg: float, azimuth_deg: float, parent_dir=_DOWN):
     """Unit vector at ``angle_deg`` from ``parent_dir``, rotated by azimuth about it."""
     pd = parent_dir / np.linalg.norm(parent_dir)
     u, v = _orthonormal(pd[None])
@@ -218,7 +221,7 @@ def random_root_system(n_primary=1, n_laterals=30, n_sub=2, depth=300.0, radius=
     """Return a random branched system (tap root with laterals and sub-laterals) for benchmarks."""
     rng = np.random.default_rng(rng)
     roots: list = []
-    for p in range(n_primary):
+    for _primary in range(n_primary):
         d0 = _dir(rng.uniform(0, 25) if n_primary > 1 else 0.0, rng.uniform(0, 360))
         pts = polyline([0, 0, 0], d0, depth * rng.uniform(0.8, 1.0), step,
                        np.array([0, 0, -1.0]), 0.002)
@@ -232,7 +235,8 @@ def random_root_system(n_primary=1, n_laterals=30, n_sub=2, depth=300.0, radius=
                            radius * 0.5, rng.uniform(50, 80), rng.uniform(0, 360), step, 2,
                            bend=np.array([0, 0, -1.0]), bend_rate=0.004)
             for _ in range(n_sub):
-                sn = int(rng.integers(int(0.3 * len(lat.points)), max(int(0.8 * len(lat.points)), int(0.3 * len(lat.points)) + 1)))
+                lo = int(0.3 * len(lat.points))
+                sn = int(rng.integers(lo, max(int(0.8 * len(lat.points)), lo + 1)))
                 _lateral(roots, lat, sn, lat.length * rng.uniform(0.15, 0.3), radius * 0.3,
                          rng.uniform(55, 80), rng.uniform(0, 360), step, 3)
     return RootTree(roots, units=units)

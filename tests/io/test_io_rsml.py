@@ -255,7 +255,8 @@ def test_parent_node_index_past_the_parent_end_falls_back_to_the_nearest_point(t
 def test_parent_node_of_a_lateral_on_a_lateral_counts_the_stored_points(tmp_path):
     # the lateral's stored polyline lacks its branching node, so its stored index 1 is our index 2
     body = (f'<plant><root id="p">{_poly(PRIMARY)}'
-            f'<root id="l"><properties><parent-node value="1"/></properties>{_poly([(1, 0, -1), (2, 0, -1), (3, 0, -1)])}'
+            f'<root id="l"><properties><parent-node value="1"/></properties>'
+            f'{_poly([(1, 0, -1), (2, 0, -1), (3, 0, -1)])}'
             f'<root id="s"><properties><parent-node value="1"/></properties>{_poly([(2, 1, -1), (2, 2, -1)])}</root>'
             f'</root></root></plant>')
     sub = read_rsml(_rsml(tmp_path, body)).roots[2]

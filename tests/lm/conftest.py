@@ -18,7 +18,8 @@ def make_pair(rng: random.Random, answer_letter: str | None = None) -> dict:
     count = rng.randint(3, 90)
     level = "low" if count < 30 else "typical" if count < 60 else "high"
     letter = answer_letter or ("A" if count < 30 else "B" if count < 60 else "C")
-    prompt = (f"[Evidence]\nPlant. Species: not given. Levels against all reference plants (96 train plants).\nTraits:\n- root_count = {count} ({level})\n"
+    prompt = (f"[Evidence]\nPlant. Species: not given. Levels against all reference plants (96 train plants).\n"
+              f"Traits:\n- root_count = {count} ({level})\n"
               f"- depth = {rng.randint(5, 50)} cm (typical)\n\n[Observation]\nRoots are straight.\n\n"
               "[Question]\nWhich class?\nOptions:\nA) few\nB) some\nC) many\nD) none")
     completion = (f"Evidence: root count [[root_count]] ({level}).\n"

@@ -182,7 +182,8 @@ def test_cloze_protocol_scores_the_option_names_where_the_answer_names_the_class
     from rootscope.corpus.templates import CONDITION_OPTIONS, SYSTEM_OPTIONS
 
     species = dict(ITEMS[3], id="sp", options=["Zea mays (maize)", "Triticum aestivum (wheat)", "Pisum sativum (pea)"])
-    system = dict(ITEMS[3], id="sy", kind="mc_system_type", options=[SYSTEM_OPTIONS[k] for k in ("heart", "tap", "fibrous")],
+    system = dict(ITEMS[3], id="sy", kind="mc_system_type",
+                  options=[SYSTEM_OPTIONS[k] for k in ("heart", "tap", "fibrous")],
                   label={"letter": "B", "class": "tap", "option_keys": ["heart", "tap", "fibrous"]})
     condition = dict(ITEMS[3], id="co", kind="mc_condition", options=list(CONDITION_OPTIONS.values()),
                      label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)})

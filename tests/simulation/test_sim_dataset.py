@@ -154,7 +154,7 @@ def test_describe_table(small_dataset):
     md = dataset_table(out)
     lines = md.splitlines()
     assert lines[0].startswith("| species | system | control | drought | phosphorus_deficit |")
-    assert any("*Daucus carota*" in l for l in lines)
+    assert any("*Daucus carota*" in line for line in lines)
     assert "**total**" in md and "24" in md and "points per scan" in md
 
 

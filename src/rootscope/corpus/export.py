@@ -383,9 +383,9 @@ def stats_text(stats: dict) -> str:
         lines.append(f"  {s:6s} " + ", ".join(f"{p} {bp.get(p, 0)}" for p in ("regular", "fewshot", "zeroshot")))
     parts = stats.get("parts", {})
     if parts:
-        lines.append(f"  zero-shot species: {', '.join(parts['zeroshot_species']) or '-'}; kind: {parts['zeroshot_kind']}")
-        lines.append(f"  few-shot species: {', '.join(f'{k} ({v})' for k, v in parts['fewshot_species_pairs'].items()) or '-'}; "
-                     f"kind: {parts['fewshot_kind']} ({parts['fewshot_kind_pairs']})")
+        zeroshot, fewshot = _part_species(parts)
+        lines.append(f"  zero-shot species: {zeroshot}; kind: {parts['zeroshot_kind']}")
+        lines.append(f"  few-shot species: {fewshot}; kind: {parts['fewshot_kind']} ({parts['fewshot_kind_pairs']})")
     tkp = stats.get("test_kind_by_part", {})
     if tkp:
         lines.append("  test items by part: " + "; ".join(
@@ -429,8 +429,15 @@ def stats_text(stats: dict) -> str:
     return "\n".join(lines)
 
 
+def _part_species(parts: dict) -> tuple[str, str]:
+    """The zero-shot species and the few-shot species with their pair counts, as text ('-' for none)."""
+    return (", ".join(parts["zeroshot_species"]) or "-",
+            ", ".join(f"{k} ({v})" for k, v in parts["fewshot_species_pairs"].items()) or "-")
+
+
 def _write_card(path: Path, stats: dict, system_prompt: str) -> Path:
     parts = stats["parts"]
+    zeroshot, fewshot = _part_species(parts)
     ex = stats.get("examples", {})
     text = f"""# rootscope Evidence-First QA corpus
 
@@ -453,9 +460,9 @@ pair whose answer misquotes or contradicts its evidence.
 
 ## Parts
 
-- zero-shot species (no training pair, not in the reference): {', '.join(parts['zeroshot_species']) or '-'}
+- zero-shot species (no training pair, not in the reference): {zeroshot}
 - zero-shot kind (no training pair): {parts['zeroshot_kind']}
-- few-shot species (pairs in training): {', '.join(f'{k} ({v})' for k, v in parts['fewshot_species_pairs'].items()) or '-'}
+- few-shot species (pairs in training): {fewshot}
 - few-shot kind: {parts['fewshot_kind']} ({parts['fewshot_kind_pairs']} training pairs)
 
 ## Counts
@@ -469,7 +476,7 @@ pair whose answer misquotes or contradicts its evidence.
 {system_prompt}
 
 ## Examples (test split, rendered)
-"""
+"""  # noqa: E501 - a markdown table row of the card is one line
     for k, e in ex.items():
         text += f"\n### {k}\n\nQuestion: {e['question']}\n"
         if e.get("options"):

@@ -142,8 +142,8 @@ def tree_features(tree: RootTree) -> dict:
     if lat:
         starts = np.array([r.points[0] for r in lat]) @ R.T
         n_third = np.bincount(third(top - starts[:, 2]), minlength=3)
-        out["branching_density_by_third"] = [float(n / l) if l > 0 else 0.0
-                                             for n, l in zip(n_third, len_third, strict=True)]
+        out["branching_density_by_third"] = [float(n / length) if length > 0 else 0.0
+                                             for n, length in zip(n_third, len_third, strict=True)]
     horiz = mid[:, :2] - base[:2]
     rad = np.linalg.norm(horiz, axis=1)
     for k in range(3):

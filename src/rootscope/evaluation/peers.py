@@ -313,9 +313,10 @@ class Peer:
         """Run the peer on an (N, 3) point cloud and return its PeerResult.
 
         The points go to the peer as given (the raw scan, no cleaning by rootscope);
-        pc-skeletor is asked to voxel-down-sample clouds above PCSKELETOR_POINTS itself. ``workdir`` receives the input .npy, the peer's JSON and its log
-        (a new temporary folder when None). Raises PeerError when the peer is not
-        installed, fails, runs past ``timeout`` seconds or writes unreadable output.
+        pc-skeletor is asked to voxel-down-sample clouds above PCSKELETOR_POINTS itself.
+        ``workdir`` receives the input .npy, the peer's JSON and its log (a new temporary
+        folder when None). Raises PeerError when the peer is not installed, fails, runs
+        past ``timeout`` seconds or writes unreadable output.
         """
         if not self.python.is_file():
             raise PeerError(f"peer {self.name!r} is not installed: {self.python} does not exist; "

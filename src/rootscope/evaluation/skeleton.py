@@ -110,7 +110,8 @@ class ScanScore:
             return {"rca": 0.0, "lra": 0.0, "tla": 0.0, "angle_mae_deg": float("nan"),
                     "precision": 0.0, "recall": 0.0, "seconds": self.seconds}
         pa, ta = self.pred["mean_branching_angle_deg"], self.true["mean_branching_angle_deg"]
-        ang = abs(pa - ta) if (pa is not None and ta is not None and np.isfinite(pa) and np.isfinite(ta)) else float("nan")
+        known = pa is not None and ta is not None and np.isfinite(pa) and np.isfinite(ta)
+        ang = abs(pa - ta) if known else float("nan")
         return {
             "rca": accuracy(self.pred["root_count"], self.true["root_count"]),
             "lra": accuracy(self.pred["longest_root_length"], self.true["longest_root_length"]),

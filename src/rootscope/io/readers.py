@@ -207,7 +207,7 @@ def _read_pcd(path: Path):
         return pts, units
 
     dtypes = []
-    for name, size, typ, count in zip(fields, sizes, types, counts, strict=True):
+    for _name, size, typ, count in zip(fields, sizes, types, counts, strict=True):
         code = _PCD_TYPES.get((typ, size))
         if code is None:
             raise RootscopeError(f"corrupt PCD header: unsupported TYPE {typ} with SIZE {size}", path)

@@ -239,7 +239,7 @@ def check_writable_dir(path) -> Path:
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise RootscopeError(f"cannot create output folder ({e.strerror})", d)
+        raise RootscopeError(f"cannot create output folder ({e.strerror})", d) from None
     if not os.access(d, os.W_OK):
         raise RootscopeError("output folder is not writable", d)
     return d

@@ -378,8 +378,8 @@ def markdown_report(report: dict, command: str = "") -> str:
             dd = None if s["da"] is None or report["da"] is None else s["da"] - report["da"]
             lines.append(f"| {name} | {_f(s['mc'])} | {_f(s['da'])} | "
                          f"{'-' if dm is None else f'{dm:+.2f}'} | {'-' if dd is None else f'{dd:+.2f}'} |")
-    lines += ["", "## Per kind (Table III layout)", "", "| kind | mode | n | accuracy | regular | few-shot | zero-shot |",
-              "|---|---|---:|---:|---:|---:|---:|"]
+    lines += ["", "## Per kind (Table III layout)", "",
+              "| kind | mode | n | accuracy | regular | few-shot | zero-shot |", "|---|---|---:|---:|---:|---:|---:|"]
     for kind, s in report["by_kind"].items():
         mode = "mc" if "mc" in s else "da"
         lines.append(f"| {kind} | {mode.upper()} | {s['n']} | {_f(s[mode])} | {_f(s.get('regular'))} | "

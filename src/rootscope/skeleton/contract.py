@@ -248,7 +248,7 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
     converged = False
     it = 0
     scale = 1.0 / (n * h * h)
-    for it in range(1, cfg.max_iter + 1):
+    for it in range(1, cfg.max_iter + 1):  # noqa: B007 - its last value is the iteration count returned
         L = weighted_laplacian(x, pattern, t, rho, h, cfg)
         if cfg.solver == "explicit":
             La, Lc = laplacians(x, pattern, t, rho, h, cfg)

@@ -115,7 +115,7 @@ def join_pieces(edges, comp, ncomp, cand):
         return a
 
     extra = []
-    for d, u, v in sorted(cand):
+    for _d, u, v in sorted(cand):
         a, b = find(comp[u]), find(comp[v])
         if a != b:
             parent[a] = b
