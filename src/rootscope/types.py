@@ -133,7 +133,7 @@ class RootTree:
 
     def children(self) -> dict:
         """Map root id -> list of child roots."""
-        out = {r.id: [] for r in self.roots}
+        out: dict[int, list[Root]] = {r.id: [] for r in self.roots}
         for r in self.roots:
             if r.parent >= 0 and r.parent in out:
                 out[r.parent].append(r)

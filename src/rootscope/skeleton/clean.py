@@ -186,6 +186,8 @@ def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: float
     best = None  # (|count - target|, v)
     slope = 2.0
     lv = np.log(v)
+    if max_iter < 1:
+        raise RootscopeError(f"max_iter must be >= 1, got {max_iter}")
     for _ in range(max_iter):
         v = float(np.exp(lv))
         c = _voxel_count(p, v, origin)
@@ -212,6 +214,7 @@ def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: float
                 w = abs(b - a)
                 nxt = float(np.clip(nxt, min(a, b) + 0.1 * w, max(a, b) - 0.1 * w))
         lv = nxt
+    assert best is not None  # set on the first of max_iter >= 1 tries
     v = best[1]
     cent, labels = voxel_downsample(p, v)
     return cent, labels, v

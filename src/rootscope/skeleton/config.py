@@ -429,7 +429,8 @@ def _nested_type(f):
 def _replace_path(obj, path: tuple, value):
     if len(path) == 1:
         current = getattr(obj, path[0])
-        if isinstance(value, bool) and dataclasses.is_dataclass(current) and hasattr(current, "enabled"):
+        if isinstance(value, bool) and dataclasses.is_dataclass(current) and not isinstance(current, type) \
+                and hasattr(current, "enabled"):
             value = dataclasses.replace(current, enabled=value)  # loops=False: the step off
         return dataclasses.replace(obj, **{path[0]: value})
     child = getattr(obj, path[0])

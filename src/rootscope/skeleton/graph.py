@@ -44,6 +44,9 @@ def build_skeleton_graph(contraction: Contraction, up, cfg: GraphConfig | None =
     if len(nodes) < 2:
         raise RootscopeError("the contracted cloud collapsed to a single node; "
                              "the scan is too small or too uniform for a skeleton")
+    if pairs is None:
+        raise RootscopeError("the contraction has no input-neighbour pairs (Contraction.pairs); "
+                             "the graph needs them")
     e, ln = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
     mst = st.spanning_tree(nodes, labels, e, ln, contraction, cfg, spacing)
     tree = st.reconnect(nodes, mst, cfg, spacing)

@@ -51,10 +51,10 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
 
 def _smooth(T: RootedTree, nodes, iterations):
     """Average each chain node (degree 2) with its two neighbours; tips and junctions stay."""
-    chain = [u for u in T.order if T.degree(u) == 2 and T.parent[u] >= 0]
-    if not chain:
+    chain_nodes = [u for u in T.order if T.degree(u) == 2 and T.parent[u] >= 0]
+    if not chain_nodes:
         return
-    chain = np.array(chain)
+    chain = np.array(chain_nodes)
     par = T.parent[chain]
     child = np.array([T.children[u][0] for u in chain])
     for _ in range(iterations):

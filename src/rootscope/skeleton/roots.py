@@ -67,14 +67,14 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
             din = _walk_back(nodes, parent, u, arc) - _walk_back(nodes, parent, u, 2 * arc)
             n = np.linalg.norm(din)
             din = din / n if n > 0 else down_dir
-            turns = []
+            turn_list = []
             for v in kids:
                 dv = _walk(nodes, u, v, children, 2 * arc) - _walk(nodes, u, v, children, arc)
                 if np.linalg.norm(dv) < 1e-9:  # a short child: from the node to its end
                     dv = _walk(nodes, u, v, children, 2 * arc) - nodes[u]
                 dv /= max(np.linalg.norm(dv), 1e-12)
-                turns.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
-            turns = np.array(turns)
+                turn_list.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
+            turns = np.array(turn_list)
             ok = [v for v, t in zip(kids, turns, strict=True) if t <= turns.min() + cfg.straightness_slack_deg]
             cont = max(ok, key=lambda v: down[v] + np.linalg.norm(nodes[v] - nodes[u]))
             laterals += [(u, v, len(path) - 1) for v in kids if v != cont]
