@@ -234,15 +234,15 @@ def _read_pcd(path: Path):
         except ValueError as e:
             raise RootscopeError(f"corrupt PCD compressed data ({e})", path) from None
         # binary_compressed stores each field for all points, one field after another
-        cols = {}
+        columns: dict[str, np.ndarray] = {}
         off = 0
         for name, dt in zip(names, dtypes, strict=True):
             nbytes = n * dt.itemsize
             if off + nbytes > len(data):
                 raise RootscopeError("corrupt PCD compressed data: too few bytes", path)
-            cols[name] = np.frombuffer(data, dtype=dt, count=n, offset=off)
+            columns[name] = np.frombuffer(data, dtype=dt, count=n, offset=off)
             off += nbytes
-        return np.column_stack([cols[c].astype(np.float64) for c in xyz]), units
+        return np.column_stack([columns[c].astype(np.float64) for c in xyz]), units
 
     raise RootscopeError(f"unsupported PCD DATA mode {mode!r}; use ascii, binary or binary_compressed", path)
 
@@ -355,7 +355,7 @@ def _read_text(path: Path):
     data_tokens = split(sample)
     cols = None
     if header:  # a header naming x, y, z picks those columns
-        names = {}
+        names: dict[str, tuple[int, str | None]] = {}
         for k, tok in enumerate(split(header[-1].lstrip("/#").strip())):
             m = _COLNAME.match(tok)
             if m:

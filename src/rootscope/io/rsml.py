@@ -185,7 +185,8 @@ def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dic
             if value is not None:
                 props[_key(p.tag)] = value.strip()
 
-    pts, point_attrs = [], []
+    coords: list[tuple[float, float, float]] = []
+    point_attrs: list[dict] = []
     for geo in _kids(el, "geometry"):
         for poly in _kids(geo, "polyline")[:1]:
             for pt in poly:
@@ -199,13 +200,13 @@ def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dic
                     raise RootscopeError(f"{what}: a polyline point has no x/y coordinates", path)
                 if z is not None:
                     flags["has_z"] = True
-                pts.append((_float(x, what, path), _float(y, what, path),
-                            0.0 if z is None else _float(z, what, path)))
+                coords.append((_float(x, what, path), _float(y, what, path),
+                               0.0 if z is None else _float(z, what, path)))
                 point_attrs.append(a)
         break
-    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+    pts = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
 
-    functions = {}
+    functions: dict[str, np.ndarray] = {}
     fn_els = [f for fs in _kids(el, "functions") for f in fs if _local(f.tag) == "function"]
     fn_els += _kids(el, "function")  # some writers put functions straight under <root>
     for f in fn_els:
@@ -302,7 +303,7 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
             ppts, pshift, pdepth = final[r.parent]
             depth = pdepth + 1
             parent_id = ids[r.parent]
-            node = None
+            stated: int | None = None
             for n in _PARENT_NODE_NAMES:
                 if n in r.props:
                     try:
@@ -311,9 +312,8 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
                         continue
                     # the file's index counts the parent's stored points, not a prepended node
                     if 0 <= k < len(raws[r.parent].pts):
-                        node = k + pshift
-            if node is None:
-                node = int(np.argmin(((ppts - pts[0]) ** 2).sum(axis=1)))
+                        stated = k + pshift
+            node = stated if stated is not None else int(np.argmin(((ppts - pts[0]) ** 2).sum(axis=1)))
             if float(np.linalg.norm(pts[0] - ppts[node])) > ATTACH_TOLERANCE:
                 pts = np.vstack([ppts[node], pts])
                 rad = np.concatenate([rad[:1], rad])
