@@ -63,7 +63,6 @@ import hashlib
 import json
 import math
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -255,7 +254,6 @@ class CorpusBuilder:
         self._blocks: dict = {}
         self.species_profiles = self._profiles(lambda p: p.species)
         self.system_profiles = self._profiles(lambda p: p.system)
-        self.counter = Counter()
         for p in plants.values():
             p.observation = self._observe(p, observer, dataset, png_dir)
 
@@ -695,22 +693,22 @@ class _Draw:
         b = self.b
         rng_t = _rng(self.seed, "test", "cand")
         pos_t = _Positions(_rng(self.seed, "test", "pos"))
-        test = []
+        drawn: list[dict | None] = []  # None: a draw that found no item
         for p in ps:
             names = [f for f in TRUTH_FIELDS if p.values.get(f) is not None and p.truth.get(f) is not None]
             for i in rng_t.permutation(len(names))[:TEST_PER_PLANT["value"]]:
-                test.append(b.value(p, rng_t, bool(rng_t.integers(2)), name=names[i]))
+                drawn.append(b.value(p, rng_t, bool(rng_t.integers(2)), name=names[i]))
             for _ in range(TEST_PER_PLANT["judgment"]):
-                test.append(b.judgment(p, rng_t, bool(rng_t.integers(2))))
-            test += [b.mc_species(p, rng_t, pos_t, self.pool_test) for _ in range(TEST_PER_PLANT["mc_species"])]
-            test += [b.mc_system(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_system_type"])]
-            test += [b.mc_condition(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_condition"])]
-            test += [b.inference(p, rng_t) for _ in range(TEST_PER_PLANT["inference"])]
+                drawn.append(b.judgment(p, rng_t, bool(rng_t.integers(2))))
+            drawn += [b.mc_species(p, rng_t, pos_t, self.pool_test) for _ in range(TEST_PER_PLANT["mc_species"])]
+            drawn += [b.mc_system(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_system_type"])]
+            drawn += [b.mc_condition(p, rng_t, pos_t) for _ in range(TEST_PER_PLANT["mc_condition"])]
+            drawn += [b.inference(p, rng_t) for _ in range(TEST_PER_PLANT["inference"])]
         if len(ps) >= 2:
             for _ in range(TEST_COMPARE_GROUPS_PER_PLANT * len(ps)):
                 n = int(rng_t.integers(2, min(4, len(ps)) + 1))
-                test.append(b.compare([ps[i] for i in rng_t.permutation(len(ps))[:n]], rng_t))
-        test = _dedupe([t for t in test if t])
+                drawn.append(b.compare([ps[i] for i in rng_t.permutation(len(ps))[:n]], rng_t))
+        test: list[dict] = _dedupe([t for t in drawn if t])
         test_checks = [verify(it["answer"], it) for it in test]
         for it, r in zip(test, test_checks, strict=True):
             it["reference_check"] = r

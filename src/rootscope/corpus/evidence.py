@@ -49,8 +49,9 @@ def traits_values(traits: dict) -> dict:
     for k in range(1, MAX_ORDER + 1):
         n = cpo.get(k, 0) if k < MAX_ORDER else sum(v for o, v in cpo.items() if o >= MAX_ORDER)
         out[f"count_order_{k}"] = float(n)
-    if out.get("root_count") is not None:
-        out["root_count"] = float(int(out["root_count"]))
+    root_count = out.get("root_count")
+    if root_count is not None:
+        out["root_count"] = float(int(root_count))
     return out
 
 

@@ -294,20 +294,20 @@ def corpus_stats(splits: dict) -> dict:
         out["counts"][split] = dict(sorted(Counter(it["kind"] for it in items).items()))
         out["counts"][split]["total"] = len(items)
         out["by_part"][split] = dict(sorted(Counter(it["part"] for it in items).items()))
-        sp = Counter()
+        sp: Counter[str] = Counter()
         for it in items:
             for s in {p["species"] for p in it["plants"]}:
                 sp[s] += 1
         out["species"][split] = dict(sorted(sp.items()))
         out["lengths_chars"][split] = {"prompt": _dist(len(it["prompt"]) for it in items),
                                        "answer": _dist(len(it["answer"]) for it in items)}
-        pos = defaultdict(Counter)  # per kind and option count: uniform within each
+        pos: defaultdict[str, Counter[str]] = defaultdict(Counter)  # per kind and option count: uniform within each
         for it in items:
             if it["kind"].startswith("mc_"):
                 pos[f"{it['kind']}/{len(it['options'])}_options"][it["label"]["letter"]] += 1
         out["answer_positions"][split] = {k: dict(sorted(v.items())) for k, v in sorted(pos.items())}
     test = splits.get("test", [])
-    kp = defaultdict(Counter)
+    kp: defaultdict[str, Counter[str]] = defaultdict(Counter)
     for it in test:
         kp[it["part"]][it["kind"]] += 1
     out["test_kind_by_part"] = {p: dict(sorted(c.items())) for p, c in sorted(kp.items())}
@@ -337,7 +337,7 @@ def write_corpus_files(out: Path, splits: dict, refs, info: dict) -> tuple:
     stats["exports"] = {"openai": {s: validate_openai(files[f"openai_{s}"]) for s in ("train", "val")},
                         "hf": {s: validate_hf(files[f"hf_{s}"]) for s in ("train", "val", "test")}}
     stats["seconds"] = {**info.get("seconds", {}), "write_and_validate": round(time.perf_counter() - t0, 1)}
-    examples = {}
+    examples: dict[str, dict] = {}
     for it in splits.get("test", []):
         examples.setdefault(it["kind"], it)
     stats["examples"] = {k: {"id": it["id"], "question": it["question"], "options": it.get("options"),

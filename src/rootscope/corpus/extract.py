@@ -35,6 +35,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -96,7 +97,7 @@ def tree_features(tree: RootTree) -> dict:
     """
 
     roots = [r for r in tree.roots if len(r.points) >= 2]
-    out = {
+    out: dict[str, Any] = {
         "length_fraction_by_third": [0.0, 0.0, 0.0],
         "branching_density_by_third": [0.0, 0.0, 0.0],
         "width_by_third": [0.0, 0.0, 0.0],
@@ -155,7 +156,7 @@ def tree_features(tree: RootTree) -> dict:
     out["spread_ratio"] = float(width / D) if D > 0 else 0.0
     mean_r = float((rad * seg).sum() / total)
     cen = (horiz * seg[:, None]).sum(0) / total
-    out["asymmetry"] = float(min(1.0, np.linalg.norm(cen) / mean_r)) if mean_r > 0 else 0.0
+    out["asymmetry"] = float(min(1.0, float(np.linalg.norm(cen)) / mean_r)) if mean_r > 0 else 0.0
     quad = np.where(horiz[:, 0] >= 0, np.where(horiz[:, 1] >= 0, 0, 3),
                     np.where(horiz[:, 1] >= 0, 1, 2))
     out["quadrant_fractions"] = [float(x) for x in np.bincount(quad, weights=seg, minlength=4) / total]
@@ -212,6 +213,7 @@ def skeleton_fingerprint() -> str:
     h = hashlib.sha256()
     for name in skeleton_modules():
         mod = importlib.import_module(f"rootscope.{name}")
+        assert mod.__file__ is not None  # a module of the rootscope package, not a namespace
         h.update(name.encode() + b"\0" + code_key(Path(mod.__file__).read_text(encoding="utf-8")).encode())
     _FINGERPRINT["fp"] = h.hexdigest()[:16]
     return _FINGERPRINT["fp"]
@@ -228,10 +230,11 @@ def code_key(source: str) -> str:
     tree = ast.parse(source)
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
-        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                and isinstance(getattr(body[0], "value", None), ast.Constant) \
-                and isinstance(body[0].value.value, str):
-            node.body = body[1:] or [ast.Pass()]
+        if not (isinstance(body, list) and body):
+            continue
+        first = body[0]
+        if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+            body[:] = body[1:] or [ast.Pass()]  # node.body, in place
     return ast.dump(tree, include_attributes=False)
 
 

@@ -208,16 +208,16 @@ def verify(answer: str, item: dict) -> list:
                 add("comparison_false")
     if got is not None and kind == "compare" and labelled:
         name, direction = item["label"]["field"], item["label"]["direction"]
-        vals = {}
+        by_plant: dict[int, float] = {}
         for k in range(1, len(item["plants"]) + 1):
             e = lookup(item, k, name)
             if e is not None:
-                vals[k] = float(e["value"])
-        if got in vals:
-            best = max(vals.values()) if direction == "max" else min(vals.values())
-            others = [v for k, v in vals.items() if k != got]
-            strict = all(_compare(vals[got], ">" if direction == "max" else "<", v) for v in others)
-            if vals[got] != best or not strict:
+                by_plant[k] = float(e["value"])
+        if got in by_plant:
+            best = max(by_plant.values()) if direction == "max" else min(by_plant.values())
+            others = [v for k, v in by_plant.items() if k != got]
+            strict = all(_compare(by_plant[got], ">" if direction == "max" else "<", v) for v in others)
+            if by_plant[got] != best or not strict:
                 add("comparison_false")
     if got is not None and labelled and got != label_conclusion(item):
         add("conclusion_not_label")
@@ -232,7 +232,8 @@ def verify(answer: str, item: dict) -> list:
 
 def tally(results) -> dict:
     """Return {"checked", "passed", "rejected", "by_reason" (first reason), "all_reasons"}."""
-    first, every = Counter(), Counter()
+    first: Counter[str] = Counter()
+    every: Counter[str] = Counter()
     n = passed = 0
     for reasons in results:
         n += 1
