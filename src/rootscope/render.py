@@ -201,7 +201,8 @@ def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | 
     if units is None:
         units = original.units if isinstance(original, PointCloud) else "unknown"
     orig = _subsample(original) @ R.T
-    panels = [("original", orig, None)]
+    # (name, points, None) or (name, None, graph)
+    panels: list[tuple[str, np.ndarray | None, SkeletonGraph | None]] = [("original", orig, None)]
     if contracted is not None:
         panels.append(("contracted", _subsample(contracted) @ R.T, None))
     for name, g in (("graph", graph), ("pruned graph", pruned_graph)):
@@ -223,6 +224,7 @@ def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | 
                 _draw_points(ax, p[:, [h, v]], colour="#d95f02", size=1.5, alpha=0.6)
             extra = f"{len(p)} pts"
         else:
+            assert g is not None  # a panel without points has a graph
             nodes, edges = _graph_arrays(g)
             n3 = nodes @ R.T
             _draw_points(ax, orig[:, [h, v]], alpha=0.12)

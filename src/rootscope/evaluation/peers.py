@@ -249,11 +249,11 @@ def graph_from_cylinders(data: dict, up=(0, 0, 1)) -> SkeletonGraph:
         while ident[v] != v:
             v = ident[v]
         ident[u] = v
-    e = ident[np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
-    used = np.unique(e)
+    merged = ident[np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
+    used = np.unique(merged)
     remap = -np.ones(2 * c, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return _as_tree(nodes[used], remap[e], radii[used], up)
+    return _as_tree(nodes[used], remap[merged], radii[used], up)
 
 
 # --------------------------------------------------------------------------- peers

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -169,8 +170,8 @@ def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Path | None 
 
 def aggregate(scores: list) -> dict:
     """Return {metric: {bucket: mean}} plus n per bucket for one method's ScanScores."""
-    out = {m: {} for m in METRICS}
-    n = {}
+    out: dict[str, Any] = {m: {} for m in METRICS}
+    n: dict[str, int] = {}
     for b in BUCKETS:
         sel = [s for s in scores if b == "all" or s.bucket == b]
         n[b] = len(sel)

@@ -35,6 +35,4 @@ def load_backend(model: str | None = None, backend: str = "local", base_url: str
         return OpenAIBackend(model, base_url=base_url)
     if backend != "local":
         raise RootscopeError(f"unknown backend {backend!r} (local or openai)")
-    if model is None:
-        model = default_model_dir()
-    return LocalBackend(model, device=device)
+    return LocalBackend(default_model_dir() if model is None else model, device=device)

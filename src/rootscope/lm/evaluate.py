@@ -43,6 +43,7 @@ import time
 from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from ..corpus import templates as T
 from ..corpus.export import read_jsonl
@@ -190,7 +191,7 @@ def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192, protoco
         ch = choices_of(item)
         spec = cloze_options(item) if protocol == "cloze" else None
         c = backend.cloze(item["prompt"], *spec, max_new_tokens=max_new_tokens) if spec else None
-        if c is not None:
+        if c is not None and spec is not None:  # c only comes from a spec
             answer, used = f"{c.prefix}{spec[2][c.best]}\nAnswer: {ch[c.best]}", "cloze"
         else:
             c = backend.choose(item["prompt"], ch, max_new_tokens=max_new_tokens)
@@ -215,13 +216,13 @@ def summarize(records: list) -> dict:
     """Return MC/DA accuracy overall, per part and per kind, with counts."""
     mc = [r for r in records if r["mode"] == "mc"]
     da = [r for r in records if r["mode"] == "da"]
-    out = {"mc": _acc(mc), "da": _acc(da), "n_mc": len(mc), "n_da": len(da)}
+    out: dict[str, Any] = {"mc": _acc(mc), "da": _acc(da), "n_mc": len(mc), "n_da": len(da)}
     for part, key in (("fewshot", "fewshot"), ("zeroshot", "zeroshot"), ("regular", "regular")):
         out[f"mc_{key}"] = _acc([r for r in mc if r["part"] == part])
         out[f"da_{key}"] = _acc([r for r in da if r["part"] == part])
         out[f"n_mc_{key}"] = sum(r["part"] == part for r in mc)
         out[f"n_da_{key}"] = sum(r["part"] == part for r in da)
-    by_kind = {}
+    by_kind: dict[str, dict] = {}
     for kind in MC_KINDS + DA_KINDS:
         rs = [r for r in records if r["kind"] == kind]
         if rs:

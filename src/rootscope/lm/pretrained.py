@@ -84,10 +84,10 @@ def base_model_dir(progress: Callable[[str], None] | None = None) -> Path:
     fix_tokenizer(tokenizer)
     model = AutoModelForCausalLM.from_pretrained(gguf.parent, gguf_file=gguf.name, dtype=torch.float32)
     # the weights are de-quantized now; what transformers still flags as GGUF cannot be saved
-    model.hf_quantizer = None
+    model.hf_quantizer = None  # type: ignore[assignment]  # typed via nn.Module.__getattr__ as Tensor | Module
     if hasattr(model.config, "quantization_config"):
         del model.config.quantization_config
-    model.is_quantized = False
+    model.is_quantized = False  # type: ignore[assignment]  # the same nn.Module typing
     model.generation_config.eos_token_id = tokenizer.convert_tokens_to_ids(END_TOKEN)
     model.generation_config.pad_token_id = tokenizer.convert_tokens_to_ids(END_TOKEN)
     tmp = target.with_name(target.name + f".tmp-{os.getpid()}")

@@ -153,7 +153,7 @@ def root_classes(plant) -> dict:
     pb = require_plantbox()
     rps = [rp for rp in plant.getOrganRandomParameter(pb.root) if rp.subType > 0]
     seed = plant.getOrganRandomParameter(pb.seed)[0]
-    successors = set()
+    successors: set[int] = set()
     for rp in rps:
         for group in rp.successorST:
             successors.update(int(s) for s in group)
