@@ -10,7 +10,6 @@ the target directory is renamed over the destination only once it is complete.
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 import numpy as np
 
@@ -125,7 +124,7 @@ def _setup_axes(ax, lim_h, lim_v, xlabel, ylabel, title):
     ax.tick_params(labelsize=8)
 
 
-def render_tree_png(tree: RootTree, path, *, points=None, title: Optional[str] = None,
+def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = None,
                     dpi: int = 110) -> str:
     """Write a PNG with front, side and top orthographic views of ``tree``.
 
@@ -152,7 +151,7 @@ def render_tree_png(tree: RootTree, path, *, points=None, title: Optional[str] =
     fig = _new_figure(15.0, 6.2)
     axes = fig.subplots(1, 3)
     units = tree.units
-    for ax, (vname, h, v) in zip(axes, _VIEWS):
+    for ax, (vname, h, v) in zip(axes, _VIEWS, strict=True):
         _draw_points(ax, pts[:, [h, v]])
         if polys:
             lc = LineCollection([q[:, [h, v]] for q in polys], colors=line_c, linewidths=line_w,
@@ -188,9 +187,9 @@ def _graph_arrays(graph):
     return nodes, edges
 
 
-def render_debug_png(path, *, original, contracted=None, graph: Optional[SkeletonGraph] = None,
-                     pruned_graph: Optional[SkeletonGraph] = None, up=None, units: Optional[str] = None,
-                     title: Optional[str] = None, dpi: int = 100) -> str:
+def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | None = None,
+                     pruned_graph: SkeletonGraph | None = None, up=None, units: str | None = None,
+                     title: str | None = None, dpi: int = 100) -> str:
     """Write a PlantCV-style debug picture: the stages side by side in the front view.
 
     Panels, in order and only for the inputs given: original points, contracted
@@ -202,7 +201,8 @@ def render_debug_png(path, *, original, contracted=None, graph: Optional[Skeleto
     if units is None:
         units = original.units if isinstance(original, PointCloud) else "unknown"
     orig = _subsample(original) @ R.T
-    panels = [("original", orig, None)]
+    # (name, points, None) or (name, None, graph)
+    panels: list[tuple[str, np.ndarray | None, SkeletonGraph | None]] = [("original", orig, None)]
     if contracted is not None:
         panels.append(("contracted", _subsample(contracted) @ R.T, None))
     for name, g in (("graph", graph), ("pruned graph", pruned_graph)):
@@ -214,7 +214,7 @@ def render_debug_png(path, *, original, contracted=None, graph: Optional[Skeleto
     h, v = 0, 2
     fig = _new_figure(4.2 * len(panels), 6.0)
     axes = np.atleast_1d(fig.subplots(1, len(panels), sharex=True, sharey=True))
-    for ax, (name, p, g) in zip(axes, panels):
+    for ax, (name, p, g) in zip(axes, panels, strict=True):
         extra = ""
         if p is not None:
             if name == "original":
@@ -224,6 +224,7 @@ def render_debug_png(path, *, original, contracted=None, graph: Optional[Skeleto
                 _draw_points(ax, p[:, [h, v]], colour="#d95f02", size=1.5, alpha=0.6)
             extra = f"{len(p)} pts"
         else:
+            assert g is not None  # a panel without points has a graph
             nodes, edges = _graph_arrays(g)
             n3 = nodes @ R.T
             _draw_points(ax, orig[:, [h, v]], alpha=0.12)

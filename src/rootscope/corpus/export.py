@@ -295,20 +295,20 @@ def corpus_stats(splits: dict) -> dict:
         out["counts"][split] = dict(sorted(Counter(it["kind"] for it in items).items()))
         out["counts"][split]["total"] = len(items)
         out["by_part"][split] = dict(sorted(Counter(it["part"] for it in items).items()))
-        sp = Counter()
+        sp: Counter[str] = Counter()
         for it in items:
             for s in {p["species"] for p in it["plants"]}:
                 sp[s] += 1
         out["species"][split] = dict(sorted(sp.items()))
         out["lengths_chars"][split] = {"prompt": _dist(len(it["prompt"]) for it in items),
                                        "answer": _dist(len(it["answer"]) for it in items)}
-        pos = defaultdict(Counter)  # per kind and option count: uniform within each
+        pos: defaultdict[str, Counter[str]] = defaultdict(Counter)  # per kind and option count: uniform within each
         for it in items:
             if it["kind"].startswith("mc_"):
                 pos[f"{it['kind']}/{len(it['options'])}_options"][it["label"]["letter"]] += 1
         out["answer_positions"][split] = {k: dict(sorted(v.items())) for k, v in sorted(pos.items())}
     test = splits.get("test", [])
-    kp = defaultdict(Counter)
+    kp: defaultdict[str, Counter[str]] = defaultdict(Counter)
     for it in test:
         kp[it["part"]][it["kind"]] += 1
     out["test_kind_by_part"] = {p: dict(sorted(c.items())) for p, c in sorted(kp.items())}
@@ -342,7 +342,7 @@ def write_corpus_files(out: Path, splits: dict, refs, info: dict, reads: dict | 
     stats["exports"] = {"openai": {s: validate_openai(files[f"openai_{s}"]) for s in ("train", "val")},
                         "hf": {s: validate_hf(files[f"hf_{s}"]) for s in ("train", "val", "test")}}
     stats["seconds"] = {**info.get("seconds", {}), "write_and_validate": round(time.perf_counter() - t0, 1)}
-    examples = {}
+    examples: dict[str, dict] = {}
     for it in splits.get("test", []):
         examples.setdefault(it["kind"], it)
     stats["examples"] = {k: {"id": it["id"], "question": it["question"], "options": it.get("options"),
@@ -388,9 +388,9 @@ def stats_text(stats: dict) -> str:
         lines.append(f"  {s:6s} " + ", ".join(f"{p} {bp.get(p, 0)}" for p in ("regular", "fewshot", "zeroshot")))
     parts = stats.get("parts", {})
     if parts:
-        lines.append(f"  zero-shot species: {', '.join(parts['zeroshot_species']) or '-'}; kind: {parts['zeroshot_kind']}")
-        lines.append(f"  few-shot species: {', '.join(f'{k} ({v})' for k, v in parts['fewshot_species_pairs'].items()) or '-'}; "
-                     f"kind: {parts['fewshot_kind']} ({parts['fewshot_kind_pairs']})")
+        zeroshot, fewshot = _part_species(parts)
+        lines.append(f"  zero-shot species: {zeroshot}; kind: {parts['zeroshot_kind']}")
+        lines.append(f"  few-shot species: {fewshot}; kind: {parts['fewshot_kind']} ({parts['fewshot_kind_pairs']})")
     tkp = stats.get("test_kind_by_part", {})
     if tkp:
         lines.append("  test items by part: " + "; ".join(
@@ -434,8 +434,15 @@ def stats_text(stats: dict) -> str:
     return "\n".join(lines)
 
 
+def _part_species(parts: dict) -> tuple[str, str]:
+    """The zero-shot species and the few-shot species with their pair counts, as text ('-' for none)."""
+    return (", ".join(parts["zeroshot_species"]) or "-",
+            ", ".join(f"{k} ({v})" for k, v in parts["fewshot_species_pairs"].items()) or "-")
+
+
 def _write_card(path: Path, stats: dict, system_prompt: str) -> Path:
     parts = stats["parts"]
+    zeroshot, fewshot = _part_species(parts)
     ex = stats.get("examples", {})
     text = f"""# rootscope Evidence-First QA corpus
 
@@ -458,9 +465,9 @@ pair whose answer misquotes or contradicts its evidence.
 
 ## Parts
 
-- zero-shot species (no training pair, not in the reference): {', '.join(parts['zeroshot_species']) or '-'}
+- zero-shot species (no training pair, not in the reference): {zeroshot}
 - zero-shot kind (no training pair): {parts['zeroshot_kind']}
-- few-shot species (pairs in training): {', '.join(f'{k} ({v})' for k, v in parts['fewshot_species_pairs'].items()) or '-'}
+- few-shot species (pairs in training): {fewshot}
 - few-shot kind: {parts['fewshot_kind']} ({parts['fewshot_kind_pairs']} training pairs)
 
 ## Counts
@@ -474,7 +481,7 @@ pair whose answer misquotes or contradicts its evidence.
 {system_prompt}
 
 ## Examples (test split, rendered)
-"""
+"""  # noqa: E501 - a markdown table row of the card is one line
     for k, e in ex.items():
         text += f"\n### {k}\n\nQuestion: {e['question']}\n"
         if e.get("options"):

@@ -198,7 +198,7 @@ def verify(answer: str, item: dict) -> list:
                 vals.append(None if e is None or e["value"] is None else float(e["value"]))
             else:
                 ops.append(op)
-        for a, op, b in zip(vals, ops, vals[1:]):
+        for a, op, b in zip(vals, ops, vals[1:], strict=False):
             if a is not None and b is not None and not _compare(a, op, b):
                 add("comparison_false")
     # the conclusion against the evidence itself
@@ -212,16 +212,16 @@ def verify(answer: str, item: dict) -> list:
                 add("comparison_false")
     if got is not None and kind == "compare" and labelled:
         name, direction = item["label"]["field"], item["label"]["direction"]
-        vals = {}
+        by_plant: dict[int, float] = {}
         for k in range(1, len(item["plants"]) + 1):
             e = lookup(item, k, name)
             if e is not None:
-                vals[k] = float(e["value"])
-        if got in vals:
-            best = max(vals.values()) if direction == "max" else min(vals.values())
-            others = [v for k, v in vals.items() if k != got]
-            strict = all(_compare(vals[got], ">" if direction == "max" else "<", v) for v in others)
-            if vals[got] != best or not strict:
+                by_plant[k] = float(e["value"])
+        if got in by_plant:
+            best = max(by_plant.values()) if direction == "max" else min(by_plant.values())
+            others = [v for k, v in by_plant.items() if k != got]
+            strict = all(_compare(by_plant[got], ">" if direction == "max" else "<", v) for v in others)
+            if by_plant[got] != best or not strict:
                 add("comparison_false")
     if got is not None and not _READ_EXCUSE.search(text):
         for m in REF_RE.finditer(text):
@@ -258,7 +258,8 @@ def _agrees(kind: str, got, read: dict) -> bool:
 
 def tally(results) -> dict:
     """Return {"checked", "passed", "rejected", "by_reason" (first reason), "all_reasons"}."""
-    first, every = Counter(), Counter()
+    first: Counter[str] = Counter()
+    every: Counter[str] = Counter()
     n = passed = 0
     for reasons in results:
         n += 1

@@ -35,9 +35,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 import scipy.sparse as sp
@@ -171,7 +171,7 @@ def estimate_edge_radii(nodes, edges, points) -> np.ndarray:
 # --------------------------------------------------------------------------- converters
 
 
-def graph_from_pcskeletor_json(data: dict, points: Optional[np.ndarray] = None, up=(0, 0, 1),
+def graph_from_pcskeletor_json(data: dict, points: np.ndarray | None = None, up=(0, 0, 1),
                                which: str = "topology") -> SkeletonGraph:
     """Return the SkeletonGraph (a tree) of pc-skeletor's output.
 
@@ -249,11 +249,11 @@ def graph_from_cylinders(data: dict, up=(0, 0, 1)) -> SkeletonGraph:
         while ident[v] != v:
             v = ident[v]
         ident[u] = v
-    e = ident[np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
-    used = np.unique(e)
+    merged = ident[np.asarray(edges, dtype=np.int64).reshape(-1, 2)]
+    used = np.unique(merged)
     remap = -np.ones(2 * c, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return _as_tree(nodes[used], remap[e], radii[used], up)
+    return _as_tree(nodes[used], remap[merged], radii[used], up)
 
 
 # --------------------------------------------------------------------------- peers
@@ -309,13 +309,14 @@ class Peer:
         return cmd + list(self.extra_args)
 
     def run(self, points: np.ndarray, units: str = "unknown", up=(0, 0, 1),
-            workdir: Optional[Path] = None, timeout: float = 900.0) -> PeerResult:
+            workdir: Path | None = None, timeout: float = 900.0) -> PeerResult:
         """Run the peer on an (N, 3) point cloud and return its PeerResult.
 
         The points go to the peer as given (the raw scan, no cleaning by rootscope);
-        pc-skeletor is asked to voxel-down-sample clouds above PCSKELETOR_POINTS itself. ``workdir`` receives the input .npy, the peer's JSON and its log
-        (a new temporary folder when None). Raises PeerError when the peer is not
-        installed, fails, runs past ``timeout`` seconds or writes unreadable output.
+        pc-skeletor is asked to voxel-down-sample clouds above PCSKELETOR_POINTS itself.
+        ``workdir`` receives the input .npy, the peer's JSON and its log (a new temporary
+        folder when None). Raises PeerError when the peer is not installed, fails, runs
+        past ``timeout`` seconds or writes unreadable output.
         """
         if not self.python.is_file():
             raise PeerError(f"peer {self.name!r} is not installed: {self.python} does not exist; "

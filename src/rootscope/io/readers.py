@@ -11,7 +11,6 @@ import io
 import re
 import struct
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 from plyfile import PlyData
@@ -28,7 +27,7 @@ COLLINEAR_TOLERANCE = 1e-9
 
 
 
-def read_point_cloud(path, units: Optional[str] = None) -> PointCloud:
+def read_point_cloud(path, units: str | None = None) -> PointCloud:
     """Return the validated PointCloud (float64 points, units, source) stored in ``path``.
 
     The format follows the extension (case-insensitive), see ``SUPPORTED_EXTENSIONS``.
@@ -105,7 +104,7 @@ def _check_file(path: Path) -> None:
         raise RootscopeError("file is empty (0 bytes)", path)
 
 
-def units_from_text(text: str) -> Optional[str]:
+def units_from_text(text: str) -> str | None:
     """Return "mm"/"cm"/"m" when ``text`` says e.g. ``units mm`` or ``unit: cm``, else None."""
     m = UNIT_COMMENT.search(text)
     return unit_word(m.group(1)) if m else None
@@ -208,7 +207,7 @@ def _read_pcd(path: Path):
         return pts, units
 
     dtypes = []
-    for name, size, typ, count in zip(fields, sizes, types, counts):
+    for _name, size, typ, count in zip(fields, sizes, types, counts, strict=True):
         code = _PCD_TYPES.get((typ, size))
         if code is None:
             raise RootscopeError(f"corrupt PCD header: unsupported TYPE {typ} with SIZE {size}", path)
@@ -217,7 +216,7 @@ def _read_pcd(path: Path):
     xyz = [names[lower.index(c)] for c in "xyz"]
 
     if mode == "binary":
-        dt = np.dtype(list(zip(names, dtypes)))
+        dt = np.dtype(list(zip(names, dtypes, strict=True)))
         need = n * dt.itemsize
         if len(body) < need:
             raise RootscopeError(f"truncated PCD file: {len(body)} of {need} data bytes present", path)
@@ -235,15 +234,15 @@ def _read_pcd(path: Path):
         except ValueError as e:
             raise RootscopeError(f"corrupt PCD compressed data ({e})", path) from None
         # binary_compressed stores each field for all points, one field after another
-        cols = {}
+        columns: dict[str, np.ndarray] = {}
         off = 0
-        for name, dt in zip(names, dtypes):
+        for name, dt in zip(names, dtypes, strict=True):
             nbytes = n * dt.itemsize
             if off + nbytes > len(data):
                 raise RootscopeError("corrupt PCD compressed data: too few bytes", path)
-            cols[name] = np.frombuffer(data, dtype=dt, count=n, offset=off)
+            columns[name] = np.frombuffer(data, dtype=dt, count=n, offset=off)
             off += nbytes
-        return np.column_stack([cols[c].astype(np.float64) for c in xyz]), units
+        return np.column_stack([columns[c].astype(np.float64) for c in xyz]), units
 
     raise RootscopeError(f"unsupported PCD DATA mode {mode!r}; use ascii, binary or binary_compressed", path)
 
@@ -356,7 +355,7 @@ def _read_text(path: Path):
     data_tokens = split(sample)
     cols = None
     if header:  # a header naming x, y, z picks those columns
-        names = {}
+        names: dict[str, tuple[int, str | None]] = {}
         for k, tok in enumerate(split(header[-1].lstrip("/#").strip())):
             m = _COLNAME.match(tok)
             if m:
@@ -376,7 +375,7 @@ def _read_text(path: Path):
     return pts, units
 
 
-def _bad_text_line(text, offset, first_no, split, cols) -> Optional[str]:
+def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
     """Return a message naming the first data line without numbers in ``cols``, if any."""
     for n, _, s in _lines(text, offset):
         if not s or s.startswith(("#", "//")):
@@ -410,7 +409,7 @@ def _read_las(path: Path):
 _EPSG_METRE_UNIT = 9001
 
 
-def _las_units(las) -> Optional[str]:
+def _las_units(las) -> str | None:
     """Return "m" when the LAS CRS says its linear unit is the metre, else None."""
     vlrs = list(getattr(las.header, "vlrs", [])) + list(getattr(las, "evlrs", None) or [])
     for vlr in vlrs:

@@ -41,7 +41,6 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -82,7 +81,7 @@ def _add_metadata(parent: ET.Element, data: dict) -> None:
 
 
 def write_rsml(tree: RootTree, path, *, plant_label: str = "plant", software: str = "rootscope",
-               extra_metadata: Optional[dict] = None) -> Path:
+               extra_metadata: dict | None = None) -> Path:
     """Return ``path`` after writing ``tree`` as an RSML 1.0 file (one plant, nested roots)."""
     units = tree.units or "unknown"
     rsml = ET.Element("rsml")
@@ -152,9 +151,9 @@ class _Raw:
     el: ET.Element
     rsml_id: str
     pts: np.ndarray           # (M, 3) as stored in the file
-    per_point_radius: Optional[np.ndarray]
+    per_point_radius: np.ndarray | None
     props: dict               # normalised property/attribute name -> text
-    parent: Optional[int]     # index into the raw list
+    parent: int | None     # index into the raw list
     doc_index: int
     children: list = field(default_factory=list)
 
@@ -175,7 +174,7 @@ def _resample(values: np.ndarray, m: int) -> np.ndarray:
     return np.interp(np.linspace(0.0, 1.0, m), np.linspace(0.0, 1.0, len(values)), values)
 
 
-def _parse_root(el: ET.Element, parent: Optional[int], raws: list, path, flags: dict) -> None:
+def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dict) -> None:
     attrs = {_key(k): v for k, v in el.attrib.items()}
     rsml_id = attrs.get("id", "")
     what = f"root {rsml_id!r}" if rsml_id else "a root"
@@ -186,7 +185,8 @@ def _parse_root(el: ET.Element, parent: Optional[int], raws: list, path, flags: 
             if value is not None:
                 props[_key(p.tag)] = value.strip()
 
-    pts, point_attrs = [], []
+    coords: list[tuple[float, float, float]] = []
+    point_attrs: list[dict] = []
     for geo in _kids(el, "geometry"):
         for poly in _kids(geo, "polyline")[:1]:
             for pt in poly:
@@ -200,13 +200,13 @@ def _parse_root(el: ET.Element, parent: Optional[int], raws: list, path, flags: 
                     raise RootscopeError(f"{what}: a polyline point has no x/y coordinates", path)
                 if z is not None:
                     flags["has_z"] = True
-                pts.append((_float(x, what, path), _float(y, what, path),
-                            0.0 if z is None else _float(z, what, path)))
+                coords.append((_float(x, what, path), _float(y, what, path),
+                               0.0 if z is None else _float(z, what, path)))
                 point_attrs.append(a)
         break
-    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+    pts = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
 
-    functions = {}
+    functions: dict[str, np.ndarray] = {}
     fn_els = [f for fs in _kids(el, "functions") for f in fs if _local(f.tag) == "function"]
     fn_els += _kids(el, "function")  # some writers put functions straight under <root>
     for f in fn_els:
@@ -303,7 +303,7 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
             ppts, pshift, pdepth = final[r.parent]
             depth = pdepth + 1
             parent_id = ids[r.parent]
-            node = None
+            stated: int | None = None
             for n in _PARENT_NODE_NAMES:
                 if n in r.props:
                     try:
@@ -312,9 +312,8 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
                         continue
                     # the file's index counts the parent's stored points, not a prepended node
                     if 0 <= k < len(raws[r.parent].pts):
-                        node = k + pshift
-            if node is None:
-                node = int(np.argmin(((ppts - pts[0]) ** 2).sum(axis=1)))
+                        stated = k + pshift
+            node = stated if stated is not None else int(np.argmin(((ppts - pts[0]) ** 2).sum(axis=1)))
             if float(np.linalg.norm(pts[0] - ppts[node])) > ATTACH_TOLERANCE:
                 pts = np.vstack([ppts[node], pts])
                 rad = np.concatenate([rad[:1], rad])
@@ -355,7 +354,7 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
                     metadata=metadata)
 
 
-def _parse_up(text) -> Optional[tuple]:
+def _parse_up(text) -> tuple | None:
     if not text:
         return None
     try:

@@ -8,7 +8,6 @@ in a few seconds on two cores.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -139,7 +138,7 @@ def _voxel_count(points: np.ndarray, voxel_size: float, origin: np.ndarray) -> i
     return int(np.count_nonzero(np.diff(keys))) + 1
 
 
-def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: Optional[float] = None,
+def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: float | None = None,
                         max_iter: int = 16):
     """Voxel-downsample to roughly ``target`` points.
 
@@ -187,6 +186,8 @@ def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: Optio
     best = None  # (|count - target|, v)
     slope = 2.0
     lv = np.log(v)
+    if max_iter < 1:
+        raise RootscopeError(f"max_iter must be >= 1, got {max_iter}")
     for _ in range(max_iter):
         v = float(np.exp(lv))
         c = _voxel_count(p, v, origin)
@@ -213,6 +214,7 @@ def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: Optio
                 w = abs(b - a)
                 nxt = float(np.clip(nxt, min(a, b) + 0.1 * w, max(a, b) - 0.1 * w))
         lv = nxt
+    assert best is not None  # set on the first of max_iter >= 1 tries
     v = best[1]
     cent, labels = voxel_downsample(p, v)
     return cent, labels, v
@@ -269,7 +271,7 @@ class CleanResult:
     n_input: int
     n_outliers: int
     n_output: int
-    labels: Optional[np.ndarray] = None
+    labels: np.ndarray | None = None
     units: str = "unknown"
 
 
