@@ -28,6 +28,7 @@ test-slow: setup
 # ruff (lint) and mypy, with the settings in pyproject.toml; CI runs this before make test
 lint: setup
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
 bench: setup

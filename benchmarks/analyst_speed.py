@@ -16,8 +16,11 @@ import time
 from pathlib import Path
 
 DEMO = Path(__file__).resolve().parents[1] / "src" / "rootscope" / "data" / "demo_root.ply"
-QUESTIONS = ("What is the total root length?", "How deep does this root system reach?",
-             "Which value does the root count of this plant take?")
+QUESTIONS = (
+    "What is the total root length?",
+    "How deep does this root system reach?",
+    "Which value does the root count of this plant take?",
+)
 
 
 def main() -> None:
@@ -46,15 +49,22 @@ def main() -> None:
                 first = time.perf_counter() - start
         total = time.perf_counter() - start
         n_prompt = len(backend.tokenizer(backend.format(prompt))["input_ids"])
-        rows.append({"question": q, "prompt_tokens": n_prompt, "new_tokens": args.tokens,
-                     "first_piece_s": round(first or 0.0, 3), "total_s": round(total, 3)})
-        print(f"{q!r}: prompt {n_prompt} tokens, first piece {first:.3f} s, "
-              f"{args.tokens} tokens in {total:.2f} s")
+        rows.append(
+            {
+                "question": q,
+                "prompt_tokens": n_prompt,
+                "new_tokens": args.tokens,
+                "first_piece_s": round(first or 0.0, 3),
+                "total_s": round(total, 3),
+            }
+        )
+        print(f"{q!r}: prompt {n_prompt} tokens, first piece {first:.3f} s, {args.tokens} tokens in {total:.2f} s")
     med = statistics.median(r["total_s"] for r in rows)
     print(f"median {med:.2f} s for {args.tokens} tokens (target < 3 s); model load {load_s:.2f} s")
     if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "median_total_s": med,
-                                               "load_s": round(load_s, 3)}, indent=2) + "\n")
+        Path(args.json).write_text(
+            json.dumps({"rows": rows, "median_total_s": med, "load_s": round(load_s, 3)}, indent=2) + "\n"
+        )
 
 
 if __name__ == "__main__":

@@ -28,9 +28,10 @@ def main():
     v = np.empty(len(pts), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
     v["x"], v["y"], v["z"] = pts.T
     OUT.mkdir(parents=True, exist_ok=True)
-    PlyData([PlyElement.describe(v, "vertex")], comments=["units mm",
-             "rootscope demo: generated tap root system, surface scan with noise and 1% outliers"]
-            ).write(str(OUT / "demo_root.ply"))
+    PlyData(
+        [PlyElement.describe(v, "vertex")],
+        comments=["units mm", "rootscope demo: generated tap root system, surface scan with noise and 1% outliers"],
+    ).write(str(OUT / "demo_root.ply"))
     (OUT / "demo_root.truth.json").write_text(json.dumps(compute_traits(tree).to_dict(), indent=2))
     print(f"{len(pts)} points -> {OUT / 'demo_root.ply'}")
 

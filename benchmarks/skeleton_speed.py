@@ -65,16 +65,22 @@ def main(argv=None) -> int:
             r = json.loads(out.stdout.strip().splitlines()[-1])
             r.update(n_points=n, true_root_count=truth["root_count"], true_total_length=truth["total_length"])
             rows.append(r)
-    print(f"# skeleton + traits speed, {time.strftime('%Y-%m-%d')}, {platform.machine()}, "
-          f"{os.cpu_count()} cores, python {platform.python_version()}")
+    print(
+        f"# skeleton + traits speed, {time.strftime('%Y-%m-%d')}, {platform.machine()}, "
+        f"{os.cpu_count()} cores, python {platform.python_version()}"
+    )
     print("| points | seconds | peak memory (MB) | contracted points | roots (true) | total length error |")
     print("|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         err = 100 * (r["total_length"] / r["true_total_length"] - 1)
-        print(f"| {r['n_points']:,} | {r['seconds']:.2f} | {r['peak_mb']:.0f} | {r['n_contracted']:,} | "
-              f"{r['root_count']} ({r['true_root_count']}) | {err:+.1f} % |")
-    print("\nstage seconds: " + "; ".join(
-        f"{r['n_points']:,}: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items()) for r in rows))
+        print(
+            f"| {r['n_points']:,} | {r['seconds']:.2f} | {r['peak_mb']:.0f} | {r['n_contracted']:,} | "
+            f"{r['root_count']} ({r['true_root_count']}) | {err:+.1f} % |"
+        )
+    print(
+        "\nstage seconds: "
+        + "; ".join(f"{r['n_points']:,}: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items()) for r in rows)
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

@@ -58,8 +58,17 @@ def test_traits_csv_has_the_documented_columns_first(comb_scan, tmp_path, capsys
     assert rc == 0, err
     with open(tmp_path / "t.csv") as f:
         header = f.readline().strip().split(",")
-    assert header[:9] == ["file", "root_count", "total_length", "longest_root_length", "depth",
-                          "max_depth", "mean_branching_angle_deg", "root_density", "units"]
+    assert header[:9] == [
+        "file",
+        "root_count",
+        "total_length",
+        "longest_root_length",
+        "depth",
+        "max_depth",
+        "mean_branching_angle_deg",
+        "root_density",
+        "units",
+    ]
 
 
 def _bad_files(d):
@@ -75,19 +84,20 @@ def _bad_files(d):
     files["inf"] = d / "inf.xyz"
     files["inf"].write_text("\n".join(["1 2 3", "4 5 6"] * 10 + ["inf 1 2"]))
     files["few"] = d / "few.xyz"
-    files["few"].write_text("\n".join(f"{i} {i*2} {i%3}" for i in range(5)))
+    files["few"].write_text("\n".join(f"{i} {i * 2} {i % 3}" for i in range(5)))
     files["coincident"] = d / "same.xyz"
     files["coincident"].write_text("\n".join(["1 1 1"] * 50))
     files["collinear"] = d / "line.xyz"
-    files["collinear"].write_text("\n".join(f"{i} {2*i} {3*i}" for i in range(50)))
+    files["collinear"].write_text("\n".join(f"{i} {2 * i} {3 * i}" for i in range(50)))
     files["unknown_ext"] = d / "scan.obj"
     files["unknown_ext"].write_text("v 1 2 3\n")
     files["missing"] = d / "does_not_exist.ply"
     return files
 
 
-@pytest.mark.parametrize("kind", ["zero_bytes", "truncated", "nan", "inf", "few", "coincident",
-                                  "collinear", "unknown_ext", "missing"])
+@pytest.mark.parametrize(
+    "kind", ["zero_bytes", "truncated", "nan", "inf", "few", "coincident", "collinear", "unknown_ext", "missing"]
+)
 def test_bad_input_gives_one_line_error_and_exit_2(kind, tmp_path, capsys):
     path = _bad_files(tmp_path)[kind]
     out_dir = tmp_path / "out"

@@ -18,8 +18,7 @@ def small_tree(up=(0.0, 0.0, 1.0)):
     z = np.linspace(0, -20, 21)
     primary = Root(0, np.c_[0.2 * np.sin(z), np.zeros_like(z), z], np.full(21, 0.5), order=1)
     lat1 = Root(1, [primary.points[5], [2, 0, -6], [5, 0, -8]], [0.3, 0.3, 0.2], parent=0, parent_node=5, order=2)
-    lat2 = Root(2, [primary.points[12], [0, -3, -13], [0, -6, -15]], [0.3, 0.3, 0.2], parent=0, parent_node=12,
-                order=2)
+    lat2 = Root(2, [primary.points[12], [0, -3, -13], [0, -6, -15]], [0.3, 0.3, 0.2], parent=0, parent_node=12, order=2)
     third = Root(3, [lat1.points[1], [2.5, 2, -7], [3, 3, -7.5]], [0.1, 0.1, 0.1], parent=1, parent_node=1, order=3)
     fourth = Root(4, [third.points[1], [3, 3, -6]], [0.1, 0.1], parent=3, parent_node=1, order=4)
     roots = [primary, lat1, lat2, third, fourth]
@@ -103,15 +102,17 @@ def test_render_debug_png_all_panels(tmp_path):
     tree = small_tree()
     rng = np.random.default_rng(1)
     orig = np.repeat(tree.all_points(), 20, axis=0) + rng.normal(scale=0.4, size=(20 * len(tree.all_points()), 3))
-    contracted = Contraction(points=orig * 0.98, original=orig, tangents=np.zeros_like(orig),
-                             density=np.ones(len(orig)), iterations=3)
+    contracted = Contraction(
+        points=orig * 0.98, original=orig, tangents=np.zeros_like(orig), density=np.ones(len(orig)), iterations=3
+    )
     nodes = tree.all_points()
     edges = np.c_[np.arange(len(nodes) - 1), np.arange(1, len(nodes))]
     graph = SkeletonGraph(nodes, edges, np.ones(len(nodes)), base=0)
     pruned = SkeletonGraph(nodes[:21], edges[:20], np.ones(21), base=0)
     path = tmp_path / "debug.png"
-    render_debug_png(path, original=PointCloud(orig, "mm"), contracted=contracted, graph=graph,
-                     pruned_graph=pruned, dpi=40)
+    render_debug_png(
+        path, original=PointCloud(orig, "mm"), contracted=contracted, graph=graph, pruned_graph=pruned, dpi=40
+    )
     img = read_png(path)
     assert img.shape[1] > 2 * img.shape[0]  # four panels side by side
 

@@ -37,7 +37,7 @@ def settings_from_argv(argv=None) -> tuple:
     while argv:
         a = argv.pop(0)
         if a == "--set" or a.startswith("--set="):
-            item = a[len("--set="):] if a.startswith("--set=") else argv.pop(0)
+            item = a[len("--set=") :] if a.startswith("--set=") else argv.pop(0)
             name, value = item.split("=", 1)
             try:
                 sets[name] = ast.literal_eval(value)
@@ -75,8 +75,14 @@ def legacy(**graph) -> SkeletonConfig:
     return SkeletonConfig(graph=g, roots=RootsConfig(straightness_slack_deg=20.0))
 
 
-def run(mode: str, tag: str, params: dict, only: str | None = None, config: SkeletonConfig | None = None,
-        stages: Stages | None = None) -> None:
+def run(
+    mode: str,
+    tag: str,
+    params: dict,
+    only: str | None = None,
+    config: SkeletonConfig | None = None,
+    stages: Stages | None = None,
+) -> None:
     """Run the skeleton with ``config`` (plus the ``--set`` settings) and ``stages`` in ``mode``."""
     cfg = with_settings(config, **SETTINGS)
     params = {**params, **SETTINGS}
@@ -88,23 +94,52 @@ def run(mode: str, tag: str, params: dict, only: str | None = None, config: Skel
             tree = f()
             truth = compute_traits(tree)
             got = skeletonize(K.scan(tree), cfg, stages=stages).traits
-            print(name, "roots", got.root_count, "of", truth.root_count,
-                  "total length ratio", round(got.total_length / truth.total_length, 3),
-                  "longest ratio", round(got.longest_root_length / truth.longest_root_length, 3),
-                  "angle error", round(got.mean_branching_angle_deg - truth.mean_branching_angle_deg, 1))
+            print(
+                name,
+                "roots",
+                got.root_count,
+                "of",
+                truth.root_count,
+                "total length ratio",
+                round(got.total_length / truth.total_length, 3),
+                "longest ratio",
+                round(got.longest_root_length / truth.longest_root_length, 3),
+                "angle error",
+                round(got.mean_branching_angle_deg - truth.mean_branching_angle_deg, 1),
+            )
         return
     if mode == "one":
         for plant in (only or "").split(","):
             d = Path(DATASET) / plant
             truth, _, res = load_truth(d)
             t = skeletonize(load(d / "scan.ply"), own_config("wlbc", res, cfg), stages=stages).traits
-            print(plant, "longest", round(t.longest_root_length, 1), "true", round(truth["longest_root_length"], 1),
-                  "count", t.root_count, "true", truth["root_count"])
+            print(
+                plant,
+                "longest",
+                round(t.longest_root_length, 1),
+                "true",
+                round(truth["longest_root_length"], 1),
+                "count",
+                t.root_count,
+                "true",
+                truth["root_count"],
+            )
         return
     t0 = time.perf_counter()
     rep = evaluate_skeleton(DATASET, split=mode, methods=("wlbc",), workers=1, config=cfg, stages=stages)
     m = rep["methods"]["wlbc"]
-    print(json.dumps({**params, "split": mode, "rca": m["rca"], "lra": m["lra"], "tla": m["tla"]["all"],
-                      "sec": m["seconds"]["all"], "wall": round(time.perf_counter() - t0)}))
+    print(
+        json.dumps(
+            {
+                **params,
+                "split": mode,
+                "rca": m["rca"],
+                "lra": m["lra"],
+                "tla": m["tla"]["all"],
+                "sec": m["seconds"]["all"],
+                "wall": round(time.perf_counter() - t0),
+            }
+        )
+    )
     with open(f"{tag}_{mode}_{'_'.join(str(v) for v in params.values())}.json", "w") as fh:
         json.dump(rep, fh)

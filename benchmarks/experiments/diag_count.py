@@ -50,22 +50,29 @@ def main(plant: str, target_points: int = 20000) -> None:
     # tip node position -> (branch length, parent radius) as the spur rule saw it
     measured = {tuple(p["tip"]): (p["length"], p["parent_radius"]) for p in sk.debug["pruned"]}
     tree = sk.tree
-    print(f"{plant}: {len(tree.roots)} roots, true {truth['root_count']}; scan {len(cloud.points)} points, "
-          f"contracted {len(sk.points)}, voxel {sk.voxel_size:.4f}, resolution {res}")
+    print(
+        f"{plant}: {len(tree.roots)} roots, true {truth['root_count']}; scan {len(cloud.points)} points, "
+        f"contracted {len(sk.points)}, voxel {sk.voxel_size:.4f}, resolution {res}"
+    )
     tb = ttree.by_id()
     laterals = [r for r in ttree.roots if r.parent >= 0]
 
     # 1. stages
     mst = sk.debug["mst"]
-    layers = {"contracted points": sk.contraction.points,
-              "unpruned tree": np.vstack([dense(mst.nodes[[u, v]]) for u, v in mst.edges]),
-              "final skeleton": np.vstack([dense(r.points) for r in tree.roots])}
+    layers = {
+        "contracted points": sk.contraction.points,
+        "unpruned tree": np.vstack([dense(mst.nodes[[u, v]]) for u, v in mst.edges]),
+        "final skeleton": np.vstack([dense(r.points) for r in tree.roots]),
+    }
     for name, pts in layers.items():
         kd = cKDTree(pts)
-        cov = [float((kd.query(dense(r.points, 0.02))[0] <= max(2 * np.median(r.radii), 2 * res)).mean())
-               for r in laterals]
-        print(f"  {name}: mean coverage of true laterals {np.mean(cov):.2f}, "
-              f"{sum(c < 0.5 for c in cov)} of {len(cov)} under half covered")
+        cov = [
+            float((kd.query(dense(r.points, 0.02))[0] <= max(2 * np.median(r.radii), 2 * res)).mean()) for r in laterals
+        ]
+        print(
+            f"  {name}: mean coverage of true laterals {np.mean(cov):.2f}, "
+            f"{sum(c < 0.5 for c in cov)} of {len(cov)} under half covered"
+        )
 
     # 2. pruned true roots
     dead = np.vstack([p["nodes"] for p in sk.debug["pruned"]] + [np.zeros((0, 3))])
@@ -80,9 +87,11 @@ def main(plant: str, target_points: int = 20000) -> None:
                 rows.append((length(r.points), pr, *measured[key]))
     if rows:
         R = np.array(rows)
-        print(f"  true laterals whose tip is a pruned branch: {len(R)}; their measured length is a median "
-              f"{np.median(R[:, 2] / R[:, 0]):.2f} x the true one, the measured parent radius "
-              f"{np.median(R[:, 3] / R[:, 1]):.2f} x the true one")
+        print(
+            f"  true laterals whose tip is a pruned branch: {len(R)}; their measured length is a median "
+            f"{np.median(R[:, 2] / R[:, 0]):.2f} x the true one, the measured parent radius "
+            f"{np.median(R[:, 3] / R[:, 1]):.2f} x the true one"
+        )
 
     # 3. split roots
     tp, ti, tr = [], [], []
@@ -108,11 +117,13 @@ def main(plant: str, target_points: int = 20000) -> None:
         if ok.mean() < 0.5:
             stray += 1
             continue
-        half = i[len(i) // 2:][ok[len(i) // 2:]]
+        half = i[len(i) // 2 :][ok[len(i) // 2 :]]
         hits[np.bincount(ti[half]).argmax() if len(half) else -1] += 1
     split = {k: v for k, v in hits.items() if v > 1}
-    print(f"  predicted laterals on no true root: {stray}; true roots covered by more than one predicted "
-          f"root: {len(split)} ({sum(v - 1 for v in split.values())} extra roots)")
+    print(
+        f"  predicted laterals on no true root: {stray}; true roots covered by more than one predicted "
+        f"root: {len(split)} ({sum(v - 1 for v in split.values())} extra roots)"
+    )
 
 
 if __name__ == "__main__":

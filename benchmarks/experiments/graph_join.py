@@ -5,6 +5,7 @@ joined to it whatever that node's direction (a lateral meets its parent at any a
 Usage: python benchmarks/experiments/graph_join.py NODE_SPACING TAU_D JOIN_GAP TAU_T [val|test|known|one P1,P2]
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
+
 from _harness import ARGS, legacy, run
 from rootscope.skeleton import Stages
 from rootscope.skeleton.edges import gap_pieces, join_pieces, tip_neighbours
@@ -36,5 +37,11 @@ def reconnect_with_junctions(nodes, mst, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(mode, "join", {"ns": ns, "td": td, "jg": jg, "tt": tt}, only, legacy(node_spacing=ns, tau_d=td),
-        Stages(reconnect=reconnect_with_junctions))
+    run(
+        mode,
+        "join",
+        {"ns": ns, "td": td, "jg": jg, "tt": tt},
+        only,
+        legacy(node_spacing=ns, tau_d=td),
+        Stages(reconnect=reconnect_with_junctions),
+    )

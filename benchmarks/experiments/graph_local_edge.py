@@ -5,6 +5,7 @@ a gap along a root), and dropped where both ends run across it (two roots side b
 Usage: python benchmarks/experiments/graph_local_edge.py NODE_SPACING TAU_SHORT TAU_LONG COS [val|test|known] [both|min]
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
+
 import numpy as np
 
 from _harness import ARGS, legacy, run
@@ -33,5 +34,11 @@ def local_limit_mst(nodes, labels, edges, lengths, contraction, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(mode, "local", {"ns": ns, "ts": ts, "tl": tl, "c": c, "rule": rule}, None, legacy(node_spacing=ns),
-        Stages(spanning_tree=local_limit_mst))
+    run(
+        mode,
+        "local",
+        {"ns": ns, "ts": ts, "tl": tl, "c": c, "rule": rule},
+        None,
+        legacy(node_spacing=ns),
+        Stages(spanning_tree=local_limit_mst),
+    )

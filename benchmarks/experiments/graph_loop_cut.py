@@ -18,25 +18,42 @@ Usage: python benchmarks/experiments/graph_loop_cut.py TURN MEMORY MAX_STEPS MIN
 [--set NAME=VALUE ...] (see _harness.py; the slack of 20 degrees of the earlier rows is
 ``--set straightness_slack_deg=20``). Measured results: docs/benchmarks.md.
 """
+
 from _harness import ARGS, run
 from rootscope.skeleton import Crossings, GraphConfig, LoopCut, SkeletonConfig
 
-turn, memory, max_steps, min_cos, min_radii = (float(ARGS[0]), float(ARGS[1]), int(ARGS[2]), float(ARGS[3]),
-                                                float(ARGS[4]))
+turn, memory, max_steps, min_cos, min_radii = (
+    float(ARGS[0]),
+    float(ARGS[1]),
+    int(ARGS[2]),
+    float(ARGS[3]),
+    float(ARGS[4]),
+)
 crossings = ARGS[5] == "1"
 rest = ARGS[6:]
-reach, cross_cos = (float(rest[0]), float(rest[1])) if crossings and len(rest) >= 2 and rest[0][0].isdigit() \
+reach, cross_cos = (
+    (float(rest[0]), float(rest[1]))
+    if crossings and len(rest) >= 2 and rest[0][0].isdigit()
     else (Crossings.reach, Crossings.min_cos)
+)
 rest = rest[2:] if crossings and len(rest) >= 2 and rest[0][0].isdigit() else rest
 mode = rest[0] if rest else "val"
 only = rest[1] if len(rest) > 1 else None
 
 
 if __name__ == "__main__":
-    params = {"turn": turn, "memory": memory, "max_steps": max_steps, "min_cos": min_cos, "min_radii": min_radii,
-              "crossings": int(crossings)}
+    params = {
+        "turn": turn,
+        "memory": memory,
+        "max_steps": max_steps,
+        "min_cos": min_cos,
+        "min_radii": min_radii,
+        "crossings": int(crossings),
+    }
     if crossings:
         params.update(reach=reach, cross_cos=cross_cos)
-    graph = GraphConfig(loops=LoopCut(True, turn, memory, max_steps, min_cos, min_radii),
-                        crossings=Crossings(enabled=crossings, reach=reach, min_cos=cross_cos))
+    graph = GraphConfig(
+        loops=LoopCut(True, turn, memory, max_steps, min_cos, min_radii),
+        crossings=Crossings(enabled=crossings, reach=reach, min_cos=cross_cos),
+    )
     run(mode, "loopcut", params, only, SkeletonConfig(graph=graph))

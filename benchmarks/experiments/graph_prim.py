@@ -22,6 +22,7 @@ Runs with the graph of before the loop cut (``legacy()``). Measured on five plan
 (``one``), not adopted; the loop cut (``graph.cut_loops_at_fronts``) grew out of the TURN
 variant: docs/benchmarks.md.
 """
+
 import heapq
 import sys
 
@@ -89,5 +90,11 @@ def grown_tree(nodes, tree, candidates, base, up, spacing, radii, cfg):
 
 
 if __name__ == "__main__":
-    run(mode, "prim", {"beta": beta, "memory": memory, "turn": turn, "gamma": gamma}, only, legacy(),
-        Stages(loops=grown_tree))
+    run(
+        mode,
+        "prim",
+        {"beta": beta, "memory": memory, "turn": turn, "gamma": gamma},
+        only,
+        legacy(),
+        Stages(loops=grown_tree),
+    )

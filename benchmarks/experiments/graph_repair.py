@@ -11,6 +11,7 @@ Detours that share nodes are settled over up to 3 rounds.
 Usage: python benchmarks/experiments/graph_repair.py R P C F [val|test|known|one P1,P2]
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
+
 import numpy as np
 
 from _harness import ARGS, legacy, run
@@ -47,7 +48,6 @@ def _rooted(nodes, tree):
         comp[v], par[v], depth[v] = comp[u], u, depth[u] + 1
         dist[v] = dist[u] + np.linalg.norm(nodes[v] - nodes[u])
     return par, dist, comp, depth
-
 
 
 def _tree_path(par, depth, a, b):
@@ -103,8 +103,7 @@ def repaired_mst(nodes, labels, edges, lengths, contraction, cfg, spacing):
     """The ``spanning_tree`` stage followed by the loop repair (module docstring)."""
     pairs = contraction.pairs
     e, ln, sup = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
-    return repair(nodes, labels, contraction.tangents, e, ln, sup, minimum_spanning_forest(len(nodes), e, ln),
-                  spacing)
+    return repair(nodes, labels, contraction.tangents, e, ln, sup, minimum_spanning_forest(len(nodes), e, ln), spacing)
 
 
 if __name__ == "__main__":

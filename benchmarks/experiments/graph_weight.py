@@ -7,6 +7,7 @@ loops at the weakest link instead.
 Usage: python benchmarks/experiments/graph_weight.py NODE_SPACING TAU_D POWER [val|test|known|one P1,P2]
 [--set NAME=VALUE ...] (see _harness.py). Measured results: docs/benchmarks.md.
 """
+
 from _harness import ARGS, legacy, run
 from _harness import candidate_edges_with_support as candidate_edges
 from rootscope.skeleton import Stages
@@ -25,5 +26,11 @@ def weighted_mst(nodes, labels, edges, lengths, contraction, cfg, spacing):
 
 
 if __name__ == "__main__":
-    run(mode, "weight", {"ns": ns, "td": td, "pw": pw}, only, legacy(node_spacing=ns, tau_d=td),
-        Stages(spanning_tree=weighted_mst))
+    run(
+        mode,
+        "weight",
+        {"ns": ns, "td": td, "pw": pw},
+        only,
+        legacy(node_spacing=ns, tau_d=td),
+        Stages(spanning_tree=weighted_mst),
+    )

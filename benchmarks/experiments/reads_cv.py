@@ -9,6 +9,7 @@ tree's distribution features too.
 
 Usage: python benchmarks/experiments/reads_cv.py [DATASET]   (default data/benchmark)
 """
+
 import json
 import sys
 from pathlib import Path
@@ -63,8 +64,10 @@ for task in ("species", "system", "condition"):
         res = {}
         lr = fit_logistic(Z, list(y))
         res["logistic"] = (lr.info["cv_accuracy"], lr.info["cv_log_loss"])
-        for mname, m in (("forest", RandomForestClassifier(500, random_state=0, n_jobs=2)),
-                         ("boosting", HistGradientBoostingClassifier(random_state=0))):
+        for mname, m in (
+            ("forest", RandomForestClassifier(500, random_state=0, n_jobs=2)),
+            ("boosting", HistGradientBoostingClassifier(random_state=0)),
+        ):
             p = cross_val_predict(m, Z, y, cv=skf, method="predict_proba")
             cls = sorted(set(y))
             acc = float(np.mean(np.array(cls)[p.argmax(1)] == y))

@@ -57,9 +57,16 @@ def main(argv=None) -> int:
         base = dict(n_points=n, true_root_count=truth.root_count, true_total_length=truth.total_length)
         t0 = time.perf_counter()
         sk = skeletonize(PointCloud(pts, units="mm"))
-        rows.append(dict(base, method="rootscope (wlbc)", seconds=time.perf_counter() - t0,
-                         method_seconds=None, root_count=sk.traits.root_count,
-                         total_length=sk.traits.total_length))
+        rows.append(
+            dict(
+                base,
+                method="rootscope (wlbc)",
+                seconds=time.perf_counter() - t0,
+                method_seconds=None,
+                root_count=sk.traits.root_count,
+                total_length=sk.traits.total_length,
+            )
+        )
         print(f"{n}: rootscope {rows[-1]['seconds']:.1f} s", file=sys.stderr)
         for name in peers:
             peer = PEERS[name]
@@ -68,18 +75,24 @@ def main(argv=None) -> int:
                 row.update(error=f"not installed ({peer.python})")
             else:
                 try:
-                    r = peer.run(pts, "mm", up=(0, 0, 1), workdir=Path(args.workdir) / name / str(n),
-                                 timeout=args.timeout)
+                    r = peer.run(
+                        pts, "mm", up=(0, 0, 1), workdir=Path(args.workdir) / name / str(n), timeout=args.timeout
+                    )
                     tr = compute_traits(r.tree)
-                    row.update(seconds=r.seconds, method_seconds=r.peer_seconds,
-                               root_count=tr.root_count, total_length=tr.total_length)
+                    row.update(
+                        seconds=r.seconds,
+                        method_seconds=r.peer_seconds,
+                        root_count=tr.root_count,
+                        total_length=tr.total_length,
+                    )
                 except PeerError as e:
                     row.update(error=str(e))
             rows.append(row)
-            print(f"{n}: {name} {row.get('seconds', float('nan')):.1f} s {row.get('error', '')}",
-                  file=sys.stderr)
-    print(f"# rootscope vs peers, {time.strftime('%Y-%m-%d')}, {platform.machine()}, "
-          f"{os.cpu_count()} cores, python {platform.python_version()}")
+            print(f"{n}: {name} {row.get('seconds', float('nan')):.1f} s {row.get('error', '')}", file=sys.stderr)
+    print(
+        f"# rootscope vs peers, {time.strftime('%Y-%m-%d')}, {platform.machine()}, "
+        f"{os.cpu_count()} cores, python {platform.python_version()}"
+    )
     print("| points | method | seconds | roots (true) | total length (true) | length error |")
     print("|---:|---|---:|---:|---:|---:|")
     for r in rows:
@@ -88,8 +101,10 @@ def main(argv=None) -> int:
             continue
         s = f"{r['seconds']:.1f}" + (f" ({r['method_seconds']:.1f})" if r.get("method_seconds") else "")
         err = 100 * (r["total_length"] / r["true_total_length"] - 1)
-        print(f"| {r['n_points']:,} | {r['method']} | {s} | {r['root_count']} ({r['true_root_count']}) | "
-              f"{r['total_length']:.0f} ({r['true_total_length']:.0f}) | {err:+.1f} % |")
+        print(
+            f"| {r['n_points']:,} | {r['method']} | {s} | {r['root_count']} ({r['true_root_count']}) | "
+            f"{r['total_length']:.0f} ({r['true_total_length']:.0f}) | {err:+.1f} % |"
+        )
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(rows, indent=2))

@@ -56,8 +56,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("points")
     ap.add_argument("out")
-    ap.add_argument("--down-sample", type=float, default=0.0,
-                    help="voxel size in normalized units (box side 1.6); 0 = LBC default (none)")
+    ap.add_argument(
+        "--down-sample",
+        type=float,
+        default=0.0,
+        help="voxel size in normalized units (box side 1.6); 0 = LBC default (none)",
+    )
     ap.add_argument("--max-iterations", type=int, default=20)
     ap.add_argument("--termination-ratio", type=float, default=0.003)
     args = ap.parse_args(argv)
@@ -76,18 +80,27 @@ def main(argv=None) -> int:
     t_import = time.perf_counter()
     import open3d as o3d
     from pc_skeletor import LBC
+
     try:
         from importlib.metadata import version
+
         ver = version("pc-skeletor")
     except Exception:  # pragma: no cover
         ver = "unknown"
     t_import = time.perf_counter() - t_import
 
-    params = dict(init_contraction=1.0, init_attraction=0.5, max_contraction=2048,
-                  max_attraction=1024, step_wise_contraction_amplification="auto",
-                  termination_ratio=args.termination_ratio, max_iteration_steps=args.max_iterations,
-                  down_sample=args.down_sample if args.down_sample > 0 else -1,
-                  filter_nb_neighbors=20, filter_std_ratio=2.0)
+    params = dict(
+        init_contraction=1.0,
+        init_attraction=0.5,
+        max_contraction=2048,
+        max_attraction=1024,
+        step_wise_contraction_amplification="auto",
+        termination_ratio=args.termination_ratio,
+        max_iteration_steps=args.max_iterations,
+        down_sample=args.down_sample if args.down_sample > 0 else -1,
+        filter_nb_neighbors=20,
+        filter_std_ratio=2.0,
+    )
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector((pts - centre) * scale + CENTRE))
     log = io.StringIO()
     t0 = time.perf_counter()
@@ -125,8 +138,7 @@ def main(argv=None) -> int:
     }
     with open(args.out, "w") as f:
         json.dump(out, f)
-    print(json.dumps({"seconds": secs, "nodes": len(nodes), "edges": len(edges),
-                      "skeleton_nodes": len(sk_nodes)}))
+    print(json.dumps({"seconds": secs, "nodes": len(nodes), "edges": len(edges), "skeleton_nodes": len(sk_nodes)}))
     return 0
 
 

@@ -74,10 +74,12 @@ def main(argv=None) -> int:
     ap.add_argument("points")
     ap.add_argument("out")
     ap.add_argument("--up", type=float, nargs=3, default=(0.0, 0.0, 1.0))
-    ap.add_argument("--height", type=float, default=20.0,
-                    help="extent along up given to TreeQSM, in its metres (0: keep the scale)")
-    ap.add_argument("--seed", type=int, default=0,
-                    help="seed of TreeQSM's random cover-set order (numpy's and numba's)")
+    ap.add_argument(
+        "--height", type=float, default=20.0, help="extent along up given to TreeQSM, in its metres (0: keep the scale)"
+    )
+    ap.add_argument(
+        "--seed", type=int, default=0, help="seed of TreeQSM's random cover-set order (numpy's and numba's)"
+    )
     args = ap.parse_args(argv)
 
     pts = load_points(args.points)
@@ -100,8 +102,10 @@ def main(argv=None) -> int:
     logging.getLogger("matplotlib").setLevel(logging.ERROR)
     import numba
     from PyTLidar import build_inputs, run_qsm
+
     try:
         from importlib.metadata import version
+
         ver = version("PyTLidar")
     except Exception:  # pragma: no cover
         ver = "unknown"
@@ -130,10 +134,18 @@ def main(argv=None) -> int:
         "peer": "pytlidar",
         "version": ver,
         "method": "TreeQSM",
-        "inputs": {k: (np.asarray(v).tolist() if isinstance(v, (np.ndarray, list, tuple)) else v)
-                   for k, v in inputs.items() if isinstance(v, (int, float, str, list, tuple, np.ndarray))},
-        "transform": {"rotation": R.tolist(), "scale": scale, "origin": origin.tolist(),
-                      "height": args.height, "up": up.tolist()},
+        "inputs": {
+            k: (np.asarray(v).tolist() if isinstance(v, (np.ndarray, list, tuple)) else v)
+            for k, v in inputs.items()
+            if isinstance(v, (int, float, str, list, tuple, np.ndarray))
+        },
+        "transform": {
+            "rotation": R.tolist(),
+            "scale": scale,
+            "origin": origin.tolist(),
+            "height": args.height,
+            "up": up.tolist(),
+        },
         "n_points": int(len(pts)),
         "seed": args.seed,
         "seconds": secs,
@@ -151,8 +163,9 @@ def main(argv=None) -> int:
     }
     with open(args.out, "w") as f:
         json.dump(out, f)
-    print(json.dumps({"seconds": secs, "cylinders": len(length),
-                      "branches": int(len(set(out["cylinders"]["branch"])))}))
+    print(
+        json.dumps({"seconds": secs, "cylinders": len(length), "branches": int(len(set(out["cylinders"]["branch"])))})
+    )
     return 0
 
 

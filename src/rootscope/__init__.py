@@ -21,7 +21,24 @@ from .units import Units
 from .version import __version__
 
 __all__ = [
-    "Contraction", "PointCloud", "Root", "RootTree", "RootscopeError", "Skeleton",
-    "SkeletonConfig", "SkeletonGraph", "Stages", "Traits", "compute_traits", "load", "load_tree",
-    "Units", "__version__", "per_root_table", "skeletonize", "traits", "with_settings", "write_outputs",
+    "Contraction",
+    "PointCloud",
+    "Root",
+    "RootTree",
+    "RootscopeError",
+    "Skeleton",
+    "SkeletonConfig",
+    "SkeletonGraph",
+    "Stages",
+    "Traits",
+    "compute_traits",
+    "load",
+    "load_tree",
+    "Units",
+    "__version__",
+    "per_root_table",
+    "skeletonize",
+    "traits",
+    "with_settings",
+    "write_outputs",
 ]

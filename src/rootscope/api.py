@@ -28,8 +28,15 @@ def load_tree(path, units: str | None = None) -> RootTree:
     return tree
 
 
-def skeletonize(cloud, config: SkeletonConfig | None = None, *, units: str | None = None,
-                stages: Stages | None = None, debug: bool = False, **settings) -> Skeleton:
+def skeletonize(
+    cloud,
+    config: SkeletonConfig | None = None,
+    *,
+    units: str | None = None,
+    stages: Stages | None = None,
+    debug: bool = False,
+    **settings,
+) -> Skeleton:
     """Return the Skeleton (graph, root tree, traits) of a PointCloud or a scan file.
 
     Keyword ``settings`` are fields of SkeletonConfig or of a config nested in it

@@ -45,9 +45,13 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def batch_traits(paths, units: str | None = None, config: SkeletonConfig | None = None,
-                 workers: int | None = None, progress: Callable[[str, bool], None] | None = None
-                 ) -> BatchResult:
+def batch_traits(
+    paths,
+    units: str | None = None,
+    config: SkeletonConfig | None = None,
+    workers: int | None = None,
+    progress: Callable[[str, bool], None] | None = None,
+) -> BatchResult:
     """Return the traits rows of many files, computed in parallel, failures listed apart.
 
     ``progress(path, ok)`` is called once per finished file (the CLI draws its bar with it).

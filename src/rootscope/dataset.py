@@ -38,11 +38,26 @@ from .types import RootTree
 
 FORMAT_VERSION = 1
 SPLITS = (("train", 0.7), ("val", 0.2), ("test", 0.1))
-MANIFEST_COLUMNS = ["plant_id", "scan", "truth_rsml", "truth_json", "meta", "species", "system",
-                    "condition", "age_days", "root_count", "bucket", "n_points", "split"]
+MANIFEST_COLUMNS = [
+    "plant_id",
+    "scan",
+    "truth_rsml",
+    "truth_json",
+    "meta",
+    "species",
+    "system",
+    "condition",
+    "age_days",
+    "root_count",
+    "bucket",
+    "n_points",
+    "split",
+]
 BUCKETS = ("lt100", "100to500", "ge500")
-VISIBILITY_TEXT = ("a root counts when its length is >= parent_radii x the parent's radius at the branching "
-                   "node and >= resolutions x the scanner resolution (and its parent counts)")
+VISIBILITY_TEXT = (
+    "a root counts when its length is >= parent_radii x the parent's radius at the branching "
+    "node and >= resolutions x the scanner resolution (and its parent counts)"
+)
 
 
 def bucket(root_count: int) -> str:
@@ -129,8 +144,10 @@ def read_manifest(out_dir) -> list:
     """Return the rows of DIR/manifest.csv as dicts (root_count, n_points int, age_days float)."""
     path = Path(out_dir) / "manifest.csv"
     if not path.is_file():
-        raise RootscopeError("no manifest.csv here: not a simulated data set "
-                             "(make one with `rootscope simulate --out DIR`)", Path(out_dir))
+        raise RootscopeError(
+            "no manifest.csv here: not a simulated data set (make one with `rootscope simulate --out DIR`)",
+            Path(out_dir),
+        )
     with open(path, newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     for r in rows:
@@ -169,6 +186,7 @@ def load_truth(plant_dir) -> tuple[dict, RootTree, float]:
     truth = json.loads((plant_dir / "truth.json").read_text())
     rule = visibility_of(truth)
     res = float(rule.resolution or 0.0)
-    tree = visible_tree(read_rsml(plant_dir / "truth.rsml"), resolution=res, min_root_length=rule.min_root_length,
-                        rule=rule)
+    tree = visible_tree(
+        read_rsml(plant_dir / "truth.rsml"), resolution=res, min_root_length=rule.min_root_length, rule=rule
+    )
     return truth, tree, res

@@ -30,25 +30,41 @@ def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, de
         stem = Path(sk.cloud.source).stem if sk.cloud.source else "scan"
     paths = output_paths(out, stem)
     units = sk.tree.units
-    write_rsml(sk.tree, paths["rsml"], plant_label=stem,
-               extra_metadata={"source": sk.cloud.source or "", "method": "rootscope W-LBC"})
+    write_rsml(
+        sk.tree,
+        paths["rsml"],
+        plant_label=stem,
+        extra_metadata={"source": sk.cloud.source or "", "method": "rootscope W-LBC"},
+    )
     write_skeleton_ply(sk.graph, paths["skeleton_ply"], units)
-    write_traits_json(sk.traits, paths["traits_json"], extra={
-        "file": sk.cloud.source or "",
-        "n_points": len(sk.cloud),
-        "n_points_contracted": len(sk.points),
-        "n_outliers": sk.n_outliers,
-        "voxel_size": sk.voxel_size,
-        "contraction_iterations": sk.contraction.iterations,
-        "seconds": {k: round(v, 4) for k, v in sk.seconds.items()},
-        "rootscope_version": __version__,
-        "settings": sk.config.to_dict(),
-    })
+    write_traits_json(
+        sk.traits,
+        paths["traits_json"],
+        extra={
+            "file": sk.cloud.source or "",
+            "n_points": len(sk.cloud),
+            "n_points_contracted": len(sk.points),
+            "n_outliers": sk.n_outliers,
+            "voxel_size": sk.voxel_size,
+            "contraction_iterations": sk.contraction.iterations,
+            "seconds": {k: round(v, 4) for k, v in sk.seconds.items()},
+            "rootscope_version": __version__,
+            "settings": sk.config.to_dict(),
+        },
+    )
     write_roots_csv(sk.tree, paths["roots_csv"])
-    render_tree_png(sk.tree, paths["png"], points=sk.points,
-                    title=f"{stem}: total length {sk.traits.total_length:.1f} {units}")
+    render_tree_png(
+        sk.tree, paths["png"], points=sk.points, title=f"{stem}: total length {sk.traits.total_length:.1f} {units}"
+    )
     if debug:
         paths["debug_png"] = out / f"{stem}.debug.png"
-        render_debug_png(paths["debug_png"], original=sk.points, contracted=sk.contraction.points,
-                         graph=sk.debug.get("mst"), pruned_graph=sk.graph, up=sk.tree.up, units=units)
+        render_debug_png(
+            paths["debug_png"],
+            original=sk.points,
+            contracted=sk.contraction.points,
+            graph=sk.debug.get("mst"),
+            pruned_graph=sk.graph,
+            up=sk.tree.up,
+            units=units,
+        )
     return paths

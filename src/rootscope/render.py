@@ -46,8 +46,7 @@ def view_frame(up=None):
         R[0, a] = 1.0
         R[1, b] = sign  # keep the frame right-handed when the vertical is flipped
         R[2, k] = sign
-        names = (_AXIS[a], _AXIS[b] if sign > 0 else "-" + _AXIS[b],
-                 _AXIS[k] if sign > 0 else "-" + _AXIS[k])
+        names = (_AXIS[a], _AXIS[b] if sign > 0 else "-" + _AXIS[b], _AXIS[k] if sign > 0 else "-" + _AXIS[k])
         return R, names
     ref = np.eye(3)[int(np.argmin(np.abs(u)))]
     e1 = ref - u * (ref @ u)
@@ -110,8 +109,17 @@ def _write_atomic(fig, path, dpi: int) -> None:
 
 def _draw_points(ax, p2: np.ndarray, colour=POINT_COLOUR, size=1.0, alpha=0.35):
     if len(p2):
-        ax.plot(p2[:, 0], p2[:, 1], linestyle="none", marker=".", markersize=size,
-                markeredgewidth=0, color=colour, alpha=alpha, rasterized=True)
+        ax.plot(
+            p2[:, 0],
+            p2[:, 1],
+            linestyle="none",
+            marker=".",
+            markersize=size,
+            markeredgewidth=0,
+            color=colour,
+            alpha=alpha,
+            rasterized=True,
+        )
 
 
 def _setup_axes(ax, lim_h, lim_v, xlabel, ylabel, title):
@@ -124,8 +132,7 @@ def _setup_axes(ax, lim_h, lim_v, xlabel, ylabel, title):
     ax.tick_params(labelsize=8)
 
 
-def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = None,
-                    dpi: int = 110) -> str:
+def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = None, dpi: int = 110) -> str:
     """Write a PNG with front, side and top orthographic views of ``tree``.
 
     Root polylines are coloured by order (1, 2, 3, 4+; legend shows the counts);
@@ -154,14 +161,16 @@ def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = No
     for ax, (vname, h, v) in zip(axes, _VIEWS, strict=True):
         _draw_points(ax, pts[:, [h, v]])
         if polys:
-            lc = LineCollection([q[:, [h, v]] for q in polys], colors=line_c, linewidths=line_w,
-                                capstyle="round", joinstyle="round")
+            lc = LineCollection(
+                [q[:, [h, v]] for q in polys], colors=line_c, linewidths=line_w, capstyle="round", joinstyle="round"
+            )
             ax.add_collection(lc)
         if single:
             s = np.vstack(single)
             ax.plot(s[:, h], s[:, v], "o", markersize=2, color=ORDER_COLOURS[1])
-        _setup_axes(ax, lim[h], lim[v], _label(names[h], units), _label(names[v], units),
-                    f"{vname} ({names[h]}, {names[v]})")
+        _setup_axes(
+            ax, lim[h], lim[v], _label(names[h], units), _label(names[v], units), f"{vname} ({names[h]}, {names[v]})"
+        )
 
     handles = []
     for o in range(1, 5):
@@ -187,9 +196,18 @@ def _graph_arrays(graph):
     return nodes, edges
 
 
-def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | None = None,
-                     pruned_graph: SkeletonGraph | None = None, up=None, units: str | None = None,
-                     title: str | None = None, dpi: int = 100) -> str:
+def render_debug_png(
+    path,
+    *,
+    original,
+    contracted=None,
+    graph: SkeletonGraph | None = None,
+    pruned_graph: SkeletonGraph | None = None,
+    up=None,
+    units: str | None = None,
+    title: str | None = None,
+    dpi: int = 100,
+) -> str:
     """Write a PlantCV-style debug picture: the stages side by side in the front view.
 
     Panels, in order and only for the inputs given: original points, contracted
@@ -243,8 +261,7 @@ def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | 
                 b = n3[int(g.base)]
                 ax.plot([b[h]], [b[v]], "*", color="black", markersize=9)
             extra = f"{len(nodes)} nodes, {len(edges)} edges, {len(tips)} tips"
-        _setup_axes(ax, lim[h], lim[v], _label(names[h], units), _label(names[v], units),
-                    f"{name}\n{extra}")
+        _setup_axes(ax, lim[h], lim[v], _label(names[h], units), _label(names[v], units), f"{name}\n{extra}")
     if title:
         fig.suptitle(title, fontsize=11)
         fig.tight_layout(rect=(0, 0, 1, 0.95))
@@ -254,15 +271,13 @@ def render_debug_png(path, *, original, contracted=None, graph: SkeletonGraph | 
     return os.fspath(path)
 
 
-def render_tree_pair_png(left: RootTree, right: RootTree, path, *, titles=("truth", "skeleton"),
-                         dpi: int = 100) -> str:
+def render_tree_pair_png(left: RootTree, right: RootTree, path, *, titles=("truth", "skeleton"), dpi: int = 100) -> str:
     """Write a PNG comparing two trees (front and side views each), coloured by root order."""
     from matplotlib.collections import LineCollection  # matplotlib: see _new_figure
 
     R, names = view_frame(left.up)
     polys = [[r.points @ R.T for r in t.roots if len(r.points) >= 2] for t in (left, right)]
-    cols = [[ORDER_COLOURS[min(max(int(r.order), 1), 4)] for r in t.roots if len(r.points) >= 2]
-            for t in (left, right)]
+    cols = [[ORDER_COLOURS[min(max(int(r.order), 1), 4)] for r in t.roots if len(r.points) >= 2] for t in (left, right)]
     lim = _limits(polys[0] + polys[1])
     fig = _new_figure(14.0, 6.5)
     axes = fig.subplots(1, 4)
@@ -270,10 +285,17 @@ def render_tree_pair_png(left: RootTree, right: RootTree, path, *, titles=("trut
         for side in (0, 1):
             ax = axes[2 * side + k]
             if polys[side]:
-                ax.add_collection(LineCollection([q[:, [h, v]] for q in polys[side]], colors=cols[side],
-                                                 linewidths=1.0))
-            _setup_axes(ax, lim[h], lim[v], _label(names[h], left.units), _label(names[v], left.units),
-                        f"{titles[side]}\n{vname}")
+                ax.add_collection(
+                    LineCollection([q[:, [h, v]] for q in polys[side]], colors=cols[side], linewidths=1.0)
+                )
+            _setup_axes(
+                ax,
+                lim[h],
+                lim[v],
+                _label(names[h], left.units),
+                _label(names[v], left.units),
+                f"{titles[side]}\n{vname}",
+            )
     fig.tight_layout()
     _write_atomic(fig, path, dpi)
     return os.fspath(path)

@@ -20,9 +20,17 @@ def _orthonormal(d: np.ndarray):
     return u, v
 
 
-def sample_tube_surface(tree: RootTree, n_points: int | None = None, *, density: float | None = None,
-                        noise: float = 0.0, rng=None, hide_inside_parent: bool = True,
-                        caps: bool = True, return_root_index: bool = False):
+def sample_tube_surface(
+    tree: RootTree,
+    n_points: int | None = None,
+    *,
+    density: float | None = None,
+    noise: float = 0.0,
+    rng=None,
+    hide_inside_parent: bool = True,
+    caps: bool = True,
+    return_root_index: bool = False,
+):
     """Return points sampled uniformly by area on the surfaces of the tree's root tubes.
 
     Each polyline segment is a truncated cone between the radii of its end points;
@@ -151,13 +159,15 @@ def _dir(angle_deg: float, azimuth_deg: float, parent_dir=_DOWN):
     return np.cos(a) * pd + np.sin(a) * (np.cos(z) * u + np.sin(z) * v)
 
 
-def _lateral(tree_roots, parent: Root, node: int, length, radius, angle, azimuth, step, order,
-             bend=None, bend_rate=0.0):
+def _lateral(
+    tree_roots, parent: Root, node: int, length, radius, angle, azimuth, step, order, bend=None, bend_rate=0.0
+):
     i0, i1 = max(node - 1, 0), min(node + 1, len(parent.points) - 1)
     pd = parent.points[i1] - parent.points[i0]
     pts = polyline(parent.points[node], _dir(angle, azimuth, pd), length, step, bend, bend_rate)
-    r = Root(id=len(tree_roots), points=pts, radii=np.full(len(pts), radius), parent=parent.id,
-             parent_node=node, order=order)
+    r = Root(
+        id=len(tree_roots), points=pts, radii=np.full(len(pts), radius), parent=parent.id, parent_node=node, order=order
+    )
     tree_roots.append(r)
     return r
 
@@ -169,15 +179,35 @@ def single_root(length=100.0, radius=1.0, step=1.0, curved=False, units="mm") ->
     return RootTree([Root(0, pts, np.full(len(pts), radius))], units=units)
 
 
-def y_shape(length=100.0, lateral_length=50.0, radius=1.0, lateral_radius=0.6, angle=45.0,
-            step=1.0, units="mm") -> RootTree:
+def y_shape(
+    length=100.0, lateral_length=50.0, radius=1.0, lateral_radius=0.6, angle=45.0, step=1.0, units="mm"
+) -> RootTree:
     """Return a primary root with one lateral branching at mid length."""
-    return comb(1, length=length, lateral_length=lateral_length, radius=radius,
-                lateral_radius=lateral_radius, angle=angle, step=step, units=units)
+    return comb(
+        1,
+        length=length,
+        lateral_length=lateral_length,
+        radius=radius,
+        lateral_radius=lateral_radius,
+        angle=angle,
+        step=step,
+        units=units,
+    )
 
 
-def comb(n_laterals=5, length=150.0, lateral_length=40.0, radius=1.0, lateral_radius=0.6,
-         angle=60.0, step=1.0, first=0.2, last=0.8, units="mm", rng=None) -> RootTree:
+def comb(
+    n_laterals=5,
+    length=150.0,
+    lateral_length=40.0,
+    radius=1.0,
+    lateral_radius=0.6,
+    angle=60.0,
+    step=1.0,
+    first=0.2,
+    last=0.8,
+    units="mm",
+    rng=None,
+) -> RootTree:
     """Return a primary root with ``n_laterals`` laterals spread between fractions first..last."""
     rng = np.random.default_rng(rng)
     pts = polyline([0, 0, 0], [0, 0, -1], length, step)
@@ -189,12 +219,30 @@ def comb(n_laterals=5, length=150.0, lateral_length=40.0, radius=1.0, lateral_ra
     return RootTree(roots, units=units)
 
 
-def second_order(n_laterals=4, n_sub=2, length=160.0, lateral_length=60.0, sub_length=20.0,
-                 radius=1.2, lateral_radius=0.7, sub_radius=0.4, angle=60.0, step=1.0,
-                 units="mm") -> RootTree:
+def second_order(
+    n_laterals=4,
+    n_sub=2,
+    length=160.0,
+    lateral_length=60.0,
+    sub_length=20.0,
+    radius=1.2,
+    lateral_radius=0.7,
+    sub_radius=0.4,
+    angle=60.0,
+    step=1.0,
+    units="mm",
+) -> RootTree:
     """Return a comb whose laterals carry ``n_sub`` second-order laterals each."""
-    tree = comb(n_laterals, length=length, lateral_length=lateral_length, radius=radius,
-                lateral_radius=lateral_radius, angle=angle, step=step, units=units)
+    tree = comb(
+        n_laterals,
+        length=length,
+        lateral_length=lateral_length,
+        radius=radius,
+        lateral_radius=lateral_radius,
+        angle=angle,
+        step=step,
+        units=units,
+    )
     roots = tree.roots
     for lat in list(roots[1:]):
         nodes = np.linspace(0.35 * (len(lat.points) - 1), 0.75 * (len(lat.points) - 1), n_sub).round()
@@ -203,40 +251,76 @@ def second_order(n_laterals=4, n_sub=2, length=160.0, lateral_length=60.0, sub_l
     return RootTree(roots, units=units)
 
 
-def curved_system(n_laterals=4, length=150.0, lateral_length=50.0, radius=1.0, lateral_radius=0.6,
-                  step=1.0, units="mm") -> RootTree:
+def curved_system(
+    n_laterals=4, length=150.0, lateral_length=50.0, radius=1.0, lateral_radius=0.6, step=1.0, units="mm"
+) -> RootTree:
     """Return a gently curved primary with laterals that bend downwards (gravitropism)."""
     pts = polyline([0, 0, 0], [0.3, 0, -1], length, step, np.array([-0.3, 0.2, -1.0]), 0.01)
     prim = Root(0, pts, np.full(len(pts), radius))
     roots = [prim]
     nodes = np.linspace(0.2 * (len(pts) - 1), 0.8 * (len(pts) - 1), n_laterals).round().astype(int)
     for j, node in enumerate(nodes):
-        _lateral(roots, prim, int(node), lateral_length, lateral_radius, 70.0, 90.0 * j, step, 2,
-                 bend=np.array([0, 0, -1.0]), bend_rate=0.02)
+        _lateral(
+            roots,
+            prim,
+            int(node),
+            lateral_length,
+            lateral_radius,
+            70.0,
+            90.0 * j,
+            step,
+            2,
+            bend=np.array([0, 0, -1.0]),
+            bend_rate=0.02,
+        )
     return RootTree(roots, units=units)
 
 
-def random_root_system(n_primary=1, n_laterals=30, n_sub=2, depth=300.0, radius=1.5, rng=0,
-                       step=2.0, units="mm") -> RootTree:
+def random_root_system(
+    n_primary=1, n_laterals=30, n_sub=2, depth=300.0, radius=1.5, rng=0, step=2.0, units="mm"
+) -> RootTree:
     """Return a random branched system (tap root with laterals and sub-laterals) for benchmarks."""
     rng = np.random.default_rng(rng)
     roots: list = []
     for _primary in range(n_primary):
         d0 = _dir(rng.uniform(0, 25) if n_primary > 1 else 0.0, rng.uniform(0, 360))
-        pts = polyline([0, 0, 0], d0, depth * rng.uniform(0.8, 1.0), step,
-                       np.array([0, 0, -1.0]), 0.002)
+        pts = polyline([0, 0, 0], d0, depth * rng.uniform(0.8, 1.0), step, np.array([0, 0, -1.0]), 0.002)
         prim = Root(len(roots), pts, np.full(len(pts), radius))
         roots.append(prim)
-        nodes = np.sort(rng.choice(np.arange(int(0.1 * len(pts)), int(0.9 * len(pts))),
-                                   size=min(n_laterals, int(0.8 * len(pts))), replace=False))
+        nodes = np.sort(
+            rng.choice(
+                np.arange(int(0.1 * len(pts)), int(0.9 * len(pts))),
+                size=min(n_laterals, int(0.8 * len(pts))),
+                replace=False,
+            )
+        )
         for node in nodes:
             frac = node / len(pts)
-            lat = _lateral(roots, prim, int(node), depth * rng.uniform(0.15, 0.35) * (1.2 - frac),
-                           radius * 0.5, rng.uniform(50, 80), rng.uniform(0, 360), step, 2,
-                           bend=np.array([0, 0, -1.0]), bend_rate=0.004)
+            lat = _lateral(
+                roots,
+                prim,
+                int(node),
+                depth * rng.uniform(0.15, 0.35) * (1.2 - frac),
+                radius * 0.5,
+                rng.uniform(50, 80),
+                rng.uniform(0, 360),
+                step,
+                2,
+                bend=np.array([0, 0, -1.0]),
+                bend_rate=0.004,
+            )
             for _ in range(n_sub):
                 lo = int(0.3 * len(lat.points))
                 sn = int(rng.integers(lo, max(int(0.8 * len(lat.points)), lo + 1)))
-                _lateral(roots, lat, sn, lat.length * rng.uniform(0.15, 0.3), radius * 0.3,
-                         rng.uniform(55, 80), rng.uniform(0, 360), step, 3)
+                _lateral(
+                    roots,
+                    lat,
+                    sn,
+                    lat.length * rng.uniform(0.15, 0.3),
+                    radius * 0.3,
+                    rng.uniform(55, 80),
+                    rng.uniform(0, 360),
+                    step,
+                    3,
+                )
     return RootTree(roots, units=units)

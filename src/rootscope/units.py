@@ -66,9 +66,11 @@ class Units(str, enum.Enum):
 KNOWN = (Units.MM, Units.CM, Units.M)
 _METRES = {Units.MM: 1e-3, Units.CM: 1e-2, Units.M: 1.0}
 _WORDS = {"unknown": Units.UNKNOWN}
-for _u, _names in ((Units.MM, ("mm", "millimeter", "millimetre", "millimeters", "millimetres")),
-                   (Units.CM, ("cm", "centimeter", "centimetre", "centimeters", "centimetres")),
-                   (Units.M, ("m", "meter", "metre", "meters", "metres"))):
+for _u, _names in (
+    (Units.MM, ("mm", "millimeter", "millimetre", "millimeters", "millimetres")),
+    (Units.CM, ("cm", "centimeter", "centimetre", "centimeters", "centimetres")),
+    (Units.M, ("m", "meter", "metre", "meters", "metres")),
+):
     for _n in _names:
         _WORDS[_n] = _u
 

@@ -38,10 +38,16 @@ def _grow(species, condition, seed):
         fibrous = SPECIES[species].system == "fibrous"
         depth = {"drought": 40, "phosphorus_deficit": 18, "compaction": 15}.get(condition, 28)
         n_lat = {"phosphorus_deficit": 14, "nitrogen_deficit": 4}.get(condition, 8)
-        t = synthetic.random_root_system(n_primary=4 if fibrous else 1, n_laterals=n_lat, n_sub=1,
-                                         depth=depth * rng.uniform(0.8, 1.2),
-                                         radius=0.08 if condition == "compaction" else 0.05,
-                                         rng=seed, step=0.5, units="cm")
+        t = synthetic.random_root_system(
+            n_primary=4 if fibrous else 1,
+            n_laterals=n_lat,
+            n_sub=1,
+            depth=depth * rng.uniform(0.8, 1.2),
+            radius=0.08 if condition == "compaction" else 0.05,
+            rng=seed,
+            step=0.5,
+            units="cm",
+        )
         return t
 
 
@@ -51,8 +57,11 @@ def _perturb(tree: RootTree, rng) -> RootTree:
     drop = {r.id for r in tree.roots if r.parent >= 0 and not kids[r.id] and rng.random() < 0.1}
     s = float(rng.normal(1.0, 0.04))
     base = tree.base if tree.base is not None else tree.roots[0].points[0]
-    roots = [Root(r.id, base + (r.points - base) * s, r.radii, r.parent, r.parent_node, r.order)
-             for r in tree.roots if r.id not in drop]
+    roots = [
+        Root(r.id, base + (r.points - base) * s, r.radii, r.parent, r.parent_node, r.order)
+        for r in tree.roots
+        if r.id not in drop
+    ]
     return RootTree(roots, units=tree.units, up=tree.up, base=base)
 
 
@@ -67,22 +76,50 @@ def make_fake_dataset(out, n_per_cell=2, seed=0):
         d.mkdir(parents=True, exist_ok=True)
         truth = compute_traits(vis).to_dict()
         truth = {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in truth.items()}
-        truth["visibility"] = {"resolution": RESOLUTION, "parent_radii": 3.0, "resolutions": 2.0,
-                               "min_root_length": 0.0}
+        truth["visibility"] = {
+            "resolution": RESOLUTION,
+            "parent_radii": 3.0,
+            "resolutions": 2.0,
+            "min_root_length": 0.0,
+        }
         (d / "truth.json").write_text(json.dumps(truth))
         sp = SPECIES[ps.species]
-        meta = {"plant_id": ps.plant_id, "species": ps.species, "species_name": sp.name,
-                "common_name": sp.common_name, "system": sp.system, "condition": ps.condition}
+        meta = {
+            "plant_id": ps.plant_id,
+            "species": ps.species,
+            "species_name": sp.name,
+            "common_name": sp.common_name,
+            "system": sp.system,
+            "condition": ps.condition,
+        }
         (d / "meta.json").write_text(json.dumps(meta))
-        rec = {"plant_id": ps.plant_id, "extract_version": X.EXTRACT_VERSION,
-               "skeleton_fingerprint": X.skeleton_fingerprint(), "method": "fake",
-               "resolution": RESOLUTION, "units": "cm", **X.traits_record(_perturb(vis, rng))}
+        rec = {
+            "plant_id": ps.plant_id,
+            "extract_version": X.EXTRACT_VERSION,
+            "skeleton_fingerprint": X.skeleton_fingerprint(),
+            "method": "fake",
+            "resolution": RESOLUTION,
+            "units": "cm",
+            **X.traits_record(_perturb(vis, rng)),
+        }
         (d / X.EXTRACTED_JSON).write_text(json.dumps(rec))
-        rows.append({"plant_id": ps.plant_id, "scan": f"{ps.plant_id}/scan.ply",
-                     "truth_rsml": f"{ps.plant_id}/truth.rsml", "truth_json": f"{ps.plant_id}/truth.json",
-                     "meta": f"{ps.plant_id}/meta.json", "species": ps.species, "system": sp.system,
-                     "condition": ps.condition, "age_days": ps.age, "root_count": truth["root_count"],
-                     "bucket": "lt100", "n_points": 0, "split": splits[ps.plant_id]})
+        rows.append(
+            {
+                "plant_id": ps.plant_id,
+                "scan": f"{ps.plant_id}/scan.ply",
+                "truth_rsml": f"{ps.plant_id}/truth.rsml",
+                "truth_json": f"{ps.plant_id}/truth.json",
+                "meta": f"{ps.plant_id}/meta.json",
+                "species": ps.species,
+                "system": sp.system,
+                "condition": ps.condition,
+                "age_days": ps.age,
+                "root_count": truth["root_count"],
+                "bucket": "lt100",
+                "n_points": 0,
+                "split": splits[ps.plant_id],
+            }
+        )
     with open(out / "manifest.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
         w.writeheader()

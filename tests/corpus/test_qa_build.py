@@ -15,8 +15,19 @@ def _load(res, split):
 
 
 def test_files_and_counts(corpus):
-    for name in ("train.jsonl", "val.jsonl", "test.jsonl", "openai_train.jsonl", "openai_val.jsonl",
-                 "hf_train.jsonl", "hf_val.jsonl", "hf_test.jsonl", "stats.json", "reference.json", "card.md"):
+    for name in (
+        "train.jsonl",
+        "val.jsonl",
+        "test.jsonl",
+        "openai_train.jsonl",
+        "openai_val.jsonl",
+        "hf_train.jsonl",
+        "hf_val.jsonl",
+        "hf_test.jsonl",
+        "stats.json",
+        "reference.json",
+        "card.md",
+    ):
         assert (corpus.out_dir / name).is_file(), name
     train = _load(corpus, "train")
     assert len(train) == 400
@@ -98,8 +109,7 @@ def test_multiple_choice_answer_positions_are_balanced(corpus):
     train = _load(corpus, "train")
     for kind in ("mc_species", "mc_condition"):
         for n in (4, 5):
-            c = Counter(it["label"]["letter"] for it in train
-                        if it["kind"] == kind and len(it["options"]) == n)
+            c = Counter(it["label"]["letter"] for it in train if it["kind"] == kind and len(it["options"]) == n)
             if sum(c.values()) < 20:
                 continue
             assert set(c) == set("ABCDE"[:n]), c  # every position used, uniform within n options
@@ -177,7 +187,12 @@ def test_vision_observer_gets_a_png_outside_the_dataset(fake_dataset, tmp_path):
             seen.append(png)
             return "Seen from the picture."
 
-    b = CorpusBuilder(some, choose_parts([p.species for p in some.values()]), observer=Fake(),
-                      dataset=fake_dataset, png_dir=tmp_path / "png")
+    b = CorpusBuilder(
+        some,
+        choose_parts([p.species for p in some.values()]),
+        observer=Fake(),
+        dataset=fake_dataset,
+        png_dir=tmp_path / "png",
+    )
     assert len(seen) == len(some) and all(p.parent == tmp_path / "png" and p.is_file() for p in seen)
     assert all(p.observation == "Seen from the picture." for p in b.plants.values())

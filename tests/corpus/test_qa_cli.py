@@ -40,5 +40,4 @@ def test_unknown_dataset_and_qa_dir_raise_the_user_error(tmp_path):
 def test_vision_observer_needs_a_url(fake_dataset, tmp_path, monkeypatch):
     monkeypatch.delenv("ROOTSCOPE_VISION_URL", raising=False)
     with pytest.raises(RootscopeError, match="vision-url"):
-        _run(["qa", "build", fake_dataset, "--out", tmp_path / "qa", "--observer", "vision",
-              "--vision-url", ""])
+        _run(["qa", "build", fake_dataset, "--out", tmp_path / "qa", "--observer", "vision", "--vision-url", ""])

@@ -1,6 +1,5 @@
 """Evidence levels come from quantiles of a reference population; the prompt says which."""
 
-
 from rootscope.corpus.evidence import (
     LEVELS,
     Reference,
@@ -50,8 +49,9 @@ def test_count_per_order_folds_high_orders_into_the_last_field():
 def test_evidence_text_names_the_reference_and_every_field():
     ref = Reference.from_values("all", "all reference plants (100)", _rows(range(100)))
     block = evidence_block({f: 50.0 for f in FIELD_NAMES}, ref)
-    text = evidence_text({"index": 2, "species_label": None, "reference_label": ref.label,
-                          "fields": block}, "cm", multi=True)
+    text = evidence_text(
+        {"index": 2, "species_label": None, "reference_label": ref.label, "fields": block}, "cm", multi=True
+    )
     assert "Levels against all reference plants (100)" in text and "Species: not given" in text
     for f in FIELD_NAMES:
         assert f"plant_2.{f} = " in text

@@ -30,8 +30,13 @@ def _write(tmp_path, records):
     return p
 
 
-GOOD = {"messages": [{"role": "system", "content": "s"}, {"role": "user", "content": "u"},
-                     {"role": "assistant", "content": "a"}]}
+GOOD = {
+    "messages": [
+        {"role": "system", "content": "s"},
+        {"role": "user", "content": "u"},
+        {"role": "assistant", "content": "a"},
+    ]
+}
 
 
 def test_openai_validator_catches_each_format_error(tmp_path):
@@ -45,9 +50,15 @@ def test_openai_validator_catches_each_format_error(tmp_path):
     ]
     rep = validate_openai(_write(tmp_path, [GOOD] * 10 + bad))
     assert not rep["ok"]
-    assert set(rep["format_errors"]) == {"data_type", "missing_messages_list", "message_missing_key",
-                                         "missing_content", "unrecognized_role",
-                                         "message_unrecognized_key", "example_missing_assistant_message"}
+    assert set(rep["format_errors"]) == {
+        "data_type",
+        "missing_messages_list",
+        "message_missing_key",
+        "missing_content",
+        "unrecognized_role",
+        "message_unrecognized_key",
+        "example_missing_assistant_message",
+    }
 
 
 def test_openai_validator_needs_the_minimum_examples(tmp_path):
@@ -58,8 +69,13 @@ def test_openai_validator_needs_the_minimum_examples(tmp_path):
 
 def test_hf_export_loads_with_datasets(corpus):
     import datasets
-    ds = datasets.load_dataset("json", data_files=str(corpus.out_dir / "hf_train.jsonl"), split="train",
-                               cache_dir=str(corpus.out_dir / ".hf_cache"))
+
+    ds = datasets.load_dataset(
+        "json",
+        data_files=str(corpus.out_dir / "hf_train.jsonl"),
+        split="train",
+        cache_dir=str(corpus.out_dir / ".hf_cache"),
+    )
     assert ds.num_rows == 400 and {"prompt", "completion"} <= set(ds.column_names)
     assert ds[0]["prompt"].rstrip().endswith("[Answer]")
     for split in ("train", "val", "test"):

@@ -23,8 +23,10 @@ def test_single_vertical_root_features():
 
 def test_one_sided_laterals_are_asymmetric_and_counted_per_third():
     prim = Root(0, np.c_[np.zeros(31), np.zeros(31), -np.arange(31.0)], np.ones(31) * 0.1)
-    lats = [Root(k + 1, np.array([[0, 0, -z], [10.0, 0, -z]]), np.ones(2) * 0.05, parent=0,
-                 parent_node=int(z), order=2) for k, z in enumerate([2.0, 4.0, 6.0])]
+    lats = [
+        Root(k + 1, np.array([[0, 0, -z], [10.0, 0, -z]]), np.ones(2) * 0.05, parent=0, parent_node=int(z), order=2)
+        for k, z in enumerate([2.0, 4.0, 6.0])
+    ]
     f = X.tree_features(RootTree([prim] + lats, units="cm"))
     assert f["asymmetry"] > 0.5
     assert f["branching_density_by_third"][0] > 0 and f["branching_density_by_third"][2] == 0

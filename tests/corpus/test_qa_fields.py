@@ -22,14 +22,26 @@ def test_unit_factor_scales_by_the_kinds_power_between_known_units(kind):
 
 
 def test_unit_factor_is_one_when_a_unit_is_unknown():
-    for units, to in (("unknown", "cm"), ("cm", "unknown"), (None, "cm"), ("cm", None), ("", "mm"),
-                      ("pixels", "cm"), ("cm", "inch")):
+    for units, to in (
+        ("unknown", "cm"),
+        ("cm", "unknown"),
+        (None, "cm"),
+        ("cm", None),
+        ("", "mm"),
+        ("pixels", "cm"),
+        ("cm", "inch"),
+    ):
         assert unit_factor("volume", units, to) == 1.0
 
 
 def test_in_units_converts_known_fields_and_keeps_the_rest():
-    values = {"total_length": 10.0, "convex_hull_volume": 2.0, "root_count": 5.0,
-              "mean_radius": None, "not_a_field": 7.0}
+    values = {
+        "total_length": 10.0,
+        "convex_hull_volume": 2.0,
+        "root_count": 5.0,
+        "mean_radius": None,
+        "not_a_field": 7.0,
+    }
     out = in_units(values, "mm", "cm")
     assert out["total_length"] == pytest.approx(1.0)
     assert out["convex_hull_volume"] == pytest.approx(2e-3)

@@ -12,12 +12,22 @@ from rootscope.corpus.extract import tree_features
 from rootscope.corpus.observation import VisionObserver, describe
 from rootscope.errors import RootscopeError
 
-WIDE = {"spread_ratio": 2.0, "length_fraction_by_third": [0.7, 0.2, 0.1],
-        "branching_density_by_third": [0.6, 0.2, 0.1], "asymmetry": 0.1, "tortuosity": 1.02,
-        "axial_angle_from_vertical_deg": 60.0}
-DEEP = {"spread_ratio": 0.3, "length_fraction_by_third": [0.2, 0.3, 0.5],
-        "branching_density_by_third": [0.1, 0.2, 0.4], "asymmetry": 0.6, "tortuosity": 1.3,
-        "axial_angle_from_vertical_deg": 5.0}
+WIDE = {
+    "spread_ratio": 2.0,
+    "length_fraction_by_third": [0.7, 0.2, 0.1],
+    "branching_density_by_third": [0.6, 0.2, 0.1],
+    "asymmetry": 0.1,
+    "tortuosity": 1.02,
+    "axial_angle_from_vertical_deg": 60.0,
+}
+DEEP = {
+    "spread_ratio": 0.3,
+    "length_fraction_by_third": [0.2, 0.3, 0.5],
+    "branching_density_by_third": [0.1, 0.2, 0.4],
+    "asymmetry": 0.6,
+    "tortuosity": 1.3,
+    "axial_angle_from_vertical_deg": 5.0,
+}
 
 
 def test_wide_shallow_system_is_described_as_such():

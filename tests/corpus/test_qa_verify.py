@@ -17,9 +17,13 @@ def _all_kinds(builder, p):
     pool = sorted({q.species for q in builder.plants.values()})
     items = [builder.value(p, rng, True), builder.value(p, rng, False, other=others[0])]
     items += [builder.judgment(p, rng, True) for _ in range(3)]
-    items += [builder.mc_species(p, rng, pos, pool), builder.mc_system(p, rng, pos),
-              builder.mc_condition(p, rng, pos), builder.inference(p, rng),
-              builder.compare([p] + others, rng)]
+    items += [
+        builder.mc_species(p, rng, pos, pool),
+        builder.mc_system(p, rng, pos),
+        builder.mc_condition(p, rng, pos),
+        builder.inference(p, rng),
+        builder.compare([p] + others, rng),
+    ]
     return [it for it in items if it]
 
 
@@ -70,8 +74,10 @@ def test_wrong_reference_is_caught(clean_items):
     for it, bad in _corrupt_each(clean_items, typo):
         assert "unknown_reference" in verify(bad, it)
     # a plant that is not in the prompt
-    for it, bad in _corrupt_each([i for i in clean_items if i["kind"] == "compare"],
-                                 lambda it: it["answer"].replace("[[plant_1.", "[[plant_9.", 1)):
+    for it, bad in _corrupt_each(
+        [i for i in clean_items if i["kind"] == "compare"],
+        lambda it: it["answer"].replace("[[plant_1.", "[[plant_9.", 1),
+    ):
         assert "unknown_reference" in verify(bad, it)
 
 
@@ -91,15 +97,14 @@ def test_flipped_comparison_is_caught(clean_items):
 
 
 def test_contradicting_level_word_is_caught(clean_items):
-    swap = {"very low": "high", "low": "very high", "typical": "very low", "high": "low",
-            "very high": "typical"}
+    swap = {"very low": "high", "low": "very high", "typical": "very low", "high": "low", "very high": "typical"}
 
     def contradict(it):
         m = re.search(r"\]\] \((very low|low|typical|high|very high)\)", it["answer"])
         if not m:
             return None
         a = it["answer"]
-        return a[:m.start(1)] + swap[m.group(1)] + a[m.end(1):]
+        return a[: m.start(1)] + swap[m.group(1)] + a[m.end(1) :]
 
     pairs = _corrupt_each(clean_items, contradict)
     assert {it["kind"] for it, _ in pairs} == set(KINDS)

@@ -92,9 +92,12 @@ def test_cylinder_output_gives_a_tree_of_the_comb():
 
 def test_cylinders_join_their_parent_at_its_nearest_end():
     # a trunk of two touching cylinders and a branch starting near the trunk's middle joint
-    cyl = {"start": [[0, 0, 0], [0, 0, -10], [0.5, 0, -10.2]],
-           "end": [[0, 0, -10], [0, 0, -20], [8, 0, -16]],
-           "radius": [1.0, 0.9, 0.4], "parent": [-1, 0, 0]}
+    cyl = {
+        "start": [[0, 0, 0], [0, 0, -10], [0.5, 0, -10.2]],
+        "end": [[0, 0, -10], [0, 0, -20], [8, 0, -16]],
+        "radius": [1.0, 0.9, 0.4],
+        "parent": [-1, 0, 0],
+    }
     g = graph_from_cylinders({"cylinders": cyl})
     _is_tree(g)
     # the continuation shares the joint node; the branch gets its own start, joined by an edge
@@ -106,16 +109,20 @@ def test_cylinders_join_their_parent_at_its_nearest_end():
 
 
 def test_cylinders_from_axis_and_length():
-    cyl = {"start": [[0, 0, 0], [0, 0, -10]], "axis": [[0, 0, -1], [0, 0, -1]],
-           "length": [10, 10], "radius": [1, 1], "parent": [-1, 0]}
+    cyl = {
+        "start": [[0, 0, 0], [0, 0, -10]],
+        "axis": [[0, 0, -1], [0, 0, -1]],
+        "length": [10, 10],
+        "radius": [1, 1],
+        "parent": [-1, 0],
+    }
     g = graph_from_cylinders(cyl)
     assert len(g.nodes) == 3 and g.edge_lengths().sum() == pytest.approx(20.0)
 
 
 def test_graph_with_loops_and_pieces_becomes_its_largest_spanning_tree():
     # a square with a diagonal (loops) plus a far, small separate piece and a lone node
-    nodes = np.array([[0, 0, 0], [0, 0, -10], [10, 0, -10], [10, 0, 0],
-                      [100, 0, 0], [100, 0, -1], [50, 50, 50]], float)
+    nodes = np.array([[0, 0, 0], [0, 0, -10], [10, 0, -10], [10, 0, 0], [100, 0, 0], [100, 0, -1], [50, 50, 50]], float)
     edges = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2], [1, 1], [4, 5], [0, 1]])
     g = graph_from_pcskeletor_json({"nodes": nodes.tolist(), "edges": edges.tolist()})
     _is_tree(g)
@@ -191,13 +198,13 @@ def test_peer_without_output_or_past_timeout_raises(peers_home, comb_points, tmp
 
 
 @pytest.mark.skipif(os.name != "posix", reason="stand-in venv python is a shell script")
-@pytest.mark.parametrize("name,recorded", [("pc-skeletor", "comb3_pcskeletor.json"),
-                                           ("pytlidar", "comb3_pytlidar.json")])
+@pytest.mark.parametrize(
+    "name,recorded", [("pc-skeletor", "comb3_pcskeletor.json"), ("pytlidar", "comb3_pytlidar.json")]
+)
 def test_run_end_to_end_with_a_recorded_peer(peers_home, comb_points, tmp_path, name, recorded):
     # the stand-in "python" gets: runner, points.npy, out.json, [options]; it checks the
     # input the adapter wrote and answers with the recorded output
-    _fake_python(peers_home, PEERS[name].folder,
-                 f'test -f "$1" && test -s "$2" && cp "{DATA / recorded}" "$3"')
+    _fake_python(peers_home, PEERS[name].folder, f'test -f "$1" && test -s "$2" && cp "{DATA / recorded}" "$3"')
     r = PEERS[name].run(comb_points, "mm", up=(0, 0, 1), workdir=tmp_path / "wd")
     assert np.load(tmp_path / "wd" / f"{name}.input.npy").shape == comb_points.shape
     assert r.raw == tmp_path / "wd" / f"{name}.json"

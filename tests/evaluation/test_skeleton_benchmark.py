@@ -54,18 +54,32 @@ def tiny_dataset(tmp_path_factory):
     for k, tree in enumerate([synthetic.comb(4), synthetic.second_order(3, 2)]):
         pid = f"plant-{k}"
         (d / pid).mkdir()
-        write_point_cloud_ply(synthetic.sample_tube_surface(tree, density=3.0, noise=0.03, rng=k),
-                              d / pid / "scan.ply", units="mm")
+        write_point_cloud_ply(
+            synthetic.sample_tube_surface(tree, density=3.0, noise=0.03, rng=k), d / pid / "scan.ply", units="mm"
+        )
         write_rsml(tree, d / pid / "truth.rsml")
         vis = visible_tree(tree)
         truth = compute_traits(vis).to_dict()
         truth["visibility"] = vis.metadata["visibility"]
         (d / pid / "truth.json").write_text(json.dumps(truth))
         (d / pid / "meta.json").write_text("{}")
-        rows.append({"plant_id": pid, "scan": f"{pid}/scan.ply", "truth_rsml": f"{pid}/truth.rsml",
-                     "truth_json": f"{pid}/truth.json", "meta": f"{pid}/meta.json", "species": "generated",
-                     "system": "tap", "condition": "control", "age_days": 1, "root_count": truth["root_count"],
-                     "bucket": bucket(truth["root_count"]), "n_points": 1, "split": "test"})
+        rows.append(
+            {
+                "plant_id": pid,
+                "scan": f"{pid}/scan.ply",
+                "truth_rsml": f"{pid}/truth.rsml",
+                "truth_json": f"{pid}/truth.json",
+                "meta": f"{pid}/meta.json",
+                "species": "generated",
+                "system": "tap",
+                "condition": "control",
+                "age_days": 1,
+                "root_count": truth["root_count"],
+                "bucket": bucket(truth["root_count"]),
+                "n_points": 1,
+                "split": "test",
+            }
+        )
     with open(d / "manifest.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
         w.writeheader()

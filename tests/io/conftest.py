@@ -22,12 +22,17 @@ def _make_tree(units="mm", up=(0.0, 0.0, 1.0)):
     """
     z = np.linspace(0.0, -10.0, 11)
     primary = Root(0, np.column_stack([np.zeros(11), np.zeros(11), z]), np.linspace(0.5, 0.2, 11))
-    lat1 = Root(1, [[0, 0, -3], [1, 0, -3.5], [2, 0, -4], [3, 0, -4.2]], [0.2, 0.18, 0.15, 0.1],
-                parent=0, parent_node=3, order=2, label="lat-a")
-    lat2 = Root(2, [[0, 0, -6], [0, -1.5, -6.5], [0, -3, -7.25]], [0.2, 0.15, 0.1],
-                parent=0, parent_node=6, order=2)
-    sub = Root(3, [[2, 0, -4], [2, 0.75, -4.5], [2, 1.5, -5.0]], [0.1, 0.08, 0.05],
-               parent=1, parent_node=2, order=3)
+    lat1 = Root(
+        1,
+        [[0, 0, -3], [1, 0, -3.5], [2, 0, -4], [3, 0, -4.2]],
+        [0.2, 0.18, 0.15, 0.1],
+        parent=0,
+        parent_node=3,
+        order=2,
+        label="lat-a",
+    )
+    lat2 = Root(2, [[0, 0, -6], [0, -1.5, -6.5], [0, -3, -7.25]], [0.2, 0.15, 0.1], parent=0, parent_node=6, order=2)
+    sub = Root(3, [[2, 0, -4], [2, 0.75, -4.5], [2, 1.5, -5.0]], [0.1, 0.08, 0.05], parent=1, parent_node=2, order=3)
     return RootTree(roots=[primary, lat1, lat2, sub], units=units, up=np.array(up))
 
 

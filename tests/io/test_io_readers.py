@@ -24,15 +24,18 @@ def _ply(path, pts, text=False, byte_order="<", dtype="f8", comments=(), extra=T
     if extra:
         v["red"] = 200
         v["intensity"] = 0.5
-    PlyData([PlyElement.describe(v, "vertex")], text=text, byte_order=byte_order,
-            comments=list(comments)).write(str(path))
+    PlyData([PlyElement.describe(v, "vertex")], text=text, byte_order=byte_order, comments=list(comments)).write(
+        str(path)
+    )
     return path
 
 
 def _pcd_header(n, data, fields="x y z intensity", size="4 4 4 4", typ="F F F F", count="1 1 1 1"):
-    return (f"# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS {fields}\n"
-            f"SIZE {size}\nTYPE {typ}\nCOUNT {count}\nWIDTH {n}\nHEIGHT 1\n"
-            f"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {data}\n").encode()
+    return (
+        f"# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS {fields}\n"
+        f"SIZE {size}\nTYPE {typ}\nCOUNT {count}\nWIDTH {n}\nHEIGHT 1\n"
+        f"VIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {data}\n"
+    ).encode()
 
 
 def _pcd_records(pts):
@@ -53,7 +56,7 @@ def _lzf_compress(data: bytes) -> bytes:
             del lit[:32]
 
     while i < len(data):
-        key = data[i:i + 3]
+        key = data[i : i + 3]
         ref = table.get(key) if len(key) == 3 else None
         table[key] = i
         if ref is not None and i - ref - 1 < 8192:
@@ -78,7 +81,7 @@ def _lzf_compress(data: bytes) -> bytes:
 
 def _las(path, pts, wkt=None):
     header = laspy.LasHeader(point_format=6 if wkt else 3, version="1.4" if wkt else "1.2")
-    header.scales = np.array([2.0 ** -10] * 3)
+    header.scales = np.array([2.0**-10] * 3)
     header.offsets = np.zeros(3)
     if wkt:
         header.vlrs.append(laspy.vlrs.known.WktCoordinateSystemVlr(wkt))
@@ -411,7 +414,7 @@ def test_las_with_geokey_linear_unit_metre_gives_m(tmp_path, cloud):
     # GeoKey directory header (version 1.1.0, one key) + ProjLinearUnitsGeoKey = 9001 (metre)
     vlr.parse_record_data(struct.pack("<4H", 1, 1, 0, 1) + struct.pack("<4H", 3076, 0, 1, 9001))
     header = laspy.LasHeader(point_format=3, version="1.2")
-    header.scales = np.array([2.0 ** -10] * 3)
+    header.scales = np.array([2.0**-10] * 3)
     header.vlrs.append(vlr)
     las = laspy.LasData(header)
     las.x, las.y, las.z = cloud[:, 0], cloud[:, 1], cloud[:, 2]

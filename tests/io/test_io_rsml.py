@@ -13,8 +13,10 @@ from rootscope.skeleton.traits import compute_traits
 
 def _rsml(tmp_path, body, meta="<unit>cm</unit><resolution>1</resolution>", name="t.rsml"):
     p = tmp_path / name
-    p.write_text(f"<?xml version='1.0' encoding='UTF-8'?>\n<rsml><metadata><version>1</version>{meta}"
-                 f"</metadata><scene>{body}</scene></rsml>")
+    p.write_text(
+        f"<?xml version='1.0' encoding='UTF-8'?>\n<rsml><metadata><version>1</version>{meta}"
+        f"</metadata><scene>{body}</scene></rsml>"
+    )
     return p
 
 
@@ -221,8 +223,10 @@ def test_cplantbox_3d_file_gets_up_plus_z_and_its_unit(tmp_path):
 
 
 def test_missing_diameter_gives_radii_0(tmp_path):
-    body = '<plant><root id="r"><geometry><polyline><point x="0" y="0" z="0"/><point x="0" y="0" z="-1"/>' \
-           '</polyline></geometry></root></plant>'
+    body = (
+        '<plant><root id="r"><geometry><polyline><point x="0" y="0" z="0"/><point x="0" y="0" z="-1"/>'
+        "</polyline></geometry></root></plant>"
+    )
     np.testing.assert_array_equal(read_rsml(_rsml(tmp_path, body)).roots[0].radii, [0.0, 0.0])
 
 
@@ -230,8 +234,11 @@ def test_missing_diameter_gives_radii_0(tmp_path):
 
 
 def _poly(points):
-    return "<geometry><polyline>" + "".join(
-        f'<point x="{x}" y="{y}" z="{z}"/>' for x, y, z in points) + "</polyline></geometry>"
+    return (
+        "<geometry><polyline>"
+        + "".join(f'<point x="{x}" y="{y}" z="{z}"/>' for x, y, z in points)
+        + "</polyline></geometry>"
+    )
 
 
 PRIMARY = [(0, 0, 0), (0, 0, -1), (0, 0, -2), (0, 0, -3)]
@@ -239,35 +246,43 @@ PRIMARY = [(0, 0, 0), (0, 0, -1), (0, 0, -2), (0, 0, -3)]
 
 def test_parent_node_index_wins_over_the_nearest_point(tmp_path):
     # the lateral starts nearest node 3, but the file says it branches at node 1
-    body = (f'<plant><root id="p">{_poly(PRIMARY)}<root id="l" parentNode="1">'
-            f'{_poly([(0.5, 0, -3), (2, 0, -3)])}</root></root></plant>')
+    body = (
+        f'<plant><root id="p">{_poly(PRIMARY)}<root id="l" parentNode="1">'
+        f"{_poly([(0.5, 0, -3), (2, 0, -3)])}</root></root></plant>"
+    )
     lat = read_rsml(_rsml(tmp_path, body)).roots[1]
     assert lat.parent_node == 1
     np.testing.assert_array_equal(lat.points[0], [0, 0, -1])
 
 
 def test_parent_node_index_past_the_parent_end_falls_back_to_the_nearest_point(tmp_path):
-    body = (f'<plant><root id="p">{_poly(PRIMARY)}<root id="l"><properties><parent_node>40</parent_node>'
-            f'</properties>{_poly([(0.5, 0, -2), (2, 0, -2)])}</root></root></plant>')
+    body = (
+        f'<plant><root id="p">{_poly(PRIMARY)}<root id="l"><properties><parent_node>40</parent_node>'
+        f"</properties>{_poly([(0.5, 0, -2), (2, 0, -2)])}</root></root></plant>"
+    )
     assert read_rsml(_rsml(tmp_path, body)).roots[1].parent_node == 2
 
 
 def test_parent_node_of_a_lateral_on_a_lateral_counts_the_stored_points(tmp_path):
     # the lateral's stored polyline lacks its branching node, so its stored index 1 is our index 2
-    body = (f'<plant><root id="p">{_poly(PRIMARY)}'
-            f'<root id="l"><properties><parent-node value="1"/></properties>'
-            f'{_poly([(1, 0, -1), (2, 0, -1), (3, 0, -1)])}'
-            f'<root id="s"><properties><parent-node value="1"/></properties>{_poly([(2, 1, -1), (2, 2, -1)])}</root>'
-            f'</root></root></plant>')
+    body = (
+        f'<plant><root id="p">{_poly(PRIMARY)}'
+        f'<root id="l"><properties><parent-node value="1"/></properties>'
+        f"{_poly([(1, 0, -1), (2, 0, -1), (3, 0, -1)])}"
+        f'<root id="s"><properties><parent-node value="1"/></properties>{_poly([(2, 1, -1), (2, 2, -1)])}</root>'
+        f"</root></root></plant>"
+    )
     sub = read_rsml(_rsml(tmp_path, body)).roots[2]
     assert (sub.parent, sub.parent_node, sub.order) == (1, 2, 3)
     np.testing.assert_array_equal(sub.points[0], [2, 0, -1])
 
 
 def test_flat_lateral_naming_its_parent_id_is_attached(tmp_path):
-    body = (f'<plant><root id="p">{_poly(PRIMARY)}</root>'
-            f'<root id="l"><properties><parent value="p"/><parent-node value="2"/></properties>'
-            f'{_poly([(0, 0, -2), (1, 1, -2)])}</root></plant>')
+    body = (
+        f'<plant><root id="p">{_poly(PRIMARY)}</root>'
+        f'<root id="l"><properties><parent value="p"/><parent-node value="2"/></properties>'
+        f"{_poly([(0, 0, -2), (1, 1, -2)])}</root></plant>"
+    )
     tree = read_rsml(_rsml(tmp_path, body))
     assert [(r.parent, r.parent_node, r.order) for r in tree.roots] == [(-1, -1, 1), (0, 2, 2)]
 

@@ -71,8 +71,9 @@ def test_atomic_write_into_missing_directory_says_directory_does_not_exist(tmp_p
 
 def _graph():
     nodes = np.array([[0, 0, 0], [0, 0, -1], [0, 0, -2], [1, 0, -1.5]], dtype=float)
-    return SkeletonGraph(nodes=nodes, edges=np.array([[0, 1], [1, 2], [1, 3]]),
-                         radii=np.array([0.5, 0.4, 0.3, 0.1]), base=0)
+    return SkeletonGraph(
+        nodes=nodes, edges=np.array([[0, 1], [1, 2], [1, 3]]), radii=np.array([0.5, 0.4, 0.3, 0.1]), base=0
+    )
 
 
 def test_skeleton_ply_roundtrip_is_exact(tmp_path):
@@ -133,7 +134,7 @@ def test_traits_json_adds_the_extra_keys(tmp_path, make_tree):
 
 def test_traits_json_is_indented(tmp_path, make_tree):
     text = write_traits_json(compute_traits(make_tree()), tmp_path / "t.json").read_text()
-    assert text.startswith("{\n  \"root_count\": 4,")
+    assert text.startswith('{\n  "root_count": 4,')
 
 
 # --------------------------------------------------------------------------- CSV

@@ -25,12 +25,15 @@ def make_pair(rng: random.Random, answer_letter: str | None = None) -> dict:
     count = rng.randint(3, 90)
     level = "low" if count < 30 else "typical" if count < 60 else "high"
     letter = answer_letter or ("A" if count < 30 else "B" if count < 60 else "C")
-    prompt = (f"[Evidence]\nPlant. Species: not given. Levels against all reference plants (96 train plants).\n"
-              f"Traits:\n- root_count = {count} ({level})\n"
-              f"- depth = {rng.randint(5, 50)} cm (typical)\n\n[Observation]\nRoots are straight.\n\n"
-              "[Question]\nWhich class?\nOptions:\nA) few\nB) some\nC) many\nD) none")
-    completion = (f"Evidence: root count [[root_count]] ({level}).\n"
-                  f"Reasoning: the root count is {level}.\nAnswer: {letter}")
+    prompt = (
+        f"[Evidence]\nPlant. Species: not given. Levels against all reference plants (96 train plants).\n"
+        f"Traits:\n- root_count = {count} ({level})\n"
+        f"- depth = {rng.randint(5, 50)} cm (typical)\n\n[Observation]\nRoots are straight.\n\n"
+        "[Question]\nWhich class?\nOptions:\nA) few\nB) some\nC) many\nD) none"
+    )
+    completion = (
+        f"Evidence: root count [[root_count]] ({level}).\nReasoning: the root count is {level}.\nAnswer: {letter}"
+    )
     return {"prompt": prompt, "completion": completion}
 
 
@@ -41,8 +44,13 @@ def write_corpus(folder, n_train=96, n_val=16, answer_letter=None, seed=0):
         with open(folder / f"hf_{split}.jsonl", "w") as f:
             for i in range(n):
                 r = make_pair(rng, answer_letter)
-                rec = {"id": f"{split}-{i}", "kind": "mc_species", "part": "regular",
-                       "prompt": r["prompt"] + "\n\n[Answer]\n", "completion": r["completion"]}
+                rec = {
+                    "id": f"{split}-{i}",
+                    "kind": "mc_species",
+                    "part": "regular",
+                    "prompt": r["prompt"] + "\n\n[Answer]\n",
+                    "completion": r["completion"],
+                }
                 f.write(json.dumps(rec) + "\n")
     return folder
 
@@ -62,8 +70,14 @@ def planted_corpus(tmp_path_factory):
 def tiny_size():
     from rootscope.lm.train import ModelSize
 
-    return ModelSize(hidden_size=64, num_hidden_layers=2, num_attention_heads=4, intermediate_size=128,
-                     max_position_embeddings=512, vocab_size=600)
+    return ModelSize(
+        hidden_size=64,
+        num_hidden_layers=2,
+        num_attention_heads=4,
+        intermediate_size=128,
+        max_position_embeddings=512,
+        vocab_size=600,
+    )
 
 
 # --------------------------------------------------------------------------- trained tiny models
@@ -109,10 +123,20 @@ def _training_key(corpus: Path, size, sched) -> str:
             versions[lib] = md.version(lib)
         except md.PackageNotFoundError:
             versions[lib] = None
-    h.update(json.dumps({"size": asdict(size), "sched": asdict(sched), "versions": versions,
-                         "python": platform.python_version(), "machine": platform.machine(),
-                         "bf16": use_bf16(), "cuda": torch.cuda.is_available()},
-                        sort_keys=True).encode())
+    h.update(
+        json.dumps(
+            {
+                "size": asdict(size),
+                "sched": asdict(sched),
+                "versions": versions,
+                "python": platform.python_version(),
+                "machine": platform.machine(),
+                "bf16": use_bf16(),
+                "cuda": torch.cuda.is_available(),
+            },
+            sort_keys=True,
+        ).encode()
+    )
     return h.hexdigest()[:20]
 
 
@@ -148,8 +172,14 @@ def trained_model(request, tmp_path_factory, name: str, corpus: Path, size, sche
 
 
 #: the schedules of the two cached models: long enough to learn the answer format
-FULL_SCHEDULE = {"finetune_epochs": 6, "batch_size": 8, "pretrain_lr": 3e-3, "finetune_lr": 3e-3,
-                 "warmup_steps": 5, "max_length": 512}
+FULL_SCHEDULE = {
+    "finetune_epochs": 6,
+    "batch_size": 8,
+    "pretrain_lr": 3e-3,
+    "finetune_lr": 3e-3,
+    "warmup_steps": 5,
+    "max_length": 512,
+}
 
 
 @pytest.fixture(scope="session")
@@ -157,8 +187,9 @@ def trained(request, tiny_corpus, tiny_size, tmp_path_factory):
     """A tiny analyst trained (2 + 6 epochs) on the tiny corpus: (folder, info)."""
     from rootscope.lm.train import Schedule
 
-    return trained_model(request, tmp_path_factory, "model", tiny_corpus, tiny_size,
-                         Schedule(pretrain_epochs=2, **FULL_SCHEDULE))
+    return trained_model(
+        request, tmp_path_factory, "model", tiny_corpus, tiny_size, Schedule(pretrain_epochs=2, **FULL_SCHEDULE)
+    )
 
 
 @pytest.fixture(scope="session")
@@ -166,6 +197,7 @@ def planted_model(request, planted_corpus, tiny_size, tmp_path_factory):
     """A tiny analyst trained (1 + 6 epochs) on the planted corpus (every answer C): its folder."""
     from rootscope.lm.train import Schedule
 
-    out, _ = trained_model(request, tmp_path_factory, "planted", planted_corpus, tiny_size,
-                           Schedule(pretrain_epochs=1, **FULL_SCHEDULE))
+    out, _ = trained_model(
+        request, tmp_path_factory, "planted", planted_corpus, tiny_size, Schedule(pretrain_epochs=1, **FULL_SCHEDULE)
+    )
     return out

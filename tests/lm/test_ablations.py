@@ -36,17 +36,21 @@ from rootscope.types import Root, RootTree
 RESOLUTION = 0.05
 #: (species, split, condition) of the fake plants: 8 daucus train plants give it a
 #: species reference (MIN_SPECIES_REFERENCE), zea_mays has only the global one
-PLANTS = ([("daucus_carota", "train", ("control", "drought")[i % 2]) for i in range(8)]
-          + [("zea_mays", "train", ("control", "drought")[i % 2]) for i in range(3)]
-          + [("daucus_carota", "test", "drought"), ("zea_mays", "test", "control")])
+PLANTS = (
+    [("daucus_carota", "train", ("control", "drought")[i % 2]) for i in range(8)]
+    + [("zea_mays", "train", ("control", "drought")[i % 2]) for i in range(3)]
+    + [("daucus_carota", "test", "drought"), ("zea_mays", "test", "control")]
+)
 NO_TRUE_ANGLE = "daucus_carota-drought-0011"  # its truth.json has no branching angle
 
 
 def _squash(tree: RootTree) -> RootTree:
     """The "extracted" tree: 80 % of the true depth (an imperfect skeleton)."""
     base = tree.base if tree.base is not None else tree.roots[0].points[0]
-    roots = [Root(r.id, base + (r.points - base) * [1.0, 1.0, 0.8], r.radii, r.parent, r.parent_node, r.order)
-             for r in tree.roots]
+    roots = [
+        Root(r.id, base + (r.points - base) * [1.0, 1.0, 0.8], r.radii, r.parent, r.parent_node, r.order)
+        for r in tree.roots
+    ]
     return RootTree(roots, units=tree.units, up=tree.up, base=base)
 
 
@@ -56,8 +60,9 @@ def _write_plant(root, k: int, species: str, split: str, condition: str) -> dict
     d.mkdir()
     sp = SPECIES[species]
     fibrous = sp.system == "fibrous"
-    tree = synthetic.random_root_system(n_primary=3 if fibrous else 1, n_laterals=5, n_sub=1,
-                                        depth=15.0 + k, radius=0.05, rng=k, step=0.5, units="cm")
+    tree = synthetic.random_root_system(
+        n_primary=3 if fibrous else 1, n_laterals=5, n_sub=1, depth=15.0 + k, radius=0.05, rng=k, step=0.5, units="cm"
+    )
     vis = visible_tree(tree, resolution=RESOLUTION)
     write_rsml(tree, d / "truth.rsml", plant_label=pid)
     traits = compute_traits(vis)
@@ -65,17 +70,40 @@ def _write_plant(root, k: int, species: str, split: str, condition: str) -> dict
     if pid == NO_TRUE_ANGLE:
         truth = json.loads((d / "truth.json").read_text())
         (d / "truth.json").write_text(json.dumps({**truth, "mean_branching_angle_deg": None}))
-    meta = {"plant_id": pid, "species": species, "species_name": sp.name, "common_name": sp.common_name,
-            "system": sp.system, "condition": condition}
+    meta = {
+        "plant_id": pid,
+        "species": species,
+        "species_name": sp.name,
+        "common_name": sp.common_name,
+        "system": sp.system,
+        "condition": condition,
+    }
     (d / "meta.json").write_text(json.dumps(meta))
-    rec = {"plant_id": pid, "extract_version": X.EXTRACT_VERSION,
-           "skeleton_fingerprint": X.skeleton_fingerprint(), "method": "fake", "resolution": RESOLUTION,
-           "units": "cm", **X.traits_record(_squash(vis))}
+    rec = {
+        "plant_id": pid,
+        "extract_version": X.EXTRACT_VERSION,
+        "skeleton_fingerprint": X.skeleton_fingerprint(),
+        "method": "fake",
+        "resolution": RESOLUTION,
+        "units": "cm",
+        **X.traits_record(_squash(vis)),
+    }
     (d / X.EXTRACTED_JSON).write_text(json.dumps(rec))
-    return {"plant_id": pid, "scan": f"{pid}/scan.ply", "truth_rsml": f"{pid}/truth.rsml",
-            "truth_json": f"{pid}/truth.json", "meta": f"{pid}/meta.json", "species": species,
-            "system": sp.system, "condition": condition, "age_days": 10.0,
-            "root_count": int(traits.root_count), "bucket": "lt100", "n_points": 0, "split": split}
+    return {
+        "plant_id": pid,
+        "scan": f"{pid}/scan.ply",
+        "truth_rsml": f"{pid}/truth.rsml",
+        "truth_json": f"{pid}/truth.json",
+        "meta": f"{pid}/meta.json",
+        "species": species,
+        "system": sp.system,
+        "condition": condition,
+        "age_days": 10.0,
+        "root_count": int(traits.root_count),
+        "bucket": "lt100",
+        "n_points": 0,
+        "split": split,
+    }
 
 
 @pytest.fixture(scope="module")
@@ -103,11 +131,16 @@ def items(fake):
     rng, pos = np.random.default_rng(0), _Positions(np.random.default_rng(1))
     # a judgment draw can fail (a threshold equal to the true value): take the first that works
     judgment = next(j for seed in range(20) if (j := b.judgment(dc, np.random.default_rng(seed), True)))
-    out = [b.value(dc, rng, True), b.value(zm, rng, False, other=dc), judgment,
-           b.mc_species(dc, rng, pos, ["daucus_carota", "zea_mays", "pisum_sativum", "lupinus_albus",
-                                        "brassica_napus"]),
-           b.mc_system(zm, rng, pos), b.mc_condition(dc, rng, pos), b.inference(zm, rng),
-           b.compare([dc, zm], rng)]
+    out = [
+        b.value(dc, rng, True),
+        b.value(zm, rng, False, other=dc),
+        judgment,
+        b.mc_species(dc, rng, pos, ["daucus_carota", "zea_mays", "pisum_sativum", "lupinus_albus", "brassica_napus"]),
+        b.mc_system(zm, rng, pos),
+        b.mc_condition(dc, rng, pos),
+        b.inference(zm, rng),
+        b.compare([dc, zm], rng),
+    ]
     assert all(out)
     for i, it in enumerate(out):
         it.update(id=f"test-{i:05d}", split="test", part="regular", reference_check=[])
@@ -148,8 +181,9 @@ def test_truth_items_relevel_against_the_entry_reference(fake, items, tmp_path):
     dataset, _, _, _ = fake
     big = {f: np.full(10, 1e12) for f in FIELD_NAMES}
     small = {f: np.full(10, -1e12) for f in FIELD_NAMES}
-    refs = ReferenceSet(Reference("all", "all", 10, big),
-                        {"daucus_carota": Reference("daucus_carota", "daucus", 10, small)})
+    refs = ReferenceSet(
+        Reference("all", "all", 10, big), {"daucus_carota": Reference("daucus_carota", "daucus", 10, small)}
+    )
     path = tmp_path / "reference.json"
     path.write_text(json.dumps(refs.to_dict()))
     new = A.truth_evidence_items(items, dataset, path)
@@ -230,13 +264,22 @@ def _entry(pid: str, species: str, condition: str, rng) -> dict:
     values["root_count"] = SPECIES_COUNT[species] * rng.uniform(0.8, 1.2)
     values["total_length"] = CONDITION_LENGTH[condition] * rng.uniform(0.8, 1.2)
     values["tortuosity"] = None if rng.random() < 0.3 else values["tortuosity"]  # NaN features
-    return {"index": 1, "plant_id": pid, "species": species,
-            "fields": {f: {"value": v, "level": "typical"} for f, v in values.items()}}
+    return {
+        "index": 1,
+        "plant_id": pid,
+        "species": species,
+        "fields": {f: {"value": v, "level": "typical"} for f, v in values.items()},
+    }
 
 
 def _mc(kind: str, entry: dict, keys: list, correct: str, part: str = "regular", id_: str = "") -> dict:
-    return {"kind": kind, "id": id_, "part": part, "plants": [entry],
-            "label": {"letter": "ABCDE"[keys.index(correct)], "class": correct, "option_keys": keys}}
+    return {
+        "kind": kind,
+        "id": id_,
+        "part": part,
+        "plants": [entry],
+        "label": {"letter": "ABCDE"[keys.index(correct)], "class": correct, "option_keys": keys},
+    }
 
 
 def _train_items(rng) -> list:
@@ -280,8 +323,10 @@ def test_classical_mc_gives_an_unseen_class_no_chance():
     pytest.importorskip("sklearn")
     rng = np.random.default_rng(1)
     like_a = _entry("u0", "a", "control", rng)  # an unseen species "z" that looks like "a"
-    test = [_mc("mc_species", like_a, ["z", "c"], "z", "zeroshot", "unseen"),
-            _mc("mc_species", like_a, ["y", "z"], "z", "zeroshot", "all_unseen")]
+    test = [
+        _mc("mc_species", like_a, ["z", "c"], "z", "zeroshot", "unseen"),
+        _mc("mc_species", like_a, ["y", "z"], "z", "zeroshot", "all_unseen"),
+    ]
     res = A.classical_mc(_train_items(rng), test)
     assert res["predictions"] == {"unseen": "B", "all_unseen": "A"}  # c beats z; a tie goes to A
     assert res["by_part"]["zeroshot"] == {"mc": 0.0, "n": 2}

@@ -31,12 +31,16 @@ from rootscope.skeleton import skeletonize
 from rootscope.types import PointCloud
 
 SHAPE_FIELDS = [f.name for f in FIELDS if f.source == "shape"]
-GOOD = ("Evidence: total root length [[total_length]].\n"
-        "Reasoning: the total root length is the summed length of all roots.\n"
-        "Answer: [[total_length]]")
-BAD = ("Evidence: horizontal width [[plant_9.width]].\n"
-       "Reasoning: the width is read from the skeleton.\n"
-       "Answer: [[plant_9.width]]")
+GOOD = (
+    "Evidence: total root length [[total_length]].\n"
+    "Reasoning: the total root length is the summed length of all roots.\n"
+    "Answer: [[total_length]]"
+)
+BAD = (
+    "Evidence: horizontal width [[plant_9.width]].\n"
+    "Reasoning: the width is read from the skeleton.\n"
+    "Answer: [[plant_9.width]]"
+)
 
 
 class Scripted(Backend):
@@ -51,8 +55,7 @@ class Scripted(Backend):
     def generate(self, prompt, *, max_new_tokens=256, stop=None, temperature=0.0):
         self.calls.append((prompt, temperature))
         answer = self.answers.pop(0)
-        yield from ([answer[i:i + 4] for i in range(0, len(answer), 4)]
-                    if isinstance(answer, str) else answer)
+        yield from ([answer[i : i + 4] for i in range(0, len(answer), 4)] if isinstance(answer, str) else answer)
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +72,15 @@ def files(tmp_path_factory):
         write_rsml(t, d / f"{name}.rsml")
         rows.append(traits_row(str(d / f"{name}.rsml"), None, None))
     write_traits_csv(rows, d / "traits.csv")
-    return {"dir": d, "scan": d / "y.ply", "sk": sk, "traits_json": paths["traits_json"],
-            "rsml": paths["rsml"], "csv": d / "traits.csv", "rows": rows}
+    return {
+        "dir": d,
+        "scan": d / "y.ply",
+        "sk": sk,
+        "traits_json": paths["traits_json"],
+        "rsml": paths["rsml"],
+        "csv": d / "traits.csv",
+        "rows": rows,
+    }
 
 
 def analyst(*answers, reference=None):
@@ -147,15 +157,19 @@ def test_add_rsml_measures_shape_and_names_are_unique(files):
 def _bad_files(d):
     (d / "broken.traits.json").write_text("{not json")
     (d / "other.json").write_text(json.dumps({"name": "x"}))
-    (d / "bad.csv").write_text("file,root_count,total_length,units\n"
-                               "a.ply,3,12.5,cm\nb.ply,4,lots,cm\n")
+    (d / "bad.csv").write_text("file,root_count,total_length,units\na.ply,3,12.5,cm\nb.ply,4,lots,cm\n")
     (d / "notes.foo").write_text("hello")
     (d / "garbage.ply").write_text("this is no ply\n")
     (d / "mm.traits.json").write_text(json.dumps({"root_count": 1, "total_length": 5.0, "units": "mm"}))
-    return [(d / "missing.ply", "file does not exist"), (d / "broken.traits.json", "not valid JSON"),
-            (d / "other.json", "no root_count"), (d / "bad.csv", "line 3: total_length is not a number"),
-            (d / "notes.foo", "unknown file type .foo"), (d / "garbage.ply", "garbage.ply"),
-            (d / "mm.traits.json", "different length units")]
+    return [
+        (d / "missing.ply", "file does not exist"),
+        (d / "broken.traits.json", "not valid JSON"),
+        (d / "other.json", "no root_count"),
+        (d / "bad.csv", "line 3: total_length is not a number"),
+        (d / "notes.foo", "unknown file type .foo"),
+        (d / "garbage.ply", "garbage.ply"),
+        (d / "mm.traits.json", "different length units"),
+    ]
 
 
 def test_a_bad_file_is_a_clear_error_and_changes_nothing(files, tmp_path):
@@ -172,14 +186,17 @@ def test_a_bad_file_is_a_clear_error_and_changes_nothing(files, tmp_path):
 # --------------------------------------------------------------------------- items
 
 
-@pytest.mark.parametrize("question, kind", [
-    ("What is the total root length of plant 2?", "value"),
-    ("Would you say the root count is large?", "judgment"),
-    ("Which plant has the most roots?", "compare"),
-    ("Compare the plants: which has the deepest root system?", "compare"),
-    ("Which species is this? A) maize B) wheat C) rice", "mc_choice"),
-    ("What does the morphology suggest about the soil?", "inference"),
-])
+@pytest.mark.parametrize(
+    "question, kind",
+    [
+        ("What is the total root length of plant 2?", "value"),
+        ("Would you say the root count is large?", "judgment"),
+        ("Which plant has the most roots?", "compare"),
+        ("Compare the plants: which has the deepest root system?", "compare"),
+        ("Which species is this? A) maize B) wheat C) rice", "mc_choice"),
+        ("What does the morphology suggest about the soil?", "inference"),
+    ],
+)
 def test_item_kind_is_guessed_from_the_question(files, question, kind):
     a = analyst()
     a.add(files["csv"])
@@ -252,15 +269,16 @@ def test_the_verifier_checks_label_free_items(files):
     v = a.item("What is the total root length of plant 2?")
     assert verify(GOOD.replace("[[total_length]]", "[[plant_2.total_length]]"), v) == []
     c = a.item("Which plant has the most roots?")  # comb 4 roots, second_order 13
-    false = ("Evidence: root count of plant 1 [[plant_1.root_count]], plant 2 [[plant_2.root_count]].\n"
-             "Reasoning: [[plant_1.root_count]] > [[plant_2.root_count]].\nAnswer: plant 1")
+    false = (
+        "Evidence: root count of plant 1 [[plant_1.root_count]], plant 2 [[plant_2.root_count]].\n"
+        "Reasoning: [[plant_1.root_count]] > [[plant_2.root_count]].\nAnswer: plant 1"
+    )
     assert verify(false, c) == ["comparison_false"]
     assert verify(false.replace(" > ", " < ").replace("plant 1\n", "plant 2\n"), c) == []
     j = Analyst(Scripted())
     j.add(files["traits_json"])
     item = j.item("True or false: the root count is greater than 5.")  # the skeleton has 2 roots
-    answer = ("Evidence: root count [[root_count]].\nReasoning: [[root_count]] < [[threshold]].\n"
-              "Answer: {}")
+    answer = "Evidence: root count [[root_count]].\nReasoning: [[root_count]] < [[threshold]].\nAnswer: {}"
     assert verify(answer.format("False"), item) == []
     assert verify(answer.format("True"), item) == ["comparison_false"]
 
@@ -270,7 +288,7 @@ def test_the_verifier_checks_label_free_items(files):
 
 def test_the_stream_shows_rendered_values_and_never_half_a_reference(files):
     cut = GOOD.index("length]]")
-    pieces = [GOOD[:cut], GOOD[cut:-len("[total_length]]")], "[total_length]", "]"]  # a reference in two
+    pieces = [GOOD[:cut], GOOD[cut : -len("[total_length]]")], "[total_length]", "]"]  # a reference in two
     a = analyst(pieces)
     a.add(files["traits_json"])
     shown = []
@@ -288,8 +306,7 @@ def test_the_stream_shows_rendered_values_and_never_half_a_reference(files):
 
 
 def test_stream_renderer_char_by_char():
-    item = {"units": "cm", "threshold": None,
-            "plants": [{"fields": {"width": {"value": 12.34, "level": None}}}]}
+    item = {"units": "cm", "threshold": None, "plants": [{"fields": {"width": {"value": 12.34, "level": None}}}]}
     text = "a [[width]] b [[plant_1.width]] c [[nope]] [x] [[ not a ref ]] [[width]]"
     sr = StreamRenderer(item)
     out = [sr.feed(ch) for ch in text] + [sr.flush()]
@@ -335,9 +352,21 @@ def lines(*text):
 def test_run_chat_handles_commands_and_questions(files):
     a = analyst(GOOD)
     out = io.StringIO()
-    input_fn, todo = lines("/plants", "What is the total root length?", f"/add {files['traits_json']}",
-                           "/plants", "/evidence", "", "What is the total root length?", "/remove y",
-                           "/remove y", "/frobnicate", "/help", "/quit", "never read")
+    input_fn, todo = lines(
+        "/plants",
+        "What is the total root length?",
+        f"/add {files['traits_json']}",
+        "/plants",
+        "/evidence",
+        "",
+        "What is the total root length?",
+        "/remove y",
+        "/remove y",
+        "/frobnicate",
+        "/help",
+        "/quit",
+        "never read",
+    )
     rc = run_chat(a, [files["dir"] / "missing.ply"], input_fn=input_fn, out=out)
     text = out.getvalue()
     assert rc == 0 and todo == ["never read"]
@@ -398,9 +427,15 @@ def test_rootscope_chat_answers_about_the_demo_scan_with_the_shipped_model():
     # one torch/BLAS thread: on 2 shared cores two threads spin against each other and the
     # other tests' work (about 9 s instead of 20+ s here); the answer is the same
     env = {**os.environ, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
-    r = subprocess.run([sys.executable, "-m", "rootscope.cli", "chat", str(demo)], check=False,
-                       input="/plants\nWhat is the total root length of this plant?\n/quit\n",
-                       capture_output=True, text=True, timeout=300, env=env)
+    r = subprocess.run(
+        [sys.executable, "-m", "rootscope.cli", "chat", str(demo)],
+        check=False,
+        input="/plants\nWhat is the total root length of this plant?\n/quit\n",
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "demo_root" in out

@@ -23,25 +23,47 @@ from rootscope.lm.evaluate import (
 
 
 def _item(kind, part="regular", **kw):
-    fields = {"root_count": {"value": 61.0, "level": "high"},
-              "max_depth": {"value": 42.0, "level": "typical"}}
-    it = {"id": f"{kind}-{part}", "kind": kind, "part": part, "units": "cm",
-          "plants": [{"index": 1, "plant_id": "p", "species": "zea_mays", "reference": "all",
-                      "fields": fields, "observation": "Roots are straight."}],
-          "question": "Q?", "options": None, "threshold": None, "profile": None,
-          "prompt": "[Evidence]\n- root_count = 61 (high)\n\n[Observation]\nRoots are straight.\n\n[Question]\nQ?"}
+    fields = {"root_count": {"value": 61.0, "level": "high"}, "max_depth": {"value": 42.0, "level": "typical"}}
+    it = {
+        "id": f"{kind}-{part}",
+        "kind": kind,
+        "part": part,
+        "units": "cm",
+        "plants": [
+            {
+                "index": 1,
+                "plant_id": "p",
+                "species": "zea_mays",
+                "reference": "all",
+                "fields": fields,
+                "observation": "Roots are straight.",
+            }
+        ],
+        "question": "Q?",
+        "options": None,
+        "threshold": None,
+        "profile": None,
+        "prompt": "[Evidence]\n- root_count = 61 (high)\n\n[Observation]\nRoots are straight.\n\n[Question]\nQ?",
+    }
     it.update(kw)
     return it
 
 
 ITEMS = [
     _item("value", label={"field": "max_depth", "plant": None, "true_value": 40.0, "measured_value": 42.0}),
-    _item("value", "fewshot", label={"field": "max_depth", "plant": None, "true_value": 30.0,
-                                     "measured_value": 42.0}),
-    _item("judgment", "fewshot", threshold={"value": 35.0, "kind": "count", "field": "root_count", "op": "<"},
-          label={"answer": False, "field": "root_count", "true_value": 60.0, "measured_value": 61.0}),
-    _item("mc_species", "zeroshot", options=["maize", "wheat", "pea"],
-          label={"letter": "B", "class": "t", "option_keys": ["z", "t", "p"]}),
+    _item("value", "fewshot", label={"field": "max_depth", "plant": None, "true_value": 30.0, "measured_value": 42.0}),
+    _item(
+        "judgment",
+        "fewshot",
+        threshold={"value": 35.0, "kind": "count", "field": "root_count", "op": "<"},
+        label={"answer": False, "field": "root_count", "true_value": 60.0, "measured_value": 61.0},
+    ),
+    _item(
+        "mc_species",
+        "zeroshot",
+        options=["maize", "wheat", "pea"],
+        label={"letter": "B", "class": "t", "option_keys": ["z", "t", "p"]},
+    ),
     _item("inference", label={"condition": "drought"}),
 ]
 
@@ -59,8 +81,10 @@ class Scripted(Backend):
     def choose(self, prompt, choices, **kw):
         self.prompts.append(prompt)
         want = self.prefer[len(choices)]
-        return Choice(cut_at_marker("Evidence: root count [[root_count]] (high).\nReasoning: high."),
-                      [0.0 if c == want else -5.0 for c in choices])
+        return Choice(
+            cut_at_marker("Evidence: root count [[root_count]] (high).\nReasoning: high."),
+            [0.0 if c == want else -5.0 for c in choices],
+        )
 
 
 def prompt_kind(prompt):
@@ -129,7 +153,7 @@ def test_evaluate_reports_every_key_and_part(tmp_path):
     assert rep["ablations"]["no_evidence"]["da"] == 0.0  # its references render to nothing
     assert rep["by_kind"]["judgment"]["mc"] == 1.0
     assert "classical" in rep["ablations"]
-    assert all("[Evidence]" not in p for p in model.prompts[-len(ITEMS):])  # no_evidence prompts
+    assert all("[Evidence]" not in p for p in model.prompts[-len(ITEMS) :])  # no_evidence prompts
     md = markdown_report(rep, "rootscope evaluate vqa qa")
     assert "| rootscope analyst | 1.00 | 0.33 |" in md and "no_finetune" in md
     assert rep["ceiling"] is None  # these items carry no reference answers
@@ -141,18 +165,37 @@ def test_evaluate_reports_every_key_and_part(tmp_path):
 
 def test_ceiling_scores_the_corpus_answers_like_a_model():
     good = "Evidence: maximum depth [[max_depth]] (typical).\nReasoning: read.\nAnswer: [[max_depth]]"
-    items = [dict(ITEMS[0], answer=good), dict(ITEMS[1], answer=good),
-             dict(ITEMS[2], answer="Evidence: root count [[root_count]] (high).\nReasoning: above.\nAnswer: False")]
+    items = [
+        dict(ITEMS[0], answer=good),
+        dict(ITEMS[1], answer=good),
+        dict(ITEMS[2], answer="Evidence: root count [[root_count]] (high).\nReasoning: above.\nAnswer: False"),
+    ]
     c = ceiling(items)
     # the skeleton's 42 is within 10 % of a true 40, not of a true 30: the reader cannot do better
     assert c["da"] == 0.5 and c["mc"] == 1.0 and c["by_kind"]["value"]["n"] == 2
 
 
 def test_summarize_counts_traceable_answers():
-    recs = [{"mode": "mc", "part": "regular", "kind": "judgment", "correct": True, "traceable": True,
-             "reasons": [], "seconds": 0.1},
-            {"mode": "da", "part": "zeroshot", "kind": "value", "correct": False, "traceable": False,
-             "reasons": ["number_outside_reference"], "seconds": 0.3}]
+    recs = [
+        {
+            "mode": "mc",
+            "part": "regular",
+            "kind": "judgment",
+            "correct": True,
+            "traceable": True,
+            "reasons": [],
+            "seconds": 0.1,
+        },
+        {
+            "mode": "da",
+            "part": "zeroshot",
+            "kind": "value",
+            "correct": False,
+            "traceable": False,
+            "reasons": ["number_outside_reference"],
+            "seconds": 0.3,
+        },
+    ]
     s = summarize(recs)
     assert s["traceable"] == 0.5 and s["verifier_pass"] == 0.5 and s["da_zeroshot"] == 0.0
 
@@ -182,11 +225,20 @@ def test_cloze_protocol_scores_the_option_names_where_the_answer_names_the_class
     from rootscope.corpus.templates import CONDITION_OPTIONS, SYSTEM_OPTIONS
 
     species = dict(ITEMS[3], id="sp", options=["Zea mays (maize)", "Triticum aestivum (wheat)", "Pisum sativum (pea)"])
-    system = dict(ITEMS[3], id="sy", kind="mc_system_type",
-                  options=[SYSTEM_OPTIONS[k] for k in ("heart", "tap", "fibrous")],
-                  label={"letter": "B", "class": "tap", "option_keys": ["heart", "tap", "fibrous"]})
-    condition = dict(ITEMS[3], id="co", kind="mc_condition", options=list(CONDITION_OPTIONS.values()),
-                     label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)})
+    system = dict(
+        ITEMS[3],
+        id="sy",
+        kind="mc_system_type",
+        options=[SYSTEM_OPTIONS[k] for k in ("heart", "tap", "fibrous")],
+        label={"letter": "B", "class": "tap", "option_keys": ["heart", "tap", "fibrous"]},
+    )
+    condition = dict(
+        ITEMS[3],
+        id="co",
+        kind="mc_condition",
+        options=list(CONDITION_OPTIONS.values()),
+        label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)},
+    )
     model = Cloze("wheat")
     rep = evaluate_vqa(_qa(tmp_path, [species, system, ITEMS[2]]), model, mc_protocol="cloze")
     assert rep["mc_protocol"] == "cloze"
@@ -219,8 +271,13 @@ def test_a_classical_baseline_that_cannot_train_does_not_lose_the_models_results
     """The train items hold no condition labels: the baseline is skipped, the rest is reported."""
     from rootscope.corpus.templates import CONDITION_OPTIONS
 
-    condition = dict(ITEMS[3], id="co", kind="mc_condition", options=list(CONDITION_OPTIONS.values()),
-                     label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)})
+    condition = dict(
+        ITEMS[3],
+        id="co",
+        kind="mc_condition",
+        options=list(CONDITION_OPTIONS.values()),
+        label={"letter": "A", "class": "control", "option_keys": list(CONDITION_OPTIONS)},
+    )
     said = []
     rep = evaluate_vqa(_qa(tmp_path, [condition]), Scripted({}, prefer={5: "A"}), progress=said.append)
     assert rep["mc"] == 1.0

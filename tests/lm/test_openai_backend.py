@@ -21,8 +21,9 @@ FT_MODEL = "ft:gpt-4o-mini:org:rootscope:abc123"
 
 
 def _alternatives(lead: str) -> list:
-    return [{"token": f"{lead}{t}", "logprob": lp}
-            for t, lp in ((" B", -0.1), (" A", -2.5), (" c", -4.0), (" b", -5.0))]
+    return [
+        {"token": f"{lead}{t}", "logprob": lp} for t, lp in ((" B", -0.1), (" A", -2.5), (" c", -4.0), (" b", -5.0))
+    ]
 
 
 #: three ways a tokenizer may split "Answer: B"; the scored position is the last token
@@ -35,8 +36,7 @@ LAYOUTS = {
 
 def _logprobs(layout: list) -> list:
     head = ["Evidence", ":", " [[", "width", "]]", " (high).\n", "Reasoning", ":", " wide.\n"]
-    tokens = [{"token": t, "logprob": -0.01, "top_logprobs": [{"token": t, "logprob": -0.01}]}
-              for t in head + layout]
+    tokens = [{"token": t, "logprob": -0.01, "top_logprobs": [{"token": t, "logprob": -0.01}]} for t in head + layout]
     last = tokens[-1]
     lead = ":" if last["token"] == ": B" else ""
     alts = _alternatives(lead)
@@ -85,9 +85,16 @@ class FakeOpenAI:
             self.job_gets += 1
             return self.json(self.job(status))
         if method == "GET" and route == "/v1/fine_tuning/jobs/ftjob-1/events":
-            events = [{"id": f"ev-{i}", "object": "fine_tuning.job.event", "created_at": i,
-                       "level": "info", "message": f"event {i}"}
-                      for i in range(1, self.job_gets + 2)]  # one more per poll
+            events = [
+                {
+                    "id": f"ev-{i}",
+                    "object": "fine_tuning.job.event",
+                    "created_at": i,
+                    "level": "info",
+                    "message": f"event {i}",
+                }
+                for i in range(1, self.job_gets + 2)
+            ]  # one more per poll
             return self.json({"object": "list", "data": events[::-1], "has_more": False})
         return 404, {}, json.dumps({"error": {"message": f"no route {method} {route}"}}).encode()
 
@@ -96,23 +103,39 @@ class FakeOpenAI:
 
     def job(self, status: str) -> dict:
         done = status == "succeeded"
-        return {"id": "ftjob-1", "object": "fine_tuning.job", "status": status,
-                "fine_tuned_model": FT_MODEL if done else None,
-                "trained_tokens": 1234 if done else None,
-                "error": self.job_error if status == "failed" else None}
+        return {
+            "id": "ftjob-1",
+            "object": "fine_tuning.job",
+            "status": status,
+            "fine_tuned_model": FT_MODEL if done else None,
+            "trained_tokens": 1234 if done else None,
+            "error": self.job_error if status == "failed" else None,
+        }
 
     def stream(self) -> tuple:
         chunks = [{"choices": [{"index": 0, "delta": {"role": "assistant"}}]}]
         chunks += [{"choices": [{"index": 0, "delta": {"content": p}}]} for p in PIECES]
-        chunks += [{"choices": [{"index": 0, "delta": {}, "finish_reason": "stop"}]},
-                   {"choices": [], "usage": {"total_tokens": 9}}]
+        chunks += [
+            {"choices": [{"index": 0, "delta": {}, "finish_reason": "stop"}]},
+            {"choices": [], "usage": {"total_tokens": 9}},
+        ]
         events = [f"data: {json.dumps(c)}\n\n".encode() for c in chunks] + [b"data: [DONE]\n\n"]
         return 200, {"Content-Type": "text/event-stream"}, events
 
     def completion(self) -> tuple:
         logprobs = {"content": _logprobs(self.layout)} if self.logprobs else None
-        return self.json({"choices": [{"index": 0, "finish_reason": "stop", "logprobs": logprobs,
-                                       "message": {"role": "assistant", "content": ANSWER}}]})
+        return self.json(
+            {
+                "choices": [
+                    {
+                        "index": 0,
+                        "finish_reason": "stop",
+                        "logprobs": logprobs,
+                        "message": {"role": "assistant", "content": ANSWER},
+                    }
+                ]
+            }
+        )
 
     # ------------------------------------------------------------------ helpers
     def bodies(self, route: str) -> list:
@@ -131,8 +154,9 @@ def server():
         def _serve(self):
             state = current["state"]
             body = self.rfile.read(int(self.headers.get("Content-Length") or 0))
-            state.requests.append({"method": self.command, "path": self.path,
-                                   "headers": dict(self.headers), "body": body})
+            state.requests.append(
+                {"method": self.command, "path": self.path, "headers": dict(self.headers), "body": body}
+            )
             status, headers, payload = state.reply(self.command, self.path, body, self.headers)
             self.send_response(status)
             for k, v in headers.items():
@@ -183,8 +207,9 @@ def _backend(fake, **kw):
 
 # ----------------------------------------------------------------------- generate
 def test_generate_streams_the_pieces_in_order_with_the_documented_request(fake, key):
-    stream = _backend(fake).generate("[Evidence]\nx\n\n[Question]\nwhy?", max_new_tokens=64,
-                                     stop=["\n\n"], temperature=0.5)
+    stream = _backend(fake).generate(
+        "[Evidence]\nx\n\n[Question]\nwhy?", max_new_tokens=64, stop=["\n\n"], temperature=0.5
+    )
     first = next(stream)  # arrives while the server still holds the rest back
     fake.gate.set()
     assert [first, *stream] == PIECES
@@ -194,10 +219,17 @@ def test_generate_streams_the_pieces_in_order_with_the_documented_request(fake, 
     assert req["headers"]["Authorization"] == f"Bearer {KEY}"
     assert req["headers"]["Content-Type"] == "application/json"
     body = json.loads(req["body"])
-    assert body == {"model": "gpt-test", "stream": True, "max_tokens": 64, "temperature": 0.5,
-                    "stop": ["\n\n"], "messages": [
-                        {"role": "system", "content": SYSTEM_PROMPT},
-                        {"role": "user", "content": "[Evidence]\nx\n\n[Question]\nwhy?"}]}
+    assert body == {
+        "model": "gpt-test",
+        "stream": True,
+        "max_tokens": 64,
+        "temperature": 0.5,
+        "stop": ["\n\n"],
+        "messages": [
+            {"role": "system", "content": SYSTEM_PROMPT},
+            {"role": "user", "content": "[Evidence]\nx\n\n[Question]\nwhy?"},
+        ],
+    }
 
 
 def test_complete_joins_the_stream_and_no_key_sends_no_authorization(fake, monkeypatch):
@@ -222,8 +254,16 @@ def test_openai_itself_gets_max_completion_tokens(key):
 
 
 def test_sse_events_join_multiline_data_and_stop_at_done():
-    lines = [b": comment\n", b"data: {\"a\":\r\n", b"data: 1}\r\n", b"\r\n",
-             b"data: [DONE]\n", b"\n", b"data: {\"never\": 1}\n", b"\n"]
+    lines = [
+        b": comment\n",
+        b'data: {"a":\r\n',
+        b"data: 1}\r\n",
+        b"\r\n",
+        b"data: [DONE]\n",
+        b"\n",
+        b'data: {"never": 1}\n',
+        b"\n",
+    ]
     assert list(sse_events(lines)) == [{"a": 1}]
 
 
@@ -285,8 +325,13 @@ def test_an_unreachable_server_is_a_rootscope_error(key):
 # -------------------------------------------------------------------- fine-tuning
 def _corpus(tmp_path, val=True):
     tmp_path.mkdir(exist_ok=True)
-    rec = {"messages": [{"role": "system", "content": "s"}, {"role": "user", "content": "u"},
-                        {"role": "assistant", "content": "Answer: A"}]}
+    rec = {
+        "messages": [
+            {"role": "system", "content": "s"},
+            {"role": "user", "content": "u"},
+            {"role": "assistant", "content": "Answer: A"},
+        ]
+    }
     (tmp_path / "openai_train.jsonl").write_text(json.dumps(rec) + "\n" + json.dumps(rec) + "\n")
     if val:
         (tmp_path / "openai_val.jsonl").write_text(json.dumps(rec) + "\n")
@@ -294,19 +339,21 @@ def _corpus(tmp_path, val=True):
 
 
 def _form(body: bytes, content_type: str) -> dict:
-    msg = email.parser.BytesParser().parsebytes(
-        f"Content-Type: {content_type}\r\n\r\n".encode() + body)
+    msg = email.parser.BytesParser().parsebytes(f"Content-Type: {content_type}\r\n\r\n".encode() + body)
     assert msg.is_multipart()
-    return {p.get_param("name", header="content-disposition"):
-            (p.get_filename(), p.get_payload(decode=True)) for p in msg.get_payload()}
+    return {
+        p.get_param("name", header="content-disposition"): (p.get_filename(), p.get_payload(decode=True))
+        for p in msg.get_payload()
+    }
 
 
 def test_finetune_uploads_creates_the_job_and_polls_to_the_model(fake, key, tmp_path):
     qa = _corpus(tmp_path / "qa")
     out = tmp_path / "runs" / "job.json"
     said: list = []
-    record = openai_finetune(qa, "gpt-4o-mini", out, base_url=fake.url, n_epochs=3,
-                             poll_seconds=0, progress=said.append, api_key_env=ENV)
+    record = openai_finetune(
+        qa, "gpt-4o-mini", out, base_url=fake.url, n_epochs=3, poll_seconds=0, progress=said.append, api_key_env=ENV
+    )
 
     uploads = [r for r in fake.requests if r["path"] == "/v1/files"]
     assert len(uploads) == 2
@@ -318,9 +365,13 @@ def test_finetune_uploads_creates_the_job_and_polls_to_the_model(fake, key, tmp_
         assert form["file"] == (name, (qa / name).read_bytes())
 
     (job,) = fake.json_bodies("/v1/fine_tuning/jobs")
-    assert job == {"model": "gpt-4o-mini", "training_file": "file-1", "validation_file": "file-2",
-                   "suffix": "rootscope", "method": {"type": "supervised", "supervised": {
-                       "hyperparameters": {"n_epochs": 3}}}}
+    assert job == {
+        "model": "gpt-4o-mini",
+        "training_file": "file-1",
+        "validation_file": "file-2",
+        "suffix": "rootscope",
+        "method": {"type": "supervised", "supervised": {"hyperparameters": {"n_epochs": 3}}},
+    }
 
     assert fake.job_gets == 2  # running, then succeeded
     assert json.loads(out.read_text()) == record
@@ -334,8 +385,14 @@ def test_finetune_uploads_creates_the_job_and_polls_to_the_model(fake, key, tmp_
 
 
 def test_finetune_without_val_or_epochs_sends_neither(fake, key, tmp_path):
-    openai_finetune(_corpus(tmp_path, val=False), "gpt-4o-mini", base_url=fake.url,
-                    poll_seconds=0, progress=lambda m: None, api_key_env=ENV)
+    openai_finetune(
+        _corpus(tmp_path, val=False),
+        "gpt-4o-mini",
+        base_url=fake.url,
+        poll_seconds=0,
+        progress=lambda m: None,
+        api_key_env=ENV,
+    )
     (job,) = fake.json_bodies("/v1/fine_tuning/jobs")
     assert "validation_file" not in job
     assert job["method"] == {"type": "supervised", "supervised": {}}
@@ -345,8 +402,16 @@ def test_finetune_without_val_or_epochs_sends_neither(fake, key, tmp_path):
 def test_finetune_stops_after_max_polls_with_the_job_id_recorded(fake, key, tmp_path):
     fake.statuses = ["running"]
     out = tmp_path / "job.json"
-    record = openai_finetune(_corpus(tmp_path), "gpt-4o-mini", out, base_url=fake.url,
-                             poll_seconds=0, progress=lambda m: None, api_key_env=ENV, max_polls=2)
+    record = openai_finetune(
+        _corpus(tmp_path),
+        "gpt-4o-mini",
+        out,
+        base_url=fake.url,
+        poll_seconds=0,
+        progress=lambda m: None,
+        api_key_env=ENV,
+        max_polls=2,
+    )
     assert fake.job_gets == 2
     saved = json.loads(out.read_text())
     assert saved["job_id"] == record["job_id"] == "ftjob-1"
@@ -358,22 +423,27 @@ def test_a_failed_job_raises_its_error_after_writing_the_record(fake, key, tmp_p
     fake.job_error = {"code": "invalid_training_file", "message": "too few examples"}
     out = tmp_path / "job.json"
     with pytest.raises(RootscopeError, match="ftjob-1 failed: too few examples"):
-        openai_finetune(_corpus(tmp_path), "gpt-4o-mini", out, base_url=fake.url,
-                        poll_seconds=0, progress=lambda m: None, api_key_env=ENV)
+        openai_finetune(
+            _corpus(tmp_path),
+            "gpt-4o-mini",
+            out,
+            base_url=fake.url,
+            poll_seconds=0,
+            progress=lambda m: None,
+            api_key_env=ENV,
+        )
     saved = json.loads(out.read_text())
     assert saved["status"] == "failed" and saved["job_id"] == "ftjob-1"
 
 
 def test_finetune_names_a_missing_training_file(fake, key, tmp_path):
     with pytest.raises(RootscopeError, match="openai_train.jsonl"):
-        openai_finetune(tmp_path, "gpt-4o-mini", base_url=fake.url, api_key_env=ENV,
-                        progress=lambda m: None)
+        openai_finetune(tmp_path, "gpt-4o-mini", base_url=fake.url, api_key_env=ENV, progress=lambda m: None)
     assert fake.requests == []
 
 
 def test_a_finetune_http_error_hides_the_key(fake, key, tmp_path):
     fake.fail = (401, "Incorrect API key provided")
     with pytest.raises(RootscopeError) as e:
-        openai_finetune(_corpus(tmp_path), "gpt-4o-mini", base_url=fake.url, api_key_env=ENV,
-                        progress=lambda m: None)
+        openai_finetune(_corpus(tmp_path), "gpt-4o-mini", base_url=fake.url, api_key_env=ENV, progress=lambda m: None)
     assert "HTTP 401" in str(e.value) and KEY not in str(e.value)

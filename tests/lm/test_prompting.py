@@ -18,13 +18,22 @@ from rootscope.lm.train import strip_evidence
 def _item(n_plants: int, species_label=None, options=None) -> dict:
     plants = []
     for k in range(1, n_plants + 1):
-        fields = {f.name: {"value": 0.0137 * (i + 1) * 10 ** (i % 4) * k, "level": LEVELS[(i + k) % 5]}
-                  for i, f in enumerate(FIELDS)}
+        fields = {
+            f.name: {"value": 0.0137 * (i + 1) * 10 ** (i % 4) * k, "level": LEVELS[(i + k) % 5]}
+            for i, f in enumerate(FIELDS)
+        }
         fields["width"] = {"value": None, "level": None}
-        plants.append({"index": k, "species_label": species_label,
-                       "reference_label": "Zea mays (40 train plants)" if species_label
-                       else "all reference plants (350 train plants of every species)",
-                       "fields": fields, "observation": f"Plant {k} roots are straight."})
+        plants.append(
+            {
+                "index": k,
+                "species_label": species_label,
+                "reference_label": "Zea mays (40 train plants)"
+                if species_label
+                else "all reference plants (350 train plants of every species)",
+                "fields": fields,
+                "observation": f"Plant {k} roots are straight.",
+            }
+        )
     return {"units": "cm", "plants": plants, "question": "Which plant is deepest?", "options": options}
 
 
@@ -38,8 +47,11 @@ def test_compact_prompt_keeps_every_value_and_level(n_plants):
         prefix = f"plant_{p['index']}." if n_plants > 1 else ""
         for f in FIELDS:
             e = p["fields"][f.name]
-            want = f"{prefix}{f.name} n/a" if e["value"] is None else \
-                f"{prefix}{f.name} {format_value(f.name, e['value'], 'cm').split(' ')[0]} {e['level']}"
+            want = (
+                f"{prefix}{f.name} n/a"
+                if e["value"] is None
+                else f"{prefix}{f.name} {format_value(f.name, e['value'], 'cm').split(' ')[0]} {e['level']}"
+            )
             assert want in lines, want
     # the question leads; no units, section headers or observation remain
     assert compact.startswith("[Question]\nWhich plant is deepest?\n\n[Evidence]\n")

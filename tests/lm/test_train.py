@@ -28,8 +28,15 @@ def quick_trained(tiny_corpus, tiny_size, tmp_path_factory):
     fine-tuning steps, a few seconds): enough to halve the answer loss, and it can only
     do so if training works."""
     out = tmp_path_factory.mktemp("quick")
-    sched = Schedule(pretrain_epochs=0.1, finetune_epochs=3, batch_size=8, pretrain_lr=3e-3,
-                     finetune_lr=5e-3, warmup_steps=5, max_length=512)
+    sched = Schedule(
+        pretrain_epochs=0.1,
+        finetune_epochs=3,
+        batch_size=8,
+        pretrain_lr=3e-3,
+        finetune_lr=5e-3,
+        warmup_steps=5,
+        max_length=512,
+    )
     info = train_default(tiny_corpus, out, size=tiny_size, sched=sched, progress=None)
     return out, info
 
@@ -62,8 +69,14 @@ def test_prompt_tokens_carry_no_loss(tiny_corpus, tiny_size, tmp_path):
     rows = read_pairs(tiny_corpus, "train", limit=4)
     tok = train_tokenizer((r["prompt"] + r["completion"] for r in rows), vocab_size=600)
     model = new_model(tok, tiny_size)
-    cfg = SFTConfig(output_dir=str(tmp_path), completion_only_loss=True, max_length=512,
-                    report_to="none", use_cpu=True, per_device_train_batch_size=2)
+    cfg = SFTConfig(
+        output_dir=str(tmp_path),
+        completion_only_loss=True,
+        max_length=512,
+        report_to="none",
+        use_cpu=True,
+        per_device_train_batch_size=2,
+    )
     tr = SFTTrainer(model=model, args=cfg, train_dataset=Dataset.from_list(rows), processing_class=tok)
     batch = tr.data_collator([tr.train_dataset[i] for i in range(2)])
     for b, r in enumerate(rows[:2]):
@@ -71,7 +84,7 @@ def test_prompt_tokens_carry_no_loss(tiny_corpus, tiny_size, tmp_path):
         labels = batch["labels"][b].tolist()
         ids = batch["input_ids"][b].tolist()
         start = next(i for i, x in enumerate(ids) if x != tok.pad_token_id)  # left or right padding
-        assert all(x == -100 for x in labels[start:start + n_prompt])
+        assert all(x == -100 for x in labels[start : start + n_prompt])
         answer = [x for x in labels if x != -100]
         assert tok.decode(answer, skip_special_tokens=True).strip() == r["completion"].strip()
 
@@ -120,8 +133,16 @@ def test_mc_scoring_picks_a_planted_answer(planted_model, planted_corpus):
 
 def test_lora_finetune_merges_and_saves(trained, tiny_corpus, tmp_path):
     out, _ = trained
-    info = finetune(out / "base", tiny_corpus, tmp_path / "lora", lora=True, max_steps=4,
-                    sched=Schedule(batch_size=4, max_length=512), progress=None, val_limit=4)
+    info = finetune(
+        out / "base",
+        tiny_corpus,
+        tmp_path / "lora",
+        lora=True,
+        max_steps=4,
+        sched=Schedule(batch_size=4, max_length=512),
+        progress=None,
+        val_limit=4,
+    )
     assert info["lora"] and (tmp_path / "lora" / "adapter" / "adapter_config.json").is_file()
     assert info["prompt_format"] == "compact"  # the base's format, unless told
     LocalBackend(tmp_path / "lora", device="cpu")  # loads as a plain model

@@ -10,6 +10,7 @@ def small_dataset(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("sim_small")
     calls = []
-    res = generate_dataset(out, preset="small", seed=0, scanner="realistic", workers=2,
-                           progress=lambda *a: calls.append(a))
+    res = generate_dataset(
+        out, preset="small", seed=0, scanner="realistic", workers=2, progress=lambda *a: calls.append(a)
+    )
     return out, res, calls

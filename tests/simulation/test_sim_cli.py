@@ -1,6 +1,5 @@
 """`rootscope simulate` through the CLI."""
 
-
 from rootscope.cli import main
 
 
@@ -31,9 +30,25 @@ def test_unwritable_out_exit_2(tmp_path, capsys):
 
 def test_simulate_and_describe(tmp_path, capsys):
     out = tmp_path / "d"
-    rc = main(["simulate", "--preset", "small", "--species", "medicago_truncatula",
-               "--conditions", "control", "--n-per-cell", "2", "--seed", "9", "--workers", "2",
-               "--out", str(out)])
+    rc = main(
+        [
+            "simulate",
+            "--preset",
+            "small",
+            "--species",
+            "medicago_truncatula",
+            "--conditions",
+            "control",
+            "--n-per-cell",
+            "2",
+            "--seed",
+            "9",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     captured = capsys.readouterr()
     assert "2 plants made" in captured.out

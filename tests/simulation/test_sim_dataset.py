@@ -159,8 +159,7 @@ def test_describe_table(small_dataset):
 
 
 def test_resume_skips_finished_plants(tmp_path, monkeypatch):
-    kw = {"preset": "small", "species": ["hordeum_vulgare"], "conditions": ["control"],
-          "seed": 3, "workers": 1}
+    kw = {"preset": "small", "species": ["hordeum_vulgare"], "conditions": ["control"], "seed": 3, "workers": 1}
     first = generate_dataset(tmp_path, **kw)
     assert first.n_generated == 2
     # an interrupted plant: its folder exists but meta.json (written last) does not
@@ -184,6 +183,7 @@ def test_resume_skips_finished_plants(tmp_path, monkeypatch):
 def _no_simulation(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("simulation started")
+
     monkeypatch.setattr(ds, "_work", boom)
     monkeypatch.setattr(ds, "generate_plant", boom)
 
@@ -233,8 +233,7 @@ def test_a_failing_plant_does_not_stop_the_batch(tmp_path, monkeypatch):
         return real(spec, *a, **k)
 
     monkeypatch.setattr(ds, "generate_plant", flaky)
-    res = generate_dataset(tmp_path, preset="small", species="hordeum_vulgare", conditions="control",
-                           workers=1)
+    res = generate_dataset(tmp_path, preset="small", species="hordeum_vulgare", conditions="control", workers=1)
     assert list(res.failures) == ["hordeum_vulgare-control-0000"]
     assert "scanner jammed" in res.failures["hordeum_vulgare-control-0000"]
     with open(tmp_path / "manifest.csv") as f:

@@ -74,8 +74,7 @@ def test_occlusion_hides_a_root_behind_another():
 
 
 def test_realistic_scan_outliers_noise_fine_roots_and_count():
-    tree = comb(6, length=20.0, lateral_length=6.0, radius=0.1, lateral_radius=0.01, step=0.5,
-                units="cm")
+    tree = comb(6, length=20.0, lateral_length=6.0, radius=0.1, lateral_radius=0.01, step=0.5, units="cm")
     s = get_scanner("realistic")
     _, info, ridx = scan(tree, s, rng=3, return_root_index=True)
     assert info["n_outliers"] == (ridx == -1).sum() > 0
@@ -93,8 +92,7 @@ def test_realistic_scan_outliers_noise_fine_roots_and_count():
 
 
 def test_very_thin_roots_are_lost():
-    tree = comb(3, length=10.0, lateral_length=4.0, radius=0.1, lateral_radius=0.002, step=0.5,
-                units="cm")
+    tree = comb(3, length=10.0, lateral_length=4.0, radius=0.1, lateral_radius=0.002, step=0.5, units="cm")
     _, _, ridx = scan(tree, "realistic", rng=4, return_root_index=True)
     assert set(np.unique(ridx)) <= {-1, 0}
 
@@ -110,8 +108,7 @@ def test_points_per_scan_in_range_for_a_plant():
 
 
 def test_scan_is_deterministic():
-    tree = comb(4, length=15.0, lateral_length=5.0, radius=0.1, lateral_radius=0.05, step=0.5,
-                units="cm")
+    tree = comb(4, length=15.0, lateral_length=5.0, radius=0.1, lateral_radius=0.05, step=0.5, units="cm")
     a, ia = scan(tree, "realistic", rng=7)
     b, ib = scan(tree, "realistic", rng=7)
     c, _ = scan(tree, "realistic", rng=8)

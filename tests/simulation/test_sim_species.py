@@ -92,20 +92,20 @@ def test_same_seed_same_plant_other_seed_other_plant():
     c, _ = simulate_tree("pisum_sativum", "control", age=18, seed=12)
     assert len(a) == len(b)
     assert all(np.array_equal(x.points, y.points) for x, y in zip(a.roots, b.roots, strict=True))
-    assert not (len(a) == len(c) and all(np.array_equal(x.points, y.points)
-                                         for x, y in zip(a.roots, c.roots, strict=True)))
+    assert not (
+        len(a) == len(c) and all(np.array_equal(x.points, y.points) for x, y in zip(a.roots, c.roots, strict=True))
+    )
 
 
 def _mean_traits(species, condition, age, seeds):
-    ts = [compute_traits(visible_tree(simulate_tree(species, condition, age, s)[0], 0.05))
-          for s in seeds]
-    return {k: float(np.mean([getattr(t, k) for t in ts]))
-            for k in ("root_count", "max_depth", "total_length", "mean_radius",
-                      "longest_root_length", "width")}
+    ts = [compute_traits(visible_tree(simulate_tree(species, condition, age, s)[0], 0.05)) for s in seeds]
+    return {
+        k: float(np.mean([getattr(t, k) for t in ts]))
+        for k in ("root_count", "max_depth", "total_length", "mean_radius", "longest_root_length", "width")
+    }
 
 
-@pytest.mark.parametrize("species,age", [("pisum_sativum", 20), ("triticum_aestivum", 14),
-                                         ("daucus_carota", 30)])
+@pytest.mark.parametrize("species,age", [("pisum_sativum", 20), ("triticum_aestivum", 14), ("daucus_carota", 30)])
 def test_conditions_move_traits_in_documented_direction(species, age):
     seeds = range(100, 105)
     m = {c: _mean_traits(species, c, age, seeds) for c in CONDITIONS}

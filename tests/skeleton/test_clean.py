@@ -108,8 +108,7 @@ def test_downsample_to_count_small_cloud_unchanged():
 
 def test_downsample_to_count_volume_and_line():
     rng = np.random.default_rng(6)
-    for pts in (rng.uniform(0, 10, (100_000, 3)),
-                np.c_[rng.uniform(0, 100, 100_000), np.zeros((100_000, 2))]):
+    for pts in (rng.uniform(0, 10, (100_000, 3)), np.c_[rng.uniform(0, 100, 100_000), np.zeros((100_000, 2))]):
         cent, _, _ = downsample_to_count(pts, 2_000, tol=0.1)
         assert abs(len(cent) - 2_000) <= 200
 
@@ -121,7 +120,7 @@ def test_largest_component_drops_distant_blob():
     pts = np.vstack([cent, blob])
     mask = largest_component(pts, 3 * vs)
     assert mask[: len(cent)].all()
-    assert not mask[len(cent):].any()
+    assert not mask[len(cent) :].any()
 
 
 def test_largest_component_trivial():

@@ -95,8 +95,7 @@ def test_base_is_the_highest_point_along_up():
     tree = synthetic.comb(3)
     sk = skeletonize(scan(tree, seed=4))
     assert sk.tree.base[2] == pytest.approx(0.0, abs=1.5)
-    down = skeletonize(PointCloud(scan(tree, seed=4).points * [1, 1, -1], units="mm"),
-                       up=(0.0, 0.0, -1.0))
+    down = skeletonize(PointCloud(scan(tree, seed=4).points * [1, 1, -1], units="mm"), up=(0.0, 0.0, -1.0))
     assert down.tree.base[2] == pytest.approx(0.0, abs=1.5)
     assert down.traits.root_count == sk.traits.root_count
 

@@ -34,8 +34,7 @@ def _touching_laterals():
     nodes = np.vstack([primary, l1, l2])
     n0, n1 = len(primary), len(l1)
     a, b = n0, n0 + n1
-    edges = (_chain(0, n0) + [(i2, a)] + _chain(a, n1) + [(i4, b)] + _chain(b, len(l2))
-             + [(a + n1 - 1, touch)])
+    edges = _chain(0, n0) + [(i2, a)] + _chain(a, n1) + [(i4, b)] + _chain(b, len(l2)) + [(a + n1 - 1, touch)]
     return nodes, np.array(edges), n0
 
 
@@ -93,8 +92,15 @@ def _crossing():
     o2 = o1 + len(b1)
     o3 = o2 + len(b2)
     o4 = o3 + len(b3)
-    edges = (_chain(0, len(a)) + [(j1, o1)] + _chain(o1, len(b1) + len(b2))
-             + [(j4, o3)] + _chain(o3, len(b3)) + [(j4, o4)] + _chain(o4, len(d)))
+    edges = (
+        _chain(0, len(a))
+        + [(j1, o1)]
+        + _chain(o1, len(b1) + len(b2))
+        + [(j4, o3)]
+        + _chain(o3, len(b3))
+        + [(j4, o4)]
+        + _chain(o4, len(d))
+    )
     g = SkeletonGraph(nodes=nodes, edges=np.array(edges), radii=np.full(len(nodes), 0.02), base=0)
     return g, j4, o3 - 1, o3, o4
 

@@ -39,8 +39,12 @@ class Builder:
 
     def graph(self, base=0, radius=0.1):
         nodes = np.array(self.nodes)
-        return SkeletonGraph(nodes=nodes, edges=np.array(self.edges, dtype=np.int64).reshape(-1, 2),
-                             radii=np.full(len(nodes), radius), base=base)
+        return SkeletonGraph(
+            nodes=nodes,
+            edges=np.array(self.edges, dtype=np.int64).reshape(-1, 2),
+            radii=np.full(len(nodes), radius),
+            base=base,
+        )
 
 
 def ray(start, direction_deg, n, step=1.0):
@@ -172,8 +176,7 @@ def test_lateral_of_a_lateral_is_order_3_on_the_lateral():
     b.chain(len(b.nodes) - 1, ray(t13, 60, 4, step=1.0))
     b.chain(len(b.nodes) - 5, [tuple(t13 + (0, j, 0)) for j in range(1, 4)])
     t = decompose(b.graph())
-    assert [(r.id, r.order, r.parent, r.parent_node) for r in t.roots] == [(0, 1, -1, -1), (1, 2, 0, 13),
-                                                                         (2, 3, 1, 13)]
+    assert [(r.id, r.order, r.parent, r.parent_node) for r in t.roots] == [(0, 1, -1, -1), (1, 2, 0, 13), (2, 3, 1, 13)]
     assert t.roots[1].length == approx(13 + 4)
     np.testing.assert_allclose(t.roots[2].points, [t13] + [t13 + (0, j, 0) for j in range(1, 4)], atol=1e-12)
 
@@ -210,10 +213,12 @@ def test_straightness_slack_comes_from_roots_config():
 def kinked_tree(lateral):
     """A primary (0,0,0) -> (0,0,-40), node i at (0,0,-i), radius 1, and one lateral (radius 0.5)
     hung from node 21 (as the MST does at a blob), given by its points after (0,0,-21)."""
-    return RootTree([
-        Root(0, [(0, 0, -i) for i in range(41)], np.full(41, 1.0)),
-        Root(1, [(0, 0, -21)] + lateral, np.full(len(lateral) + 1, 0.5), parent=0, parent_node=21, order=2),
-    ])
+    return RootTree(
+        [
+            Root(0, [(0, 0, -i) for i in range(41)], np.full(41, 1.0)),
+            Root(1, [(0, 0, -21)] + lateral, np.full(len(lateral) + 1, 0.5), parent=0, parent_node=21, order=2),
+        ]
+    )
 
 
 # the lateral's axis is z = -20 along +x; the MST joined it one node down, through a kink

@@ -31,8 +31,9 @@ def approx(x):
 def root(rid, points, radius, parent=-1, parent_node=-1, order=1):
     """A Root from explicit points; ``radius`` is one value for all points or one per point."""
     radii = np.broadcast_to(np.asarray(radius, float), (len(points),)).copy()
-    return Root(id=rid, points=np.array(points, float), radii=radii, parent=parent, parent_node=parent_node,
-                order=order)
+    return Root(
+        id=rid, points=np.array(points, float), radii=radii, parent=parent, parent_node=parent_node, order=order
+    )
 
 
 # --------------------------------------------------------------------------- the trees
@@ -52,11 +53,13 @@ def comb():
     """A primary 10 long down the z axis (radius 0.5) with two laterals (radius 0.25):
     root 1 at node 3, (0,0,-3) -> (4,0,-3), perpendicular (90 deg), 4 long;
     root 2 at node 6, (0,0,-6) -> (0,3,-9), 45 deg down in the y-z plane, 3 sqrt2 long."""
-    return RootTree([
-        root(0, [(0, 0, -i) for i in range(11)], 0.5),
-        root(1, [(0, 0, -3), (2, 0, -3), (4, 0, -3)], 0.25, parent=0, parent_node=3, order=2),
-        root(2, [(0, 0, -6), (0, 3, -9)], 0.25, parent=0, parent_node=6, order=2),
-    ])
+    return RootTree(
+        [
+            root(0, [(0, 0, -i) for i in range(11)], 0.5),
+            root(1, [(0, 0, -3), (2, 0, -3), (4, 0, -3)], 0.25, parent=0, parent_node=3, order=2),
+            root(2, [(0, 0, -6), (0, 3, -9)], 0.25, parent=0, parent_node=6, order=2),
+        ]
+    )
 
 
 def second_order():
@@ -100,8 +103,12 @@ def test_longest_root_length_is_longest_single_root():
 
 def test_path_lengths_base_to_each_tip():
     # root 1: 3 down the primary + 4; root 2: 6 + 3 sqrt2; root 3: 3 + 2 along root 1 + 9
-    assert path_lengths(second_order()) == {0: approx(10), 1: approx(3 + 4), 2: approx(6 + 3 * S2),
-                                            3: approx(3 + 2 + 9)}
+    assert path_lengths(second_order()) == {
+        0: approx(10),
+        1: approx(3 + 4),
+        2: approx(6 + 3 * S2),
+        3: approx(3 + 2 + 9),
+    }
 
 
 def test_depth_is_longest_base_to_tip_path():
@@ -221,7 +228,7 @@ def test_angle_parent_chord_shifted_inside_parent_start():
     # (0,0,-5) to (3,0,-9): (1.8, 0, -7.4); child (1,0,0)
     parent = root(0, [(0, 0, 0), (0, 0, -1), (0, 0, -5), (3, 0, -9)], 0.5)
     child = root(1, [(0, 0, -1), (10, 0, -1)], 0.2, parent=0, parent_node=1, order=2)
-    want = degrees(np.arccos(1.8 / sqrt(1.8 ** 2 + 7.4 ** 2)))
+    want = degrees(np.arccos(1.8 / sqrt(1.8**2 + 7.4**2)))
     assert branching_angle(parent, child) == approx(want)
 
 
@@ -230,7 +237,7 @@ def test_angle_parent_chord_shifted_inside_parent_tip():
     # arc 3 is (1.8, 0, -2.4), arc 11 is (3, 0, -10); child (1,0,0)
     parent = root(0, [(0, 0, 0), (3, 0, -4), (3, 0, -9), (3, 0, -10)], 0.5)
     child = root(1, [(3, 0, -9), (13, 0, -9)], 0.2, parent=0, parent_node=2, order=2)
-    want = degrees(np.arccos(1.2 / sqrt(1.2 ** 2 + 7.6 ** 2)))
+    want = degrees(np.arccos(1.2 / sqrt(1.2**2 + 7.6**2)))
     assert branching_angle(parent, child) == approx(want)
 
 
@@ -244,8 +251,9 @@ def test_angle_with_zero_parent_radius_uses_half_the_child():
 def test_angle_of_a_60_degree_lateral():
     # child direction (sin 60, 0, -cos 60) off the downward primary
     parent = root(0, [(0, 0, -i) for i in range(21)], 0.5)
-    child = root(1, [(0, 0, -10), (5 * sin(radians(60)), 0, -10 - 5 * cos(radians(60)))], 0.2,
-                 parent=0, parent_node=10, order=2)
+    child = root(
+        1, [(0, 0, -10), (5 * sin(radians(60)), 0, -10 - 5 * cos(radians(60)))], 0.2, parent=0, parent_node=10, order=2
+    )
     assert branching_angle(parent, child) == approx(60)
 
 
@@ -307,11 +315,14 @@ def tilted():
     """up = (1,0,1)/sqrt2; a primary straight down it, (0,0,0) -> (-3,0,-3) -> (-6,0,-6), and two
     horizontal laterals: (-3,0,-3) -> (0,0,-6), 3 sqrt2 along (1,0,-1)/sqrt2, and
     (-6,0,-6) -> (-6,4,-6), 4 along y. Horizontal positions: 0, (3,0,-3) and (0,4,0)."""
-    return RootTree([
-        root(0, [(0, 0, 0), (-3, 0, -3), (-6, 0, -6)], 0.5),
-        root(1, [(-3, 0, -3), (0, 0, -6)], 0.25, parent=0, parent_node=1, order=2),
-        root(2, [(-6, 0, -6), (-6, 4, -6)], 0.25, parent=0, parent_node=2, order=2),
-    ], up=(1, 0, 1))
+    return RootTree(
+        [
+            root(0, [(0, 0, 0), (-3, 0, -3), (-6, 0, -6)], 0.5),
+            root(1, [(-3, 0, -3), (0, 0, -6)], 0.25, parent=0, parent_node=1, order=2),
+            root(2, [(-6, 0, -6), (-6, 4, -6)], 0.25, parent=0, parent_node=2, order=2),
+        ],
+        up=(1, 0, 1),
+    )
 
 
 def test_tilted_up_depths():
@@ -324,23 +335,39 @@ def test_tilted_up_depths():
 
 
 def test_tilted_up_width_is_largest_extent_perpendicular_to_up():
-    assert compute_traits(tilted()).width == approx(sqrt(3 ** 2 + 4 ** 2 + 3 ** 2))
+    assert compute_traits(tilted()).width == approx(sqrt(3**2 + 4**2 + 3**2))
 
 
 # --------------------------------------------------------------------------- Traits.row, empty trees
 
 
 def test_row_column_order():
-    t = RootTree([
-        root(0, [(0, 0, 0), (0, 0, -1)], 0.5),
-        root(1, [(0, 0, -1), (1, 0, -1)], 0.2, parent=0, parent_node=1, order=2),
-        root(2, [(1, 0, -1), (1, 0, -2)], 0.1, parent=1, parent_node=1, order=10),
-    ], units="cm")
+    t = RootTree(
+        [
+            root(0, [(0, 0, 0), (0, 0, -1)], 0.5),
+            root(1, [(0, 0, -1), (1, 0, -1)], 0.2, parent=0, parent_node=1, order=2),
+            root(2, [(1, 0, -1), (1, 0, -2)], 0.1, parent=1, parent_node=1, order=10),
+        ],
+        units="cm",
+    )
     tr = compute_traits(t)
     row = tr.row()
-    assert list(row) == ["root_count", "total_length", "longest_root_length", "depth", "max_depth",
-                         "mean_branching_angle_deg", "root_density", "units", "width", "mean_radius",
-                         "convex_hull_volume", "count_order_1", "count_order_2", "count_order_10"]
+    assert list(row) == [
+        "root_count",
+        "total_length",
+        "longest_root_length",
+        "depth",
+        "max_depth",
+        "mean_branching_angle_deg",
+        "root_density",
+        "units",
+        "width",
+        "mean_radius",
+        "convex_hull_volume",
+        "count_order_1",
+        "count_order_2",
+        "count_order_10",
+    ]
     assert row["units"] == "cm"
     assert (row["count_order_1"], row["count_order_2"], row["count_order_10"]) == (1, 1, 1)
     assert row["total_length"] == approx(3)
@@ -389,15 +416,17 @@ def visibility_tree():
     6 a second first-order root, 3 long."""
     radii = [1.0] * 11
     radii[5] = 2.0
-    return RootTree([
-        root(0, [(0, 0, -i) for i in range(11)], radii),
-        root(1, [(0, 0, -5), (6, 0, -5)], 0.3, parent=0, parent_node=5, order=2),
-        root(2, [(0, 0, -5), (0, 5.9, -5)], 0.3, parent=0, parent_node=5, order=2),
-        root(3, [(0, 5.9, -5), (0, 5.9, -25)], 0.1, parent=2, parent_node=1, order=3),
-        root(4, [(0, 0, -2), (-3.5, 0, -2)], 0.3, parent=0, parent_node=2, order=2),
-        root(5, [(0, 0, -2), (0, -4, -2)], 0.3, parent=0, parent_node=2, order=2),
-        root(6, [(0, 0, 0), (-3, 0, 0)], 0.3),
-    ])
+    return RootTree(
+        [
+            root(0, [(0, 0, -i) for i in range(11)], radii),
+            root(1, [(0, 0, -5), (6, 0, -5)], 0.3, parent=0, parent_node=5, order=2),
+            root(2, [(0, 0, -5), (0, 5.9, -5)], 0.3, parent=0, parent_node=5, order=2),
+            root(3, [(0, 5.9, -5), (0, 5.9, -25)], 0.1, parent=2, parent_node=1, order=3),
+            root(4, [(0, 0, -2), (-3.5, 0, -2)], 0.3, parent=0, parent_node=2, order=2),
+            root(5, [(0, 0, -2), (0, -4, -2)], 0.3, parent=0, parent_node=2, order=2),
+            root(6, [(0, 0, 0), (-3, 0, 0)], 0.3),
+        ]
+    )
 
 
 def kept(tree):
@@ -427,8 +456,7 @@ def test_visible_tree_reads_parent_radii_and_resolutions_from_rule():
 
 def test_visible_tree_records_its_rule():
     v = visible_tree(visibility_tree(), resolution=2.0, min_root_length=1.0, rule=RULE)
-    assert v.metadata["visibility"] == {"parent_radii": 3, "resolutions": 2, "resolution": 2.0,
-                                        "min_root_length": 1.0}
+    assert v.metadata["visibility"] == {"parent_radii": 3, "resolutions": 2, "resolution": 2.0, "min_root_length": 1.0}
 
 
 def test_visibility_rule_min_root_length_applies():

@@ -96,14 +96,12 @@ FEW_SHOT_SPECIES = ("vicia_faba", "hordeum_vulgare", "glycine_max")
 ZERO_SHOT_KIND = "mc_system_type"
 FEW_SHOT_KIND = "judgment"
 #: shares of the regular training kinds (the few-shot kind and species come on top)
-KIND_WEIGHTS = {"value": 0.22, "compare": 0.22, "mc_species": 0.16, "mc_condition": 0.20,
-                "inference": 0.20}
+KIND_WEIGHTS = {"value": 0.22, "compare": 0.22, "mc_species": 0.16, "mc_condition": 0.20, "inference": 0.20}
 #: candidates per regular train/val plant and kind (selection then meets the quotas)
 CANDIDATES_PER_PLANT = {"value": 8, "mc_species": 5, "mc_condition": 6, "inference": 6}
 COMPARE_GROUPS_PER_PLANT = 7
 #: test items per test plant and kind
-TEST_PER_PLANT = {"value": 3, "judgment": 3, "mc_species": 1, "mc_system_type": 2,
-                  "mc_condition": 1, "inference": 1}
+TEST_PER_PLANT = {"value": 3, "judgment": 3, "mc_species": 1, "mc_system_type": 2, "mc_condition": 1, "inference": 1}
 TEST_COMPARE_GROUPS_PER_PLANT = 1
 
 SYSTEM_PROMPT = (
@@ -114,7 +112,8 @@ SYSTEM_PROMPT = (
     "(several plants), each followed by its level in parentheses; 'Reasoning:' explains, "
     "writing comparisons as [[a]] > [[b]] and a judgment's threshold as [[threshold]]; "
     "'Answer:' gives the conclusion (a field reference, True or False, an option letter, "
-    "plant k, or the condition). Never write a number: cite the field instead.")
+    "plant k, or the condition). Never write a number: cite the field instead."
+)
 
 
 @dataclass
@@ -150,10 +149,14 @@ class Parts:
     few_kind_pairs: int
 
     def to_dict(self) -> dict:
-        return {"zeroshot_species": list(self.zero_species), "fewshot_species": list(self.few_species),
-                "zeroshot_kind": self.zero_kind, "fewshot_kind": self.few_kind,
-                "fewshot_species_pairs": dict(self.few_species_pairs),
-                "fewshot_kind_pairs": self.few_kind_pairs}
+        return {
+            "zeroshot_species": list(self.zero_species),
+            "fewshot_species": list(self.few_species),
+            "zeroshot_kind": self.zero_kind,
+            "fewshot_kind": self.few_kind,
+            "fewshot_species_pairs": dict(self.few_species_pairs),
+            "fewshot_kind_pairs": self.few_kind_pairs,
+        }
 
 
 def _h(*parts) -> int:
@@ -171,18 +174,23 @@ def choose_parts(species: list, seed: int = 0) -> Parts:
     n_zero, n_few = (2, 3) if n >= 8 else (1, 1) if n >= 3 else (0, 0)
     rest = sorted(sp, key=lambda s: _h("parts", seed, s))
     zero = [s for s in ZERO_SHOT_SPECIES if s in sp][:n_zero]
-    zero += [s for s in rest if s not in zero and s not in FEW_SHOT_SPECIES][:n_zero - len(zero)]
+    zero += [s for s in rest if s not in zero and s not in FEW_SHOT_SPECIES][: n_zero - len(zero)]
     few = [s for s in FEW_SHOT_SPECIES if s in sp and s not in zero][:n_few]
-    few += [s for s in rest if s not in zero and s not in few][:n_few - len(few)]
-    return Parts(tuple(zero), tuple(few), ZERO_SHOT_KIND, FEW_SHOT_KIND,
-                 {s: 1 + _h("few", seed, s) % 5 for s in few}, 1 + _h("fewkind", seed) % 5)
+    few += [s for s in rest if s not in zero and s not in few][: n_few - len(few)]
+    return Parts(
+        tuple(zero),
+        tuple(few),
+        ZERO_SHOT_KIND,
+        FEW_SHOT_KIND,
+        {s: 1 + _h("few", seed, s) % 5 for s in few},
+        1 + _h("fewkind", seed) % 5,
+    )
 
 
 # --------------------------------------------------------------------------- loading
 
 
-def load_plants(dataset, progress: Callable | None = None, workers: int = 1,
-                reuse_stale: bool = False) -> tuple:
+def load_plants(dataset, progress: Callable | None = None, workers: int = 1, reuse_stale: bool = False) -> tuple:
     """Return ({plant_id: Plant}, {plant_id: error}) after extracting every scan (cached)."""
     dataset = Path(dataset)
     if not dataset.is_dir():
@@ -190,8 +198,13 @@ def load_plants(dataset, progress: Callable | None = None, workers: int = 1,
     rows = read_manifest(dataset)
     if not rows:
         raise RootscopeError("data set has no finished plants", dataset)
-    recs = extract_dataset(dataset, rows, workers=workers, reuse_stale=reuse_stale,
-                           progress=(lambda pid, rec: progress(pid, rec)) if progress else None)
+    recs = extract_dataset(
+        dataset,
+        rows,
+        workers=workers,
+        reuse_stale=reuse_stale,
+        progress=(lambda pid, rec: progress(pid, rec)) if progress else None,
+    )
     plants, failed = {}, {}
     for r in rows:
         pid = r["plant_id"]
@@ -207,10 +220,18 @@ def load_plants(dataset, progress: Callable | None = None, workers: int = 1,
             continue
         name = meta.get("species_name") or r["species"]
         common = meta.get("common_name")
-        plants[pid] = Plant(pid, r["species"], f"{name} ({common})" if common else name,
-                            r.get("system") or meta.get("system", ""), r["condition"], r["split"],
-                            rec.get("units") or truth.get("units", "unknown"), extracted_values(rec),
-                            traits_values(truth), rec)
+        plants[pid] = Plant(
+            pid,
+            r["species"],
+            f"{name} ({common})" if common else name,
+            r.get("system") or meta.get("system", ""),
+            r["condition"],
+            r["split"],
+            rec.get("units") or truth.get("units", "unknown"),
+            extracted_values(rec),
+            traits_values(truth),
+            rec,
+        )
     return plants, failed
 
 
@@ -223,7 +244,7 @@ def _round2(v: float, kind: str) -> float:
     if v == 0:
         return 0.0
     e = int(np.floor(np.log10(abs(v)))) - 1
-    return float(round(v / 10 ** e) * 10 ** e)
+    return float(round(v / 10**e) * 10**e)
 
 
 class _Positions:
@@ -243,20 +264,23 @@ class _Positions:
 class CorpusBuilder:
     """Makes items (rich records) from the loaded plants; see ``build_corpus``."""
 
-    def __init__(self, plants: dict, parts: Parts, seed: int = 0, observer=None, dataset=None,
-                 png_dir=None):
+    def __init__(self, plants: dict, parts: Parts, seed: int = 0, observer=None, dataset=None, png_dir=None):
         self.plants = plants
         self.parts = parts
         self.seed = seed
         self.units = next(iter(plants.values())).units if plants else "unknown"
-        ref_plants = {pid: p.values for pid, p in plants.items()
-                      if p.split == "train" and p.species not in parts.zero_species}
+        ref_plants = {
+            pid: p.values for pid, p in plants.items() if p.split == "train" and p.species not in parts.zero_species
+        }
         if not ref_plants:
             raise RootscopeError("no train plants to build the reference population from")
         names = {p.species: p.species_label for p in plants.values()}
         self.refs: ReferenceSet = build_references(
-            ref_plants, {pid: plants[pid].species for pid in ref_plants}, names,
-            units=self.units if self.units != "unknown" else None)
+            ref_plants,
+            {pid: plants[pid].species for pid in ref_plants},
+            names,
+            units=self.units if self.units != "unknown" else None,
+        )
         self.species_labels = names
         self.reads = self._fit_reads()
         self._blocks: dict = {}
@@ -275,10 +299,14 @@ class CorpusBuilder:
             if p.split != "train" or p.species in self.parts.zero_species:
                 continue
             feats = {k: (float("nan") if v is None else v) for k, v in p.read_features.items()}
-            pairs = {f: (p.values[f], p.truth[f]) for f in TRUTH_FIELDS
-                     if p.values.get(f) is not None and p.truth.get(f) is not None}
-            rows.append({"features": feats, "species": p.species, "system": p.system, "condition": p.condition,
-                         "pairs": pairs})
+            pairs = {
+                f: (p.values[f], p.truth[f])
+                for f in TRUTH_FIELDS
+                if p.values.get(f) is not None and p.truth.get(f) is not None
+            }
+            rows.append(
+                {"features": feats, "species": p.species, "system": p.system, "condition": p.condition, "pairs": pairs}
+            )
         systems = {p.species: p.system for p in self.plants.values()}
         labels = {s: (SPECIES[s].name if s in SPECIES else s.replace("_", " ")) for s in systems}
         return ReadModel.fit(rows, systems, labels, seed=self.seed)
@@ -315,8 +343,11 @@ class CorpusBuilder:
         for g, ps in groups.items():
             prof = {}
             for f in FIELD_NAMES:
-                idx = [LEVELS.index(self.block(p, False)[0][f]["level"]) for p in ps
-                       if self.block(p, False)[0][f]["level"] is not None]
+                idx = [
+                    LEVELS.index(self.block(p, False)[0][f]["level"])
+                    for p in ps
+                    if self.block(p, False)[0][f]["level"] is not None
+                ]
                 if len(idx) >= 3:
                     med = math.floor(float(np.median(idx)) + 0.5)
                     if abs(med - 2) >= 1:
@@ -326,18 +357,46 @@ class CorpusBuilder:
 
     def plant_entry(self, p: Plant, index: int, species_given: bool) -> dict:
         fields, ref, label = self.block(p, species_given)
-        return {"index": index, "plant_id": p.plant_id, "species": p.species,
-                "species_label": p.species_label if species_given else None,
-                "reference": ref.name, "reference_label": label,
-                "fields": fields, "observation": p.observation, "read_features": p.read_features}
+        return {
+            "index": index,
+            "plant_id": p.plant_id,
+            "species": p.species,
+            "species_label": p.species_label if species_given else None,
+            "reference": ref.name,
+            "reference_label": label,
+            "fields": fields,
+            "observation": p.observation,
+            "read_features": p.read_features,
+        }
 
     # ---- items
 
-    def _item(self, kind: str, plants: list, question: str, answer: str, label: dict, *,
-              options=None, threshold=None, profile=None, option_classes=None, compare=None) -> dict:
-        item = {"kind": kind, "units": self.units, "plants": plants, "question": question,
-                "options": options, "threshold": threshold, "label": label, "profile": profile,
-                "option_classes": option_classes, "compare": compare}
+    def _item(
+        self,
+        kind: str,
+        plants: list,
+        question: str,
+        answer: str,
+        label: dict,
+        *,
+        options=None,
+        threshold=None,
+        profile=None,
+        option_classes=None,
+        compare=None,
+    ) -> dict:
+        item = {
+            "kind": kind,
+            "units": self.units,
+            "plants": plants,
+            "question": question,
+            "options": options,
+            "threshold": threshold,
+            "label": label,
+            "profile": profile,
+            "option_classes": option_classes,
+            "compare": compare,
+        }
         item["reads"] = item_reads(item, self.reads)
         read = T.KIND_READ.get(kind)
         item["answer"] = T.cite_read(answer, read, item["reads"].get(read)) if read else answer
@@ -345,8 +404,9 @@ class CorpusBuilder:
         item["rendered_answer"] = render(item["answer"], item)
         return item
 
-    def value(self, p: Plant, rng, species_given: bool, other: Plant | None = None,
-              name: str | None = None) -> dict | None:
+    def value(
+        self, p: Plant, rng, species_given: bool, other: Plant | None = None, name: str | None = None
+    ) -> dict | None:
         names = [f for f in TRUTH_FIELDS if p.values.get(f) is not None and p.truth.get(f) is not None]
         if not names:
             return None
@@ -358,16 +418,24 @@ class CorpusBuilder:
             plant = k
         else:
             entries, plant = [self.plant_entry(p, 1, species_given)], None
-        q = T.VALUE_Q[int(rng.integers(len(T.VALUE_Q)))].format(
-            label=FIELD_BY_NAME[name].label, of=T._of(plant))
+        q = T.VALUE_Q[int(rng.integers(len(T.VALUE_Q)))].format(label=FIELD_BY_NAME[name].label, of=T._of(plant))
         ans = T.value_answer(entries[(plant or 1) - 1]["fields"], name, plant)
-        return self._item("value", entries, q, ans,
-                          {"field": name, "plant": plant, "true_value": p.truth[name],
-                           "measured_value": p.values[name]})
+        return self._item(
+            "value",
+            entries,
+            q,
+            ans,
+            {"field": name, "plant": plant, "true_value": p.truth[name], "measured_value": p.values[name]},
+        )
 
     def judgment(self, p: Plant, rng, species_given: bool) -> dict | None:
-        names = [f for f in TRUTH_FIELDS if f not in ("count_order_3", "count_order_4")
-                 and p.values.get(f) is not None and p.truth.get(f) is not None]
+        names = [
+            f
+            for f in TRUTH_FIELDS
+            if f not in ("count_order_3", "count_order_4")
+            and p.values.get(f) is not None
+            and p.truth.get(f) is not None
+        ]
         if not names:
             return None
         name = names[int(rng.integers(len(names)))]
@@ -385,18 +453,23 @@ class CorpusBuilder:
         holds = truth > thr if op == ">" else truth < thr
         phr = T.JUDGMENT_Q[op]
         question = phr[int(rng.integers(len(phr)))].format(
-            label=FIELD_BY_NAME[name].label, of=T._of(None), thr=format_value(name, thr, self.units))
+            label=FIELD_BY_NAME[name].label, of=T._of(None), thr=format_value(name, thr, self.units)
+        )
         ans = T.judgment_answer(entry["fields"], name, op, holds, None)
-        return self._item("judgment", [entry], question, ans,
-                          {"answer": bool(holds), "field": name, "true_value": truth,
-                           "measured_value": p.values[name]},
-                          threshold={"value": thr, "kind": kind, "field": name, "op": op})
+        return self._item(
+            "judgment",
+            [entry],
+            question,
+            ans,
+            {"answer": bool(holds), "field": name, "true_value": truth, "measured_value": p.values[name]},
+            threshold={"value": thr, "kind": kind, "field": name, "op": op},
+        )
 
     def mc_species(self, p: Plant, rng, pos: _Positions, pool: list) -> dict:
         entry = self.plant_entry(p, 1, False)
         n_opt = int(rng.choice([4, 5]))
         others = [s for s in pool if s != p.species]
-        distract = [others[i] for i in rng.permutation(len(others))[:n_opt - 1]]
+        distract = [others[i] for i in rng.permutation(len(others))[: n_opt - 1]]
         k = pos.next(len(distract) + 1)
         keys = T.options_with_answer(p.species, distract, k)
         options = [self.species_labels.get(s) or _species_label(s) for s in keys]
@@ -404,30 +477,42 @@ class CorpusBuilder:
         prof = self.species_profiles.get(p.species, {})
         ans = T.class_answer(entry["fields"], prof, p.species_label, letter)
         q = T.SPECIES_Q[int(rng.integers(len(T.SPECIES_Q)))]
-        return self._item("mc_species", [entry], q, ans,
-                          {"letter": letter, "class": p.species, "option_keys": keys},
-                          options=options, profile={"type": "index", "fields": prof} if prof else None,
-                          option_classes=("species", keys))
+        return self._item(
+            "mc_species",
+            [entry],
+            q,
+            ans,
+            {"letter": letter, "class": p.species, "option_keys": keys},
+            options=options,
+            profile={"type": "index", "fields": prof} if prof else None,
+            option_classes=("species", keys),
+        )
 
     def mc_system(self, p: Plant, rng, pos: _Positions) -> dict:
         entry = self.plant_entry(p, 1, False)
         n_opt = int(rng.choice([4, 5]))
         other_sys = [s for s in ("tap", "fibrous") if s != p.system]
         extra = [T.SYSTEM_DISTRACTORS[i] for i in rng.permutation(len(T.SYSTEM_DISTRACTORS))]
-        distract = (other_sys + extra)[:n_opt - 1]
+        distract = (other_sys + extra)[: n_opt - 1]
         distract = [distract[i] for i in rng.permutation(len(distract))]
         k = pos.next(len(distract) + 1)
         keys = T.options_with_answer(p.system, distract, k)
         letter = T.LETTERS[k]
         prof = self.system_profiles.get(p.system, {})
-        ans = T.class_answer(entry["fields"], prof, f"a {p.system} root system", letter,
-                             rationale=T.SYSTEM_RATIONALE.get(p.system))
+        ans = T.class_answer(
+            entry["fields"], prof, f"a {p.system} root system", letter, rationale=T.SYSTEM_RATIONALE.get(p.system)
+        )
         q = T.SYSTEM_Q[int(rng.integers(len(T.SYSTEM_Q)))]
-        return self._item("mc_system_type", [entry], q, ans,
-                          {"letter": letter, "class": p.system, "option_keys": keys},
-                          options=[T.SYSTEM_OPTIONS.get(s, s) for s in keys],
-                          profile={"type": "index", "fields": prof} if prof else None,
-                          option_classes=("system", keys))
+        return self._item(
+            "mc_system_type",
+            [entry],
+            q,
+            ans,
+            {"letter": letter, "class": p.system, "option_keys": keys},
+            options=[T.SYSTEM_OPTIONS.get(s, s) for s in keys],
+            profile={"type": "index", "fields": prof} if prof else None,
+            option_classes=("system", keys),
+        )
 
     def mc_condition(self, p: Plant, rng, pos: _Positions) -> dict:
         entry = self.plant_entry(p, 1, True)
@@ -438,22 +523,32 @@ class CorpusBuilder:
         letter = T.LETTERS[k]
         ans = T.condition_answer(entry["fields"], p.condition, letter)
         q = T.CONDITION_Q[int(rng.integers(len(T.CONDITION_Q)))]
-        return self._item("mc_condition", [entry], q, ans,
-                          {"letter": letter, "class": p.condition, "option_keys": keys},
-                          options=[T.CONDITION_OPTIONS.get(c, c) for c in keys],
-                          profile=T.condition_profile(p.condition), option_classes=("condition", keys))
+        return self._item(
+            "mc_condition",
+            [entry],
+            q,
+            ans,
+            {"letter": letter, "class": p.condition, "option_keys": keys},
+            options=[T.CONDITION_OPTIONS.get(c, c) for c in keys],
+            profile=T.condition_profile(p.condition),
+            option_classes=("condition", keys),
+        )
 
     def inference(self, p: Plant, rng) -> dict:
         entry = self.plant_entry(p, 1, True)
         ans = T.inference_answer(entry["fields"], p.condition)
         q = T.INFERENCE_Q[int(rng.integers(len(T.INFERENCE_Q)))]
-        return self._item("inference", [entry], q, ans, {"condition": p.condition},
-                          profile=T.condition_profile(p.condition))
+        return self._item(
+            "inference", [entry], q, ans, {"condition": p.condition}, profile=T.condition_profile(p.condition)
+        )
 
     def compare(self, group: list, rng) -> dict | None:
-        names = [f for f in T.SUPERLATIVES
-                 if all(q.values.get(f) is not None and q.truth.get(f) is not None for q in group)
-                 and len({q.truth[f] for q in group}) == len(group)]
+        names = [
+            f
+            for f in T.SUPERLATIVES
+            if all(q.values.get(f) is not None and q.truth.get(f) is not None for q in group)
+            and len({q.truth[f] for q in group}) == len(group)
+        ]
         if not names:
             return None
         name = names[int(rng.integers(len(names)))]
@@ -465,10 +560,19 @@ class CorpusBuilder:
         phr = T.COMPARE_Q[int(rng.integers(len(T.COMPARE_Q)))]
         q = phr.format(sup=sup, n=len(group), label=FIELD_BY_NAME[name].label)
         ans = T.compare_answer(entries, name, direction, order)
-        return self._item("compare", entries, q, ans,
-                          {"plant": order[0], "field": name, "direction": direction,
-                           "true_values": {str(k): v for k, v in truth.items()}},
-                          compare=(name, direction))
+        return self._item(
+            "compare",
+            entries,
+            q,
+            ans,
+            {
+                "plant": order[0],
+                "field": name,
+                "direction": direction,
+                "true_values": {str(k): v for k, v in truth.items()},
+            },
+            compare=(name, direction),
+        )
 
 
 def _species_label(key: str) -> str:
@@ -515,7 +619,7 @@ def _quota(avail: dict, n: int, weights: dict) -> dict:
         w = sum(weights[k] for k in active)
         raw = {k: left * weights[k] / w for k in active}
         alloc = {k: int(raw[k]) for k in active}
-        for k in sorted(active, key=lambda k: -(raw[k] - alloc[k]))[:left - sum(alloc.values())]:
+        for k in sorted(active, key=lambda k: -(raw[k] - alloc[k]))[: left - sum(alloc.values())]:
             alloc[k] += 1
         given = 0
         for k in active:
@@ -546,9 +650,17 @@ def _dedupe(items: list) -> list:
     return out
 
 
-def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None, seed: int = 0,
-                 workers: int = 1, observer=None, progress: Callable | None = None,
-                 reuse_stale: bool = False) -> BuildResult:
+def build_corpus(
+    dataset,
+    out_dir,
+    n_train: int = 5000,
+    n_val: int | None = None,
+    seed: int = 0,
+    workers: int = 1,
+    observer=None,
+    progress: Callable | None = None,
+    reuse_stale: bool = False,
+) -> BuildResult:
     """Build the QA corpus of a data set into ``out_dir``; return the files and statistics.
 
     ``progress(stage, done, total)`` is called during extraction (stage "extract", once
@@ -573,8 +685,7 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
     stale = sorted(pid for pid, p in plants.items() if p.record.get("skeleton_fingerprint") != fp)
     t_extract = time.perf_counter() - t0
     parts = choose_parts([p.species for p in plants.values()], seed)
-    b = CorpusBuilder(plants, parts, seed=seed, observer=observer, dataset=dataset,
-                      png_dir=out / "png")
+    b = CorpusBuilder(plants, parts, seed=seed, observer=observer, dataset=dataset, png_dir=out / "png")
     if progress:
         progress("generate", 0, 1)
     by_split = _by_split(plants)
@@ -587,17 +698,26 @@ def build_corpus(dataset, out_dir, n_train: int = 5000, n_val: int | None = None
 
     if progress:
         progress("write", 0, 1)
-    info = {"dataset": str(dataset), "seed": seed, "n_train_requested": n_train, "n_val_requested": n_val,
-            "parts": parts.to_dict(), "checks": draw.checks, "failed_plants": failed,
-            "skeleton_fingerprint": fp, "stale_extractions": stale,
-            "n_plants": {s: len(v) for s, v in by_split.items()},
-            "references": {"global": b.refs.global_ref.n,
-                           "species": {k: v.n for k, v in b.refs.species.items()}},
-            "seconds": {"extract": round(t_extract, 1)}, "system_prompt": SYSTEM_PROMPT,
-            "units": b.units}
+    info = {
+        "dataset": str(dataset),
+        "seed": seed,
+        "n_train_requested": n_train,
+        "n_val_requested": n_val,
+        "parts": parts.to_dict(),
+        "checks": draw.checks,
+        "failed_plants": failed,
+        "skeleton_fingerprint": fp,
+        "stale_extractions": stale,
+        "n_plants": {s: len(v) for s, v in by_split.items()},
+        "references": {"global": b.refs.global_ref.n, "species": {k: v.n for k, v in b.refs.species.items()}},
+        "seconds": {"extract": round(t_extract, 1)},
+        "system_prompt": SYSTEM_PROMPT,
+        "units": b.units,
+    }
     info["reads"] = b.reads.info
-    files, stats = write_corpus_files(out, {"train": train, "val": val, "test": test}, b.refs, info,
-                                      reads=b.reads.to_dict())
+    files, stats = write_corpus_files(
+        out, {"train": train, "val": val, "test": test}, b.refs, info, reads=b.reads.to_dict()
+    )
     stats["seconds"]["total"] = round(time.perf_counter() - t0, 1)
     write_stats(out, stats)
     return BuildResult(out, stats, files)
@@ -639,14 +759,14 @@ class _Draw:
         known = [s for s in all_species if s not in parts.zero_species]
         # the species a multiple-choice question may offer: at least five, padded with the
         # simulator's other species
-        self.pool_train = known + [s for s in _extra_species() if s not in all_species][:max(0, 5 - len(known))]
-        self.pool_test = all_species + [s for s in _extra_species()
-                                        if s not in all_species][:max(0, 5 - len(all_species))]
+        self.pool_train = known + [s for s in _extra_species() if s not in all_species][: max(0, 5 - len(known))]
+        self.pool_test = (
+            all_species + [s for s in _extra_species() if s not in all_species][: max(0, 5 - len(all_species))]
+        )
 
     def regular(self, ps: list) -> list:
         """The plants of regular species (neither zero-shot nor few-shot)."""
-        return [p for p in ps if p.species not in self.parts.zero_species
-                and p.species not in self.parts.few_species]
+        return [p for p in ps if p.species not in self.parts.zero_species and p.species not in self.parts.few_species]
 
     def candidates(self, ps: list, split: str) -> list:
         """Train or val candidates: the regular kinds about regular plants, deduplicated."""
@@ -692,7 +812,7 @@ class _Draw:
         out = []
         for k in sorted(groups):
             v = groups[k]
-            out += [v[i] for i in sorted(rng.permutation(len(v))[:take.get(k, 0)])]
+            out += [v[i] for i in sorted(rng.permutation(len(v))[: take.get(k, 0)])]
         return out
 
     def train(self, ps: list, n_train: int) -> tuple:
@@ -706,15 +826,19 @@ class _Draw:
         for s in parts.few_species:
             cand = []
             for p in (q for q in ps if q.species == s):
-                cand += [b.value(p, rng_f, True), b.mc_species(p, rng_f, pos_f, self.pool_train),
-                         b.mc_condition(p, rng_f, pos_f), b.inference(p, rng_f)]
+                cand += [
+                    b.value(p, rng_f, True),
+                    b.mc_species(p, rng_f, pos_f, self.pool_train),
+                    b.mc_condition(p, rng_f, pos_f),
+                    b.inference(p, rng_f),
+                ]
             cand = self.filtered([c for c in cand if c], f"train_fewshot_{s}")
             k = parts.few_species_pairs[s]
             few_sp_items += [cand[i] for i in sorted(rng_f.permutation(len(cand))[:k])]
         # few-shot kind: judgment pairs about regular train plants
         jc = [b.judgment(p, rng_f, bool(rng_f.integers(2))) for p in self.regular(ps)]
         jc = self.filtered([c for c in jc if c], "train_fewshot_kind")
-        few_kind_items = [jc[i] for i in sorted(rng_f.permutation(len(jc))[:parts.few_kind_pairs])]
+        few_kind_items = [jc[i] for i in sorted(rng_f.permutation(len(jc))[: parts.few_kind_pairs])]
         n_regular = max(0, n_train - len(few_sp_items) - len(few_kind_items))
         train = self.select(train_c, n_regular, "train") + few_sp_items + few_kind_items
         rng_s = _rng(self.seed, "train", "shuffle")
@@ -733,7 +857,7 @@ class _Draw:
         drawn: list[dict | None] = []  # None: a draw that found no item
         for p in ps:
             names = [f for f in TRUTH_FIELDS if p.values.get(f) is not None and p.truth.get(f) is not None]
-            for i in rng_t.permutation(len(names))[:TEST_PER_PLANT["value"]]:
+            for i in rng_t.permutation(len(names))[: TEST_PER_PLANT["value"]]:
                 drawn.append(b.value(p, rng_t, bool(rng_t.integers(2)), name=names[i]))
             for _ in range(TEST_PER_PLANT["judgment"]):
                 drawn.append(b.judgment(p, rng_t, bool(rng_t.integers(2))))

@@ -120,13 +120,16 @@ class Reference:
         return float(np.quantile(a, q))
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "label": self.label, "n": self.n,
-                "values": {k: [float(x) for x in v] for k, v in self.values.items()}}
+        return {
+            "name": self.name,
+            "label": self.label,
+            "n": self.n,
+            "values": {k: [float(x) for x in v] for k, v in self.values.items()},
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> Reference:
-        return cls(d["name"], d["label"], int(d["n"]),
-                   {k: np.asarray(v, dtype=float) for k, v in d["values"].items()})
+        return cls(d["name"], d["label"], int(d["n"]), {k: np.asarray(v, dtype=float) for k, v in d["values"].items()})
 
 
 @dataclass
@@ -144,30 +147,43 @@ class ReferenceSet:
         return self.global_ref
 
     def to_dict(self) -> dict:
-        return {"global": self.global_ref.to_dict(), "units": self.units,
-                "species": {k: v.to_dict() for k, v in self.species.items()}}
+        return {
+            "global": self.global_ref.to_dict(),
+            "units": self.units,
+            "species": {k: v.to_dict() for k, v in self.species.items()},
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> ReferenceSet:
-        return cls(Reference.from_dict(d["global"]),
-                   {k: Reference.from_dict(v) for k, v in d["species"].items()}, d.get("units"))
+        return cls(
+            Reference.from_dict(d["global"]),
+            {k: Reference.from_dict(v) for k, v in d["species"].items()},
+            d.get("units"),
+        )
 
 
-def build_references(values_by_plant: dict, species_of: dict, species_names: dict,
-                     min_species: int = MIN_SPECIES_REFERENCE, units: str | None = None) -> ReferenceSet:
+def build_references(
+    values_by_plant: dict,
+    species_of: dict,
+    species_names: dict,
+    min_species: int = MIN_SPECIES_REFERENCE,
+    units: str | None = None,
+) -> ReferenceSet:
     """Return the ReferenceSet of the given plants' extracted values.
 
     ``values_by_plant`` maps plant id -> {field: value}; ``species_of`` plant id ->
     species key; ``species_names`` species key -> display name.
     """
     rows = list(values_by_plant.values())
-    g = Reference.from_values("all", f"all reference plants ({len(rows)} train plants of every species)",
-                              rows)
+    g = Reference.from_values("all", f"all reference plants ({len(rows)} train plants of every species)", rows)
     per: dict = {}
     for pid, v in values_by_plant.items():
         per.setdefault(species_of[pid], []).append(v)
-    sp = {k: Reference.from_values(k, f"{species_names.get(k, k)} ({len(v)} train plants)", v)
-          for k, v in sorted(per.items()) if len(v) >= min_species}
+    sp = {
+        k: Reference.from_values(k, f"{species_names.get(k, k)} ({len(v)} train plants)", v)
+        for k, v in sorted(per.items())
+        if len(v) >= min_species
+    }
     return ReferenceSet(g, sp, units)
 
 

@@ -144,8 +144,9 @@ def tree_features(tree: RootTree) -> dict:
     if lat:
         starts = np.array([r.points[0] for r in lat]) @ R.T
         n_third = np.bincount(third(top - starts[:, 2]), minlength=3)
-        out["branching_density_by_third"] = [float(n / length) if length > 0 else 0.0
-                                             for n, length in zip(n_third, len_third, strict=True)]
+        out["branching_density_by_third"] = [
+            float(n / length) if length > 0 else 0.0 for n, length in zip(n_third, len_third, strict=True)
+        ]
     horiz = mid[:, :2] - base[:2]
     rad = np.linalg.norm(horiz, axis=1)
     for k in range(3):
@@ -158,8 +159,7 @@ def tree_features(tree: RootTree) -> dict:
     mean_r = float((rad * seg).sum() / total)
     cen = (horiz * seg[:, None]).sum(0) / total
     out["asymmetry"] = float(min(1.0, float(np.linalg.norm(cen)) / mean_r)) if mean_r > 0 else 0.0
-    quad = np.where(horiz[:, 0] >= 0, np.where(horiz[:, 1] >= 0, 0, 3),
-                    np.where(horiz[:, 1] >= 0, 1, 2))
+    quad = np.where(horiz[:, 0] >= 0, np.where(horiz[:, 1] >= 0, 0, 3), np.where(horiz[:, 1] >= 0, 1, 2))
     out["quadrant_fractions"] = [float(x) for x in np.bincount(quad, weights=seg, minlength=4) / total]
 
     lengths = np.array([r.length for r in roots])
@@ -200,8 +200,12 @@ def traits_record(tree: RootTree) -> dict:
     features and the distribution features the reads' classifiers use."""
     t = compute_traits(tree).to_dict()
     t = {k: (_clean_float(v) if isinstance(v, float) else v) for k, v in t.items()}
-    return {"traits": t, "features": tree_features(tree), "read_features": tree_read_features(tree),
-            "features_version": FEATURES_VERSION}
+    return {
+        "traits": t,
+        "features": tree_features(tree),
+        "read_features": tree_read_features(tree),
+        "features_version": FEATURES_VERSION,
+    }
 
 
 # --------------------------------------------------------------------------- cache
@@ -241,7 +245,6 @@ def code_key(source: str) -> str:
     return ast.dump(tree, include_attributes=False)
 
 
-
 def write_tree(tree: RootTree, path) -> None:
     """Write the tree exactly (float64 polylines, ids, parents, orders) as compressed NPZ.
 
@@ -257,12 +260,18 @@ def write_tree(tree: RootTree, path) -> None:
     base = np.asarray(tree.base if tree.base is not None else np.full(3, np.nan), float)
     with atomic_open(path, "wb") as f:
         np.savez_compressed(
-            f, points=pts, radii=rad, offsets=off,
+            f,
+            points=pts,
+            radii=rad,
+            offsets=off,
             ids=np.array([r.id for r in roots], np.int64),
             parents=np.array([r.parent for r in roots], np.int64),
             parent_nodes=np.array([r.parent_node for r in roots], np.int64),
             orders=np.array([r.order for r in roots], np.int64),
-            up=np.asarray(tree.up, float), base=base, units=np.array(tree.units or "unknown"))
+            up=np.asarray(tree.up, float),
+            base=base,
+            units=np.array(tree.units or "unknown"),
+        )
 
 
 def read_tree(path) -> RootTree:
@@ -275,9 +284,17 @@ def read_tree(path) -> RootTree:
     except (OSError, ValueError, KeyError) as e:
         raise RootscopeError(f"cannot read the cached tree ({e})", path) from None
     off = d["offsets"]
-    roots = [Root(int(d["ids"][k]), d["points"][off[k]:off[k + 1]], d["radii"][off[k]:off[k + 1]],
-                  parent=int(d["parents"][k]), parent_node=int(d["parent_nodes"][k]),
-                  order=int(d["orders"][k])) for k in range(len(off) - 1)]
+    roots = [
+        Root(
+            int(d["ids"][k]),
+            d["points"][off[k] : off[k + 1]],
+            d["radii"][off[k] : off[k + 1]],
+            parent=int(d["parents"][k]),
+            parent_node=int(d["parent_nodes"][k]),
+            order=int(d["orders"][k]),
+        )
+        for k in range(len(off) - 1)
+    ]
     base = d["base"] if np.isfinite(d["base"]).all() else None
     return RootTree(roots, units=str(d["units"]), up=d["up"], base=base, source=str(path))
 
@@ -297,8 +314,15 @@ def _write_json(path: Path, data: dict) -> None:
         f.write(text)
 
 
-def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: bool = False,
-                  retry_failed: bool = False, reuse_stale: bool = False) -> dict:
+def extract_plant(
+    dataset,
+    plant_id: str,
+    scan: str | None = None,
+    *,
+    force: bool = False,
+    retry_failed: bool = False,
+    reuse_stale: bool = False,
+) -> dict:
     """Return the extracted record of one plant, computing and caching it when needed.
 
     The record is ``{"plant_id", "traits", "features", "resolution", "seconds", ...}``
@@ -311,8 +335,11 @@ def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: boo
     jpath, rpath = plant_dir / EXTRACTED_JSON, plant_dir / EXTRACTED_TREE
     cached = None if force else _read_json(jpath)
     fp = skeleton_fingerprint()
-    if cached is not None and cached.get("extract_version") == EXTRACT_VERSION and (
-            reuse_stale or cached.get("skeleton_fingerprint") == fp):
+    if (
+        cached is not None
+        and cached.get("extract_version") == EXTRACT_VERSION
+        and (reuse_stale or cached.get("skeleton_fingerprint") == fp)
+    ):
         if "error" in cached:
             if not retry_failed:
                 return cached
@@ -330,21 +357,31 @@ def extract_plant(dataset, plant_id: str, scan: str | None = None, *, force: boo
         sk = skeletonize(read_point_cloud(scan_path), own_config("wlbc", res))
         tree = sk.tree
     except RootscopeError as e:
-        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
-               "error": str(e)}
+        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp, "error": str(e)}
         _write_json(jpath, rec)
         return rec
     except Exception as e:  # noqa: BLE001 - one bad scan never stops the corpus
-        rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
-               "error": f"internal error ({type(e).__name__}: {' '.join(str(e).split())})"}
+        rec = {
+            "plant_id": plant_id,
+            "extract_version": EXTRACT_VERSION,
+            "skeleton_fingerprint": fp,
+            "error": f"internal error ({type(e).__name__}: {' '.join(str(e).split())})",
+        }
         _write_json(jpath, rec)
         return rec
     secs = time.perf_counter() - t0
     write_tree(tree, rpath)
-    rec = {"plant_id": plant_id, "extract_version": EXTRACT_VERSION, "skeleton_fingerprint": fp,
-           "method": "wlbc",
-           "resolution": res, "units": tree.units, "seconds": round(secs, 3),
-           "n_input_points": len(sk.cloud), **traits_record(tree)}
+    rec = {
+        "plant_id": plant_id,
+        "extract_version": EXTRACT_VERSION,
+        "skeleton_fingerprint": fp,
+        "method": "wlbc",
+        "resolution": res,
+        "units": tree.units,
+        "seconds": round(secs, 3),
+        "n_input_points": len(sk.cloud),
+        **traits_record(tree),
+    }
     _write_json(jpath, rec)
     return rec
 
@@ -354,9 +391,15 @@ def _extract_job(args):
     return pid, extract_plant(dataset, pid, scan, force=force, reuse_stale=reuse_stale)
 
 
-def extract_dataset(dataset, rows: list | None = None, *, workers: int = 1, force: bool = False,
-                    reuse_stale: bool = False,
-                    progress: Callable[[str, dict], None] | None = None) -> dict:
+def extract_dataset(
+    dataset,
+    rows: list | None = None,
+    *,
+    workers: int = 1,
+    force: bool = False,
+    reuse_stale: bool = False,
+    progress: Callable[[str, dict], None] | None = None,
+) -> dict:
     """Return {plant_id: extracted record} for the manifest rows (all when ``rows`` is None).
 
     Cached plants are read back, the rest skeletonized, ``workers`` at a time;

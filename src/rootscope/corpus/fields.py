@@ -49,9 +49,16 @@ FIELDS: tuple = (
     Field("root_density", "root density", "density", "traits", "traits"),
     Field("mean_radius", "mean root radius", "length", "traits", "traits"),
     Field("convex_hull_volume", "convex hull volume", "volume", "traits", "traits"),
-    *(Field(f"count_order_{k}",
+    *(
+        Field(
+            f"count_order_{k}",
             f"{_ORDER_WORDS[k]}-order roots" + (" and higher" if k == MAX_ORDER else ""),
-            "count", "traits", "orders") for k in range(1, MAX_ORDER + 1)),
+            "count",
+            "traits",
+            "orders",
+        )
+        for k in range(1, MAX_ORDER + 1)
+    ),
     Field("spread_ratio", "width-to-depth ratio", "ratio", "shape", "shape"),
     Field("length_share_upper", "length share in the upper third", "percent", "shape", "shape"),
     Field("length_share_middle", "length share in the middle third", "percent", "shape", "shape"),
@@ -93,6 +100,7 @@ def unit_factor(kind: str, units: str | None, to: str | None) -> float:
 
 def in_units(values: dict, units: str | None, to: str | None) -> dict:
     """Return field values converted from length unit ``units`` to ``to`` (see ``unit_factor``)."""
-    return {name: v if v is None or name not in FIELD_BY_NAME
-            else v * unit_factor(FIELD_BY_NAME[name].kind, units, to)
-            for name, v in values.items()}
+    return {
+        name: v if v is None or name not in FIELD_BY_NAME else v * unit_factor(FIELD_BY_NAME[name].kind, units, to)
+        for name, v in values.items()
+    }

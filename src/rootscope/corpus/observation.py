@@ -49,8 +49,13 @@ def describe(features: dict, count_per_order: dict | None = None) -> str:
         s.append("The root system is about as wide as it is deep.")
     n1 = int((count_per_order or {}).get("1", (count_per_order or {}).get(1, 0)) or 0)
     ang = float(features.get("axial_angle_from_vertical_deg", 0.0))
-    steep = ("steep, nearly vertical" if ang < AXIAL_STEEP
-             else "spreading, shallow-angled" if ang > AXIAL_SPREADING else "moderately inclined")
+    steep = (
+        "steep, nearly vertical"
+        if ang < AXIAL_STEEP
+        else "spreading, shallow-angled"
+        if ang > AXIAL_SPREADING
+        else "moderately inclined"
+    )
     if n1 <= 1:
         s.append(f"A single {steep} axial root carries the branches.")
     elif n1 <= 4:
@@ -73,8 +78,9 @@ def describe(features: dict, count_per_order: dict | None = None) -> str:
         elif bd[0] <= bd[1] <= bd[2]:
             s.append("Branching becomes denser with depth.")
         else:
-            s.append(f"Branching is densest in the {THIRD_NAMES[hi]} third and sparsest in the "
-                     f"{THIRD_NAMES[lo]} third.")
+            s.append(
+                f"Branching is densest in the {THIRD_NAMES[hi]} third and sparsest in the {THIRD_NAMES[lo]} third."
+            )
     elif max(bd) == 0:
         s.append("There are hardly any lateral branches.")
     else:
@@ -110,7 +116,8 @@ VISION_PROMPT = (
     "(front, side, top), coloured by root order. In at most five short sentences describe "
     "its shape: spread versus depth, where the root length concentrates by depth third, "
     "symmetry around the base, how straight or tortuous the roots are, and how branching "
-    "density changes with depth. Do not write any numbers.")
+    "density changes with depth. Do not write any numbers."
+)
 
 
 class VisionObserver:
@@ -130,8 +137,9 @@ class VisionObserver:
 
     name = "vision"
 
-    def __init__(self, base_url: str, model: str, api_key: str | None = None,
-                 timeout: float = 60.0, prompt: str = VISION_PROMPT):
+    def __init__(
+        self, base_url: str, model: str, api_key: str | None = None, timeout: float = 60.0, prompt: str = VISION_PROMPT
+    ):
         self.base_url = base_url.rstrip("/")
         self.model = model
         self.api_key = api_key
@@ -143,17 +151,28 @@ class VisionObserver:
             raise RootscopeError("the vision observer needs a skeleton PNG")
         with open(png_path, "rb") as f:
             data = base64.b64encode(f.read()).decode("ascii")
-        body = {"model": self.model, "temperature": 0, "messages": [{"role": "user", "content": [
-            {"type": "text", "text": self.prompt},
-            {"type": "image_url", "image_url": {"url": f"data:image/png;base64,{data}"}}]}]}
+        body = {
+            "model": self.model,
+            "temperature": 0,
+            "messages": [
+                {
+                    "role": "user",
+                    "content": [
+                        {"type": "text", "text": self.prompt},
+                        {"type": "image_url", "image_url": {"url": f"data:image/png;base64,{data}"}},
+                    ],
+                }
+            ],
+        }
         return self._post(body, png_path)
 
     def _post(self, body: dict, png_path) -> str:
         headers = {"Content-Type": "application/json"}
         if self.api_key:
             headers["Authorization"] = f"Bearer {self.api_key}"
-        req = urllib.request.Request(f"{self.base_url}/chat/completions",
-                                     data=json.dumps(body).encode(), headers=headers, method="POST")
+        req = urllib.request.Request(
+            f"{self.base_url}/chat/completions", data=json.dumps(body).encode(), headers=headers, method="POST"
+        )
         try:
             with urllib.request.urlopen(req, timeout=self.timeout) as r:
                 reply = json.loads(r.read().decode())
@@ -163,8 +182,9 @@ class VisionObserver:
         except (urllib.error.URLError, OSError) as e:
             raise RootscopeError(f"vision observer: cannot reach {self.base_url} ({e})", png_path) from None
         except (KeyError, IndexError, ValueError, TypeError):
-            raise RootscopeError("vision observer: unexpected reply (no choices[0].message.content)",
-                                 png_path) from None
+            raise RootscopeError(
+                "vision observer: unexpected reply (no choices[0].message.content)", png_path
+            ) from None
         return " ".join(str(text).split())
 
 

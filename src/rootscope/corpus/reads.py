@@ -82,8 +82,7 @@ def tree_read_features(tree: RootTree) -> dict:
         out["primary_radius"] = float(np.median(main.radii))
         out["n_first_order"] = float(len(first))
     by_id = {r.id: r for r in roots}
-    angles = [a for r in roots if r.parent in by_id
-              for a in [branching_angle(by_id[r.parent], r)] if a is not None]
+    angles = [a for r in roots if r.parent in by_id for a in [branching_angle(by_id[r.parent], r)] if a is not None]
     if angles:
         for q in (0.25, 0.5, 0.75):
             out[f"angle_q{int(q * 100)}"] = float(np.quantile(angles, q))
@@ -167,13 +166,23 @@ class Logistic:
         return _softmax((np.atleast_2d(Z) @ self.coef + self.intercept) / self.temperature)
 
     def to_dict(self) -> dict:
-        return {"classes": self.classes, "coef": self.coef.tolist(), "intercept": self.intercept.tolist(),
-                "temperature": self.temperature, "info": self.info}
+        return {
+            "classes": self.classes,
+            "coef": self.coef.tolist(),
+            "intercept": self.intercept.tolist(),
+            "temperature": self.temperature,
+            "info": self.info,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> Logistic:
-        return cls(list(d["classes"]), np.asarray(d["coef"], float), np.asarray(d["intercept"], float),
-                   float(d["temperature"]), dict(d.get("info", {})))
+        return cls(
+            list(d["classes"]),
+            np.asarray(d["coef"], float),
+            np.asarray(d["intercept"], float),
+            float(d["temperature"]),
+            dict(d.get("info", {})),
+        )
 
 
 def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: int = 5, seed: int = 0) -> Logistic:
@@ -186,8 +195,13 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
     y = np.asarray(y)
     classes = sorted(set(y.tolist()))
     if len(classes) < 2:  # one class (a tiny data set): the read is certain, and says so
-        return Logistic(classes, np.zeros((Z.shape[1], len(classes))), np.zeros(len(classes)), 1.0,
-                        {"cv_accuracy": None, "n": int(len(y)), "note": "a single class"})
+        return Logistic(
+            classes,
+            np.zeros((Z.shape[1], len(classes))),
+            np.zeros(len(classes)),
+            1.0,
+            {"cv_accuracy": None, "n": int(len(y)), "note": "a single class"},
+        )
     n_min = min(int((y == c).sum()) for c in classes)
     if n_min < 2:  # too few plants of a class to cross-validate: default settings
         m = LogisticRegression(C=1.0, max_iter=4000).fit(Z, y)
@@ -203,8 +217,11 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
         for tr, te in skf.split(Z, y):
             m = LogisticRegression(C=c, max_iter=2000).fit(Z[tr], y[tr])
             idx = [classes.index(k_) for k_ in m.classes_]
-            logits[np.ix_(te, idx)] = m.decision_function(Z[te]) if len(classes) > 2 else np.stack(
-                [-m.decision_function(Z[te]) / 2, m.decision_function(Z[te]) / 2], 1)
+            logits[np.ix_(te, idx)] = (
+                m.decision_function(Z[te])
+                if len(classes) > 2
+                else np.stack([-m.decision_function(Z[te]) / 2, m.decision_function(Z[te]) / 2], 1)
+            )
         for t in (0.5, 0.7, 1.0, 1.4, 2.0, 3.0):
             p = _softmax(logits / t)
             ll = -float(np.mean(np.log(np.maximum(p[np.arange(len(y)), [classes.index(v) for v in y]], 1e-12))))
@@ -217,8 +234,13 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
     if len(classes) == 2:  # scikit-learn's binary form: one column for the second class
         coef = np.concatenate([-coef / 2, coef / 2], axis=1)
         b = np.array([-b[0] / 2, b[0] / 2])
-    return Logistic(classes, coef, b, t, {"C": c, "cv_log_loss": round(best[0], 4), "cv_accuracy": round(acc, 4),
-                                          "n": int(len(y)), "folds": k})
+    return Logistic(
+        classes,
+        coef,
+        b,
+        t,
+        {"C": c, "cv_log_loss": round(best[0], 4), "cv_accuracy": round(acc, 4), "n": int(len(y)), "folds": k},
+    )
 
 
 # --------------------------------------------------------------------------- error model
@@ -252,8 +274,9 @@ class ErrorModel:
         above = n - np.searchsorted(r, cut, side="right")
         return float((above + 0.5) / (n + 1))  # never exactly 0 or 1
 
-    def p_extreme(self, name: str, measured: list, largest: bool = True, draws: int = 4000,
-                  seed: int = 0) -> list | None:
+    def p_extreme(
+        self, name: str, measured: list, largest: bool = True, draws: int = 4000, seed: int = 0
+    ) -> list | None:
         """Return, per plant, P(its true value is the largest (smallest)), by sampling each
         plant's error from the training errors."""
         r = self.log_ratios.get(name)
@@ -387,11 +410,26 @@ class ReadModel:
         for p in plants:
             for name, mt in p.get("pairs", {}).items():
                 pairs.setdefault(name, []).append(mt)
-        info = {"version": READS_VERSION, "train_plants": len(plants), "features": len(names),
-                "species_cv_accuracy": species.info["cv_accuracy"], "system_cv_accuracy": system.info["cv_accuracy"],
-                "condition_cv_accuracy": condition.info["cv_accuracy"]}
-        return cls(scaler, species, system, condition, novelty, ErrorModel.fit(pairs),
-                   {k: v.tolist() for k, v in medians.items()}, dict(species_system), dict(species_labels), info)
+        info = {
+            "version": READS_VERSION,
+            "train_plants": len(plants),
+            "features": len(names),
+            "species_cv_accuracy": species.info["cv_accuracy"],
+            "system_cv_accuracy": system.info["cv_accuracy"],
+            "condition_cv_accuracy": condition.info["cv_accuracy"],
+        }
+        return cls(
+            scaler,
+            species,
+            system,
+            condition,
+            novelty,
+            ErrorModel.fit(pairs),
+            {k: v.tolist() for k, v in medians.items()},
+            dict(species_system),
+            dict(species_labels),
+            info,
+        )
 
     @staticmethod
     def _relative(Z: np.ndarray, species: list, medians: dict) -> np.ndarray:
@@ -433,8 +471,10 @@ class ReadModel:
             sysp = self.class_probabilities(z, "system")
             w = {k: sysp.get(self.species_system.get(k, ""), 0.5) for k in unseen}
             tot = sum(w.values()) or 1.0
-            raw = [probs.get(k, 0.0) if k in self.species.classes else
-                   (probs[None] * w[k] / tot if k in w else 0.0) for k in keys]
+            raw = [
+                probs.get(k, 0.0) if k in self.species.classes else (probs[None] * w[k] / tot if k in w else 0.0)
+                for k in keys
+            ]
         else:
             raw = [probs.get(k, 0.0) if k is not None else 0.0 for k in keys]
         s = sum(raw)
@@ -443,26 +483,47 @@ class ReadModel:
     # ---- storage
 
     def to_dict(self) -> dict:
-        return {"version": READS_VERSION, "scaler": self.scaler.to_dict(), "species": self.species.to_dict(),
-                "system": self.system.to_dict(), "condition": self.condition.to_dict(),
-                "novelty": self.novelty.to_dict(), "errors": self.errors.to_dict(),
-                "species_medians": self.species_medians, "species_system": self.species_system,
-                "species_labels": self.species_labels, "info": self.info}
+        return {
+            "version": READS_VERSION,
+            "scaler": self.scaler.to_dict(),
+            "species": self.species.to_dict(),
+            "system": self.system.to_dict(),
+            "condition": self.condition.to_dict(),
+            "novelty": self.novelty.to_dict(),
+            "errors": self.errors.to_dict(),
+            "species_medians": self.species_medians,
+            "species_system": self.species_system,
+            "species_labels": self.species_labels,
+            "info": self.info,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> ReadModel:
-        return cls(Scaler.from_dict(d["scaler"]), Logistic.from_dict(d["species"]), Logistic.from_dict(d["system"]),
-                   Logistic.from_dict(d["condition"]), Novelty.from_dict(d["novelty"]),
-                   ErrorModel.from_dict(d["errors"]), dict(d["species_medians"]), dict(d["species_system"]),
-                   dict(d["species_labels"]), dict(d.get("info", {})))
+        return cls(
+            Scaler.from_dict(d["scaler"]),
+            Logistic.from_dict(d["species"]),
+            Logistic.from_dict(d["system"]),
+            Logistic.from_dict(d["condition"]),
+            Novelty.from_dict(d["novelty"]),
+            ErrorModel.from_dict(d["errors"]),
+            dict(d["species_medians"]),
+            dict(d["species_system"]),
+            dict(d["species_labels"]),
+            dict(d.get("info", {})),
+        )
 
 
 # --------------------------------------------------------------------------- reads of an item
 
 #: short names of the classes in a read
 SYSTEM_NAMES = {"tap": "tap", "fibrous": "fibrous", "heart": "heart", "plate": "plate", "adventitious": "adventitious"}
-CONDITION_NAMES = {"control": "control", "drought": "drought", "nitrogen_deficit": "nitrogen deficiency",
-                   "phosphorus_deficit": "phosphorus deficiency", "compaction": "soil compaction"}
+CONDITION_NAMES = {
+    "control": "control",
+    "drought": "drought",
+    "nitrogen_deficit": "nitrogen deficiency",
+    "phosphorus_deficit": "phosphorus deficiency",
+    "compaction": "soil compaction",
+}
 _WHAT_READ = {"species": "species_read", "system": "system_read", "condition": "condition_read"}
 
 
@@ -500,8 +561,10 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
             if what_opts == what and keys:
                 probs = model.option_probabilities(z, what, list(keys), named)
                 opts = item.get("options") or [None] * len(keys)
-                entries = [{"letter": letters[i], "key": k, "label": _name(model, what, k, opts[i]), "p": pr}
-                           for i, (k, pr) in enumerate(zip(keys, probs))]
+                entries = [
+                    {"letter": letters[i], "key": k, "label": _name(model, what, k, opts[i]), "p": pr}
+                    for i, (k, pr) in enumerate(zip(keys, probs))
+                ]
                 reads[_WHAT_READ[what]] = {"what": what, "ranked": _ranked(entries)}
                 continue
             probs = model.class_probabilities(z, what, named)
@@ -514,17 +577,29 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
         pa = model.errors.p_above(thr["field"], None if e is None else e.get("value"), float(thr["value"]))
         if pa is not None:
             holds = pa if thr["op"] == ">" else 1.0 - pa
-            reads["threshold_read"] = {"what": "boolean", "ranked": _ranked([
-                {"letter": None, "key": True, "label": "True", "p": holds},
-                {"letter": None, "key": False, "label": "False", "p": 1.0 - holds}])}
+            reads["threshold_read"] = {
+                "what": "boolean",
+                "ranked": _ranked(
+                    [
+                        {"letter": None, "key": True, "label": "True", "p": holds},
+                        {"letter": None, "key": False, "label": "False", "p": 1.0 - holds},
+                    ]
+                ),
+            }
     cmp_ = item.get("compare")
     if cmp_ and len(plants) > 1:
         name, direction = cmp_
         vals = [(q["fields"].get(name) or {}).get("value") for q in plants]
         pe = model.errors.p_extreme(name, vals, largest=direction == "max")
         if pe is not None:
-            reads["compare_read"] = {"what": "plant", "field": name, "direction": direction, "ranked": _ranked([
-                {"letter": None, "key": i + 1, "label": f"plant {i + 1}", "p": pr} for i, pr in enumerate(pe)])}
+            reads["compare_read"] = {
+                "what": "plant",
+                "field": name,
+                "direction": direction,
+                "ranked": _ranked(
+                    [{"letter": None, "key": i + 1, "label": f"plant {i + 1}", "p": pr} for i, pr in enumerate(pe)]
+                ),
+            }
     return reads
 
 

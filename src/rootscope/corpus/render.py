@@ -33,8 +33,17 @@ THRESHOLD = "threshold"
 def unit_of(kind: str, units: str) -> str:
     """Return the unit text of a field kind in the data's length unit (e.g. "cm")."""
     u = units if units and units != "unknown" else "units"
-    return {"count": "", "length": u, "angle": "deg", "density": f"{u}^-2", "volume": f"{u}^3",
-            "ratio": "", "percent": "%", "per_length": f"per {u}", "index": ""}[kind]
+    return {
+        "count": "",
+        "length": u,
+        "angle": "deg",
+        "density": f"{u}^-2",
+        "volume": f"{u}^3",
+        "ratio": "",
+        "percent": "%",
+        "per_length": f"per {u}",
+        "index": "",
+    }[kind]
 
 
 def _number(v: float, kind: str) -> str:

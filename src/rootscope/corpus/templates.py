@@ -112,8 +112,10 @@ COMPARE_Q = (
     "Rank the plants by {label}: which one has {sup}?",
 )
 INFERENCE_Q = (
-    ("What does the morphology of this root system suggest about the soil water, nutrients "
-     "or structure it grew in, and why?"),
+    (
+        "What does the morphology of this root system suggest about the soil water, nutrients "
+        "or structure it grew in, and why?"
+    ),
     "What can you infer about the growing environment from these roots?",
     "Does this root system show signs of water, nutrient or soil stress? Explain.",
     "Interpret this morphology: what environment does it suggest?",
@@ -188,29 +190,45 @@ CONCLUSION_KEYWORDS = {
 }
 RATIONALE = {
     "drought": "Under water deficit plants invest in steep axial roots that reach deep, wet "
-               "soil and spend few laterals in the dry topsoil (steep, cheap and deep).",
+    "soil and spend few laterals in the dry topsoil (steep, cheap and deep).",
     "nitrogen_deficit": "Under nitrogen deficiency axial roots elongate to forage for mobile "
-                        "nitrate while lateral branching drops and roots get thinner.",
+    "nitrate while lateral branching drops and roots get thinner.",
     "phosphorus_deficit": "Phosphate is immobile and enriched in the topsoil, so phosphorus-"
-                          "starved plants forage there: shallow, wide systems with many long, "
-                          "flat laterals.",
+    "starved plants forage there: shallow, wide systems with many long, "
+    "flat laterals.",
     "compaction": "Mechanical impedance slows elongation, thickens roots and deflects them, "
-                  "giving short, thick and tortuous roots.",
-    "control": "None of the stress signatures stands out: the indicators stay in their usual "
-               "range for the reference.",
+    "giving short, thick and tortuous roots.",
+    "control": "None of the stress signatures stands out: the indicators stay in their usual range for the reference.",
 }
 
 #: condition -> {field: expected direction against the reference (+1 higher, -1 lower)}
 SIGNATURES = {
-    "drought": {"max_depth": +1, "axial_angle_deg": -1, "length_share_upper": -1,
-                "branching_density_upper": -1, "longest_root_length": +1, "length_share_lower": +1},
-    "nitrogen_deficit": {"longest_root_length": +1, "depth": +1, "root_count": -1,
-                         "lateral_length_share": -1, "branching_density_middle": -1, "mean_radius": -1},
-    "phosphorus_deficit": {"max_depth": -1, "length_share_upper": +1, "root_count": +1,
-                           "spread_ratio": +1, "lateral_length_share": +1, "axial_angle_deg": +1,
-                           "branching_density_upper": +1},
-    "compaction": {"total_length": -1, "longest_root_length": -1, "max_depth": -1,
-                   "mean_radius": +1, "tortuosity": +1},
+    "drought": {
+        "max_depth": +1,
+        "axial_angle_deg": -1,
+        "length_share_upper": -1,
+        "branching_density_upper": -1,
+        "longest_root_length": +1,
+        "length_share_lower": +1,
+    },
+    "nitrogen_deficit": {
+        "longest_root_length": +1,
+        "depth": +1,
+        "root_count": -1,
+        "lateral_length_share": -1,
+        "branching_density_middle": -1,
+        "mean_radius": -1,
+    },
+    "phosphorus_deficit": {
+        "max_depth": -1,
+        "length_share_upper": +1,
+        "root_count": +1,
+        "spread_ratio": +1,
+        "lateral_length_share": +1,
+        "axial_angle_deg": +1,
+        "branching_density_upper": +1,
+    },
+    "compaction": {"total_length": -1, "longest_root_length": -1, "max_depth": -1, "mean_radius": +1, "tortuosity": +1},
 }
 CONTROL_FIELDS = tuple(dict.fromkeys(f for s in SIGNATURES.values() for f in s))
 
@@ -292,10 +310,12 @@ def options_with_answer(correct: str, distractors: list, position: int) -> list:
 
 def value_answer(fields: dict, name: str, plant: int | None) -> str:
     e = fields[name]
-    return (evidence_line([cite(name, e["level"], plant)]) + "\n"
-            + f"Reasoning: the {FIELD_BY_NAME[name].label} is {DEFINITIONS.get(name, 'the measured value')}, "
-              f"read from the extracted skeleton.\n"
-            + f"Answer: {ref(name, plant)}")
+    return (
+        evidence_line([cite(name, e["level"], plant)])
+        + "\n"
+        + f"Reasoning: the {FIELD_BY_NAME[name].label} is {DEFINITIONS.get(name, 'the measured value')}, "
+        f"read from the extracted skeleton.\n" + f"Answer: {ref(name, plant)}"
+    )
 
 
 def judgment_answer(fields: dict, name: str, op: str, truth_holds: bool, plant: int | None) -> str:
@@ -304,23 +324,27 @@ def judgment_answer(fields: dict, name: str, op: str, truth_holds: bool, plant: 
     r = ref(name, plant)
     stated = op if truth_holds else {">": "<", "<": ">"}[op]
     word = {">": "above", "<": "below"}[stated]
-    return (evidence_line([cite(name, e["level"], plant)]) + "\n"
-            + f"Reasoning: {r} {stated} [[threshold]], so the {FIELD_BY_NAME[name].label} is {word} "
-              f"the threshold.\n"
-            + f"Answer: {'True' if truth_holds else 'False'}")
+    return (
+        evidence_line([cite(name, e["level"], plant)])
+        + "\n"
+        + f"Reasoning: {r} {stated} [[threshold]], so the {FIELD_BY_NAME[name].label} is {word} "
+        f"the threshold.\n" + f"Answer: {'True' if truth_holds else 'False'}"
+    )
 
 
 def compare_answer(plants: list, name: str, direction: str, true_order: list) -> str:
     """``true_order``: plant indices sorted by the true value, the answer (extreme) first."""
-    cites = [f"plant {k} {ref(name, k)} ({plants[k - 1]['fields'][name]['level']})"
-             for k in sorted(true_order)]
+    cites = [f"plant {k} {ref(name, k)} ({plants[k - 1]['fields'][name]['level']})" for k in sorted(true_order)]
     cites[0] = f"{FIELD_BY_NAME[name].label} of {cites[0]}"
     op = " > " if direction == "max" else " < "
     chain = op.join(ref(name, k) for k in true_order)
     sup = SUPERLATIVES[name][0 if direction == "max" else 1]
-    return (evidence_line(cites) + "\n"
-            + f"Reasoning: {chain}, so plant {true_order[0]} has {sup}.\n"
-            + f"Answer: plant {true_order[0]}")
+    return (
+        evidence_line(cites)
+        + "\n"
+        + f"Reasoning: {chain}, so plant {true_order[0]} has {sup}.\n"
+        + f"Answer: plant {true_order[0]}"
+    )
 
 
 def _profile_cites(fields: dict, profile: dict, k: int = 3) -> list:
@@ -341,23 +365,27 @@ def _profile_cites(fields: dict, profile: dict, k: int = 3) -> list:
 FIELD_NAMES_INDEX = {n: i for i, n in enumerate(FIELD_BY_NAME)}
 
 
-def class_answer(fields: dict, profile: dict, class_label: str, letter: str,
-                 rationale: str | None = None, fallback: tuple = ("root_count", "total_length")) -> str:
+def class_answer(
+    fields: dict,
+    profile: dict,
+    class_label: str,
+    letter: str,
+    rationale: str | None = None,
+    fallback: tuple = ("root_count", "total_length"),
+) -> str:
     """MC answer for a class with an index profile (species, system type)."""
     names = _profile_cites(fields, profile) if profile else []
     if not names:
         names = [n for n in fallback if fields.get(n, {}).get("level")]
     cites = [cite(n, fields[n]["level"]) for n in names]
-    typical = ", ".join(f"{FIELD_BY_NAME[n].label} typically {LEVELS[profile[n]]}"
-                        for n in names if n in profile)
+    typical = ", ".join(f"{FIELD_BY_NAME[n].label} typically {LEVELS[profile[n]]}" for n in names if n in profile)
     if profile:
-        reason = (f"{PROFILE_HEAD}{class_label}"
-                  + (f": {typical}." if typical else "."))
+        reason = f"{PROFILE_HEAD}{class_label}" + (f": {typical}." if typical else ".")
     else:  # no reference profile (an unseen class): the levels are all there is
         reason = f"of the options, {class_label} fits these levels best."
     if rationale:
         reason = f"{reason} Also, {rationale}."
-    return (evidence_line(cites) + "\n" + f"Reasoning: {reason}\n" + f"Answer: {letter}")
+    return evidence_line(cites) + "\n" + f"Reasoning: {reason}\n" + f"Answer: {letter}"
 
 
 def _signature_cites(fields: dict, condition: str, k: int = 3) -> list:
@@ -366,9 +394,14 @@ def _signature_cites(fields: dict, condition: str, k: int = 3) -> list:
         ok.sort(key=lambda n: (fields[n]["level"] != "typical", FIELD_NAMES_INDEX[n]))
         return ok[:k] or list(CONTROL_FIELDS[:2])
     sig = SIGNATURES[condition]
-    scored = [(consistent_direction(fields.get(n, {}).get("level"), d),
-               abs(LEVELS.index(fields[n]["level"]) - 2) if fields.get(n, {}).get("level") else 0, n)
-              for n, d in sig.items()]
+    scored = [
+        (
+            consistent_direction(fields.get(n, {}).get("level"), d),
+            abs(LEVELS.index(fields[n]["level"]) - 2) if fields.get(n, {}).get("level") else 0,
+            n,
+        )
+        for n, d in sig.items()
+    ]
     good = sorted([s for s in scored if s[0] > 0], key=lambda s: (-s[1], FIELD_NAMES_INDEX[s[2]]))
     if good:
         return [s[2] for s in good[:k]]
@@ -413,11 +446,21 @@ def condition_profile(condition: str) -> dict:
 # --------------------------------------------------------------------------- reads
 
 #: the read an answer of each kind cites (``cite_read``); value answers cite none
-KIND_READ = {"mc_species": "species_read", "mc_system_type": "system_read", "mc_condition": "condition_read",
-             "inference": "condition_read", "judgment": "threshold_read", "compare": "compare_read"}
-READ_LABELS = {"species_read": "species read", "system_read": "root-system read",
-               "condition_read": "condition read", "threshold_read": "threshold read",
-               "compare_read": "comparison read"}
+KIND_READ = {
+    "mc_species": "species_read",
+    "mc_system_type": "system_read",
+    "mc_condition": "condition_read",
+    "inference": "condition_read",
+    "judgment": "threshold_read",
+    "compare": "compare_read",
+}
+READ_LABELS = {
+    "species_read": "species read",
+    "system_read": "root-system read",
+    "condition_read": "condition read",
+    "threshold_read": "threshold read",
+    "compare_read": "comparison read",
+}
 
 
 def read_top_words(read: dict) -> str:
@@ -435,8 +478,8 @@ def cite_read(answer: str, name: str, read: dict | None) -> str:
     label = READ_LABELS[name]
     for i, line in enumerate(lines):
         if line.startswith("Evidence: "):
-            lines[i] = f"Evidence: {label} [[{name}]], " + line[len("Evidence: "):]
+            lines[i] = f"Evidence: {label} [[{name}]], " + line[len("Evidence: ") :]
         elif line.startswith("Reasoning: "):
-            rest = line[len("Reasoning: "):]
+            rest = line[len("Reasoning: ") :]
             lines[i] = f"Reasoning: the {label} ranks {read_top_words(read)} first; " + rest[:1].lower() + rest[1:]
     return "\n".join(lines)

@@ -47,9 +47,17 @@ from .templates import (
     consistent_index,
 )
 
-REASONS = ("bad_format", "missing_conclusion", "unknown_reference", "number_outside_reference",
-           "level_contradiction", "comparison_false", "read_contradiction", "conclusion_not_label",
-           "conclusion_unsupported")
+REASONS = (
+    "bad_format",
+    "missing_conclusion",
+    "unknown_reference",
+    "number_outside_reference",
+    "level_contradiction",
+    "comparison_false",
+    "read_contradiction",
+    "conclusion_not_label",
+    "conclusion_unsupported",
+)
 _READ_EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
 
 _REF = r"\[\[(?:plant_\d+\.)?[a-z][a-z0-9_]*\]\]"
@@ -63,14 +71,13 @@ def _split(answer: str):
     """Return (evidence part, reasoning+rest, conclusion text or None)."""
     m = re.search(r"(?im)^\s*answer\s*:\s*(.*)$", answer)
     conclusion = m.group(1).strip() if m else None
-    body = answer[:m.start()] if m else answer
+    body = answer[: m.start()] if m else answer
     return body, conclusion
 
 
 def _compare(a: float, op: str, b: float) -> bool:
     tol = _EPS * max(1.0, abs(a), abs(b))
-    return {">": a > b + tol, "<": a < b - tol, ">=": a >= b - tol, "<=": a <= b + tol,
-            "=": abs(a - b) <= tol}[op]
+    return {">": a > b + tol, "<": a < b - tol, ">=": a >= b - tol, "<=": a <= b + tol, "=": abs(a - b) <= tol}[op]
 
 
 def read_conclusion(kind: str, text: str | None, item: dict):
@@ -231,11 +238,20 @@ def verify(answer: str, item: dict) -> list:
                 add("read_contradiction")
     if got is not None and labelled and got != label_conclusion(item):
         add("conclusion_not_label")
-    if got is not None and labelled and got == label_conclusion(item) and kind in (
-            "mc_species", "mc_system_type", "mc_condition", "inference") and not support(item):
+    if (
+        got is not None
+        and labelled
+        and got == label_conclusion(item)
+        and kind in ("mc_species", "mc_system_type", "mc_condition", "inference")
+        and not support(item)
+    ):
         add("conclusion_unsupported")
-    if kind.startswith("mc_") and got is not None and item.get("options") \
-            and LETTERS.index(got) >= len(item["options"]):
+    if (
+        kind.startswith("mc_")
+        and got is not None
+        and item.get("options")
+        and LETTERS.index(got) >= len(item["options"])
+    ):
         add("missing_conclusion")
     return sorted(reasons, key=REASONS.index)
 
@@ -268,6 +284,10 @@ def tally(results) -> dict:
             continue
         first[reasons[0]] += 1
         every.update(reasons)
-    return {"checked": n, "passed": passed, "rejected": n - passed,
-            "by_reason": {r: first[r] for r in REASONS if first[r]},
-            "all_reasons": {r: every[r] for r in REASONS if every[r]}}
+    return {
+        "checked": n,
+        "passed": passed,
+        "rejected": n - passed,
+        "by_reason": {r: first[r] for r in REASONS if first[r]},
+        "all_reasons": {r: every[r] for r in REASONS if every[r]},
+    }

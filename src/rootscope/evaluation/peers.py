@@ -154,7 +154,7 @@ def estimate_edge_radii(nodes, edges, points) -> np.ndarray:
     bounds = np.searchsorted(owner[order], np.arange(len(edges) + 1))
     for j in range(len(edges)):
         if bounds[j + 1] > bounds[j]:
-            er[j] = np.median(dist[order[bounds[j]:bounds[j + 1]]])
+            er[j] = np.median(dist[order[bounds[j] : bounds[j + 1]]])
     fill = float(np.nanmedian(er)) if np.isfinite(er).any() else 0.0
     er = np.where(np.isfinite(er), er, fill)
     out = np.full(k, fill)
@@ -171,8 +171,9 @@ def estimate_edge_radii(nodes, edges, points) -> np.ndarray:
 # --------------------------------------------------------------------------- converters
 
 
-def graph_from_pcskeletor_json(data: dict, points: np.ndarray | None = None, up=(0, 0, 1),
-                               which: str = "topology") -> SkeletonGraph:
+def graph_from_pcskeletor_json(
+    data: dict, points: np.ndarray | None = None, up=(0, 0, 1), which: str = "topology"
+) -> SkeletonGraph:
     """Return the SkeletonGraph (a tree) of pc-skeletor's output.
 
     ``which="topology"`` takes ``nodes``/``edges``, pc-skeletor's topology graph (its
@@ -308,8 +309,14 @@ class Peer:
             cmd += ["--down-sample", repr(pcskeletor_voxel(points, PCSKELETOR_POINTS))]
         return cmd + list(self.extra_args)
 
-    def run(self, points: np.ndarray, units: str = "unknown", up=(0, 0, 1),
-            workdir: Path | None = None, timeout: float = 900.0) -> PeerResult:
+    def run(
+        self,
+        points: np.ndarray,
+        units: str = "unknown",
+        up=(0, 0, 1),
+        workdir: Path | None = None,
+        timeout: float = 900.0,
+    ) -> PeerResult:
         """Run the peer on an (N, 3) point cloud and return its PeerResult.
 
         The points go to the peer as given (the raw scan, no cleaning by rootscope);
@@ -319,15 +326,18 @@ class Peer:
         past ``timeout`` seconds or writes unreadable output.
         """
         if not self.python.is_file():
-            raise PeerError(f"peer {self.name!r} is not installed: {self.python} does not exist; "
-                            f"run `{INSTALL_HINT}` (venvs go under ${PEERS_ENV}={peers_dir()})")
+            raise PeerError(
+                f"peer {self.name!r} is not installed: {self.python} does not exist; "
+                f"run `{INSTALL_HINT}` (venvs go under ${PEERS_ENV}={peers_dir()})"
+            )
         if not self.runner_path.is_file():
-            raise PeerError(f"peer {self.name!r}: runner script {self.runner_path} not found "
-                            f"(set ${RUNNERS_ENV} to the folder holding {self.runner})")
+            raise PeerError(
+                f"peer {self.name!r}: runner script {self.runner_path} not found "
+                f"(set ${RUNNERS_ENV} to the folder holding {self.runner})"
+            )
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 10 or not np.isfinite(pts).all():
-            raise PeerError(f"peer {self.name!r}: need an (N, 3) array of >= 10 finite points, "
-                            f"got shape {pts.shape}")
+            raise PeerError(f"peer {self.name!r}: need an (N, 3) array of >= 10 finite points, got shape {pts.shape}")
         up = np.asarray(up, dtype=np.float64)
         if up.shape != (3,) or not np.linalg.norm(up) > 0:
             raise PeerError(f"peer {self.name!r}: up must be a non-zero 3-vector, got {up!r}")
@@ -346,16 +356,19 @@ class Peer:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=wd, env=env)
         except subprocess.TimeoutExpired as e:
             _write_log(log, cmd, e.stdout, e.stderr)
-            raise PeerError(f"peer {self.name!r} ran past the timeout of {timeout:g} s on "
-                            f"{len(pts)} points (log: {log})") from None
+            raise PeerError(
+                f"peer {self.name!r} ran past the timeout of {timeout:g} s on {len(pts)} points (log: {log})"
+            ) from None
         except OSError as e:
             raise PeerError(f"peer {self.name!r} could not start {self.python}: {e}") from None
         seconds = time.perf_counter() - t0
         _write_log(log, cmd, proc.stdout, proc.stderr)
         if proc.returncode != 0:
             tail = "\n".join((proc.stderr or proc.stdout or "").strip().splitlines()[-5:])
-            raise PeerError(f"peer {self.name!r} failed (exit {proc.returncode}) on {len(pts)} points: "
-                            f"{tail or 'no output'} (log: {log})")
+            raise PeerError(
+                f"peer {self.name!r} failed (exit {proc.returncode}) on {len(pts)} points: "
+                f"{tail or 'no output'} (log: {log})"
+            )
         try:
             data = json.loads(out.read_text())
         except (OSError, ValueError) as e:
@@ -366,11 +379,20 @@ class Peer:
             raise PeerError(f"peer {self.name!r}: its output {out} gives no skeleton: {e}") from None
         tree = decompose(graph, units=units, up=up)
         tree.source = f"peer:{self.name}"
-        info = {k: data[k] for k in ("peer", "version", "method", "params", "inputs", "n_points",
-                                     "seconds", "seconds_import") if k in data}
+        info = {
+            k: data[k]
+            for k in ("peer", "version", "method", "params", "inputs", "n_points", "seconds", "seconds_import")
+            if k in data
+        }
         tree.metadata["peer"] = info
-        return PeerResult(tree=tree, graph=graph, seconds=seconds, raw=out,
-                          peer_seconds=float(data.get("seconds", float("nan"))), info=info)
+        return PeerResult(
+            tree=tree,
+            graph=graph,
+            seconds=seconds,
+            raw=out,
+            peer_seconds=float(data.get("seconds", float("nan"))),
+            info=info,
+        )
 
 
 def _write_log(path: Path, cmd, stdout, stderr) -> None:
@@ -378,8 +400,9 @@ def _write_log(path: Path, cmd, stdout, stderr) -> None:
         return s.decode(errors="replace") if isinstance(s, bytes) else (s or "")
 
     try:
-        path.write_text("$ " + " ".join(map(str, cmd)) + "\n--- stdout\n" + text(stdout)
-                        + "\n--- stderr\n" + text(stderr))
+        path.write_text(
+            "$ " + " ".join(map(str, cmd)) + "\n--- stdout\n" + text(stdout) + "\n--- stderr\n" + text(stderr)
+        )
     except OSError:  # pragma: no cover - the log is a convenience
         pass
 
@@ -394,11 +417,19 @@ def _pytlidar(data, points, up):
 
 PEERS = {
     "pc-skeletor": Peer(
-        name="pc-skeletor", folder="pc-skeletor", runner="run_pcskeletor.py", convert=_pcskeletor,
-        description="pc-skeletor 1.0.0 LBC (Cao et al. 2010), topology graph"),
+        name="pc-skeletor",
+        folder="pc-skeletor",
+        runner="run_pcskeletor.py",
+        convert=_pcskeletor,
+        description="pc-skeletor 1.0.0 LBC (Cao et al. 2010), topology graph",
+    ),
     "pytlidar": Peer(
-        name="pytlidar", folder="pytlidar", runner="run_pytlidar.py", convert=_pytlidar,
-        description="PyTLidar (TreeQSM) cylinder model"),
+        name="pytlidar",
+        folder="pytlidar",
+        runner="run_pytlidar.py",
+        convert=_pytlidar,
+        description="PyTLidar (TreeQSM) cylinder model",
+    ),
 }
 
 

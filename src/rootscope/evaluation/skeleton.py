@@ -108,8 +108,15 @@ class ScanScore:
 
     def scores(self) -> dict:
         if self.error:
-            return {"rca": 0.0, "lra": 0.0, "tla": 0.0, "angle_mae_deg": float("nan"),
-                    "precision": 0.0, "recall": 0.0, "seconds": self.seconds}
+            return {
+                "rca": 0.0,
+                "lra": 0.0,
+                "tla": 0.0,
+                "angle_mae_deg": float("nan"),
+                "precision": 0.0,
+                "recall": 0.0,
+                "seconds": self.seconds,
+            }
         pa, ta = self.pred["mean_branching_angle_deg"], self.true["mean_branching_angle_deg"]
         known = pa is not None and ta is not None and np.isfinite(pa) and np.isfinite(ta)
         ang = abs(pa - ta) if known else float("nan")
@@ -133,17 +140,24 @@ def own_config(method: str, resolution: float | None, config: SkeletonConfig | N
     return dataclasses.replace(cfg, method=method, contraction=contraction, graph=graph)
 
 
-def run_own_method(method: str, scan: Path, resolution: float, config: SkeletonConfig | None = None,
-                   stages: Stages | None = None):
+def run_own_method(
+    method: str, scan: Path, resolution: float, config: SkeletonConfig | None = None, stages: Stages | None = None
+):
     """Return (RootTree, seconds) of rootscope's own ``wlbc`` or ``lbc`` on a scan."""
     t0 = time.perf_counter()
     sk = skeletonize(read_point_cloud(scan), own_config(method, resolution, config), stages=stages)
     return sk.tree, time.perf_counter() - t0
 
 
-def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Path | None = None,
-               timeout: float = 900.0, config: SkeletonConfig | None = None,
-               stages: Stages | None = None) -> ScanScore:
+def score_scan(
+    dataset: Path,
+    row: dict,
+    method: str,
+    peer_workdir: Path | None = None,
+    timeout: float = 900.0,
+    config: SkeletonConfig | None = None,
+    stages: Stages | None = None,
+) -> ScanScore:
     """Return the ScanScore of one method on one manifest row (errors are recorded, not raised)."""
     plant_dir = dataset / row["plant_id"]
     truth, true_tree, res = load_truth(plant_dir)
@@ -157,15 +171,15 @@ def score_scan(dataset: Path, row: dict, method: str, peer_workdir: Path | None 
             cloud = read_point_cloud(scan)
             wd = Path(peer_workdir or (dataset / ".peers")) / method / row["plant_id"]
             wd.mkdir(parents=True, exist_ok=True)
-            pr = PEERS[method].run(cloud.points, cloud.units, up=(0.0, 0.0, 1.0), workdir=wd,
-                                   timeout=timeout)
+            pr = PEERS[method].run(cloud.points, cloud.units, up=(0.0, 0.0, 1.0), workdir=wd, timeout=timeout)
             tree, secs = pr.tree, pr.seconds
         pred = compute_traits(tree).to_dict()
         p, r = precision_recall(tree, true_tree, min_tolerance=res)
         return ScanScore(row["plant_id"], method, bucket_name, secs, pred, truth, p, r)
     except Exception as e:  # one failed scan never stops the benchmark; it scores zero
-        return ScanScore(row["plant_id"], method, bucket_name, time.perf_counter() - t0, {}, truth,
-                         error=f"{type(e).__name__}: {e}")
+        return ScanScore(
+            row["plant_id"], method, bucket_name, time.perf_counter() - t0, {}, truth, error=f"{type(e).__name__}: {e}"
+        )
 
 
 def aggregate(scores: list) -> dict:
@@ -184,10 +198,17 @@ def aggregate(scores: list) -> dict:
     return out
 
 
-def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), workers: int = 1,
-                      limit: int | None = None, progress: Callable | None = None,
-                      timeout: float = 900.0, config: SkeletonConfig | None = None,
-                      stages: Stages | None = None) -> dict:
+def evaluate_skeleton(
+    dataset,
+    split: str = "test",
+    methods=("wlbc", "lbc"),
+    workers: int = 1,
+    limit: int | None = None,
+    progress: Callable | None = None,
+    timeout: float = 900.0,
+    config: SkeletonConfig | None = None,
+    stages: Stages | None = None,
+) -> dict:
     """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set.
 
     rootscope's own methods run with ``config`` (default ``SkeletonConfig()``; each scan's
@@ -225,9 +246,18 @@ def evaluate_skeleton(dataset, split: str = "test", methods=("wlbc", "lbc"), wor
         "definitions": DEFINITIONS,
         "settings": {m: own_config(m, None, config).to_dict() for m in methods if m in OWN_METHODS},
         "methods": {m: aggregate([s for s in results if s.method == m]) for m in methods},
-        "per_scan": [dict(plant_id=s.plant_id, method=s.method, bucket=s.bucket, **s.scores(),
-                          pred_root_count=s.pred.get("root_count"), true_root_count=s.true.get("root_count"),
-                          error=s.error) for s in results],
+        "per_scan": [
+            dict(
+                plant_id=s.plant_id,
+                method=s.method,
+                bucket=s.bucket,
+                **s.scores(),
+                pred_root_count=s.pred.get("root_count"),
+                true_root_count=s.true.get("root_count"),
+                error=s.error,
+            )
+            for s in results
+        ],
     }
     return report
 
@@ -245,20 +275,26 @@ def markdown_report(report: dict, command: str = "", machine: str = "") -> str:
         lines.append(f"Machine: {machine}  ")
     lines.append(f"Data: `{report['dataset']}`, split `{report['split']}`, {report['n_scans']} scans\n")
     m0 = next(iter(report["methods"].values()))
-    lines.append(f"Table I layout (RCA/LRA by true root count; n = {m0['n']['lt100']} plants < 100 roots, "
-                 f"{m0['n']['100to500']} plants 100-500 roots):\n")
+    lines.append(
+        f"Table I layout (RCA/LRA by true root count; n = {m0['n']['lt100']} plants < 100 roots, "
+        f"{m0['n']['100to500']} plants 100-500 roots):\n"
+    )
     lines.append("| Model | RCA (<100) | LRA (<100) | RCA (100-500) | LRA (100-500) |")
     lines.append("|---|---:|---:|---:|---:|")
     for name, m in report["methods"].items():
-        lines.append(f"| {name} | {_f(m['rca']['lt100'])} | {_f(m['lra']['lt100'])} | "
-                     f"{_f(m['rca']['100to500'])} | {_f(m['lra']['100to500'])} |")
+        lines.append(
+            f"| {name} | {_f(m['rca']['lt100'])} | {_f(m['lra']['lt100'])} | "
+            f"{_f(m['rca']['100to500'])} | {_f(m['lra']['100to500'])} |"
+        )
     lines.append("\nAll metrics (all scans):\n")
     lines.append("| Model | RCA | LRA | TLA | angle MAE (deg) | precision | recall | s / scan | failures |")
     lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, m in report["methods"].items():
-        lines.append(f"| {name} | {_f(m['rca']['all'])} | {_f(m['lra']['all'])} | {_f(m['tla']['all'])} | "
-                     f"{_f(m['angle_mae_deg']['all'], 1)} | {_f(m['precision']['all'])} | "
-                     f"{_f(m['recall']['all'])} | {_f(m['seconds']['all'])} | {len(m['failures'])} |")
+        lines.append(
+            f"| {name} | {_f(m['rca']['all'])} | {_f(m['lra']['all'])} | {_f(m['tla']['all'])} | "
+            f"{_f(m['angle_mae_deg']['all'], 1)} | {_f(m['precision']['all'])} | "
+            f"{_f(m['recall']['all'])} | {_f(m['seconds']['all'])} | {len(m['failures'])} |"
+        )
     lines.append("\nDefinitions:\n")
     lines += [f"- {d}" for d in report["definitions"]]
     if "speed" in report:
@@ -279,8 +315,14 @@ def resample(points: np.ndarray, n: int, rng) -> np.ndarray:
     return np.vstack([points, extra + jitter])
 
 
-def speed_test(scan: Path, methods, sizes=(10_000, 30_000, 100_000, 300_000), workdir: Path | None = None,
-               timeout: float = 900.0, progress: Callable | None = None) -> dict:
+def speed_test(
+    scan: Path,
+    methods,
+    sizes=(10_000, 30_000, 100_000, 300_000),
+    workdir: Path | None = None,
+    timeout: float = 900.0,
+    progress: Callable | None = None,
+) -> dict:
     """Return seconds per method and size on one scan resampled to each size, and ratios to wlbc."""
     cloud = read_point_cloud(scan)
     rng = np.random.default_rng(0)
@@ -303,9 +345,17 @@ def speed_test(scan: Path, methods, sizes=(10_000, 30_000, 100_000, 300_000), wo
             table[m][str(n)] = secs
             if progress:
                 progress(m, n, secs)
-    ratios = {m: {str(n): (table[m][str(n)] / table["wlbc"][str(n)]
-                           if table[m].get(str(n)) and table.get("wlbc", {}).get(str(n)) else None)
-                  for n in sizes} for m in methods}
+    ratios = {
+        m: {
+            str(n): (
+                table[m][str(n)] / table["wlbc"][str(n)]
+                if table[m].get(str(n)) and table.get("wlbc", {}).get(str(n))
+                else None
+            )
+            for n in sizes
+        }
+        for m in methods
+    }
     return {"scan": str(scan), "sizes": list(sizes), "seconds": table, "ratio_to_wlbc": ratios}
 
 
@@ -313,8 +363,11 @@ def speed_markdown(speed: dict) -> str:
     """Return the speed table as markdown (seconds, and x times rootscope's wlbc)."""
     sizes = speed["sizes"]
     head = "| Model | " + " | ".join(f"{n:,} pts" for n in sizes) + " |"
-    lines = [f"Speed on `{speed['scan']}` resampled (seconds, and ratio to wlbc measured in the same run):\n",
-             head, "|---|" + "---:|" * len(sizes)]
+    lines = [
+        f"Speed on `{speed['scan']}` resampled (seconds, and ratio to wlbc measured in the same run):\n",
+        head,
+        "|---|" + "---:|" * len(sizes),
+    ]
     for m, row in speed["seconds"].items():
         cells = []
         for n in sizes:
@@ -331,8 +384,10 @@ def failure_plots(dataset, report: dict, out_dir, k: int = 3) -> list:
     rows = {r["plant_id"]: r for r in read_manifest(dataset)}
     written = []
     for method in report["methods"]:
-        scans = sorted((s for s in report["per_scan"] if s["method"] == method and not s["error"]),
-                       key=lambda s: (s["rca"], s["lra"]))[:k]
+        scans = sorted(
+            (s for s in report["per_scan"] if s["method"] == method and not s["error"]),
+            key=lambda s: (s["rca"], s["lra"]),
+        )[:k]
         for s in scans:
             row = rows[s["plant_id"]]
             _, true_tree, res = load_truth(dataset / row["plant_id"])
@@ -342,9 +397,14 @@ def failure_plots(dataset, report: dict, out_dir, k: int = 3) -> list:
                 cloud = read_point_cloud(dataset / row["scan"])
                 tree = PEERS[method].run(cloud.points, cloud.units, workdir=out / ".work" / method).tree
             path = out / f"{method}_{row['plant_id']}.png"
-            render_tree_pair_png(true_tree, tree, path,
-                                 titles=(f"truth: {s['true_root_count']} roots",
-                                         f"{method}: {s['pred_root_count']} roots, RCA {s['rca']:.2f}, "
-                                         f"LRA {s['lra']:.2f}"))
+            render_tree_pair_png(
+                true_tree,
+                tree,
+                path,
+                titles=(
+                    f"truth: {s['true_root_count']} roots",
+                    f"{method}: {s['pred_root_count']} roots, RCA {s['rca']:.2f}, LRA {s['lra']:.2f}",
+                ),
+            )
             written.append(path)
     return written

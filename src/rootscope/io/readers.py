@@ -26,7 +26,6 @@ MIN_POINTS = 10
 COLLINEAR_TOLERANCE = 1e-9
 
 
-
 def read_point_cloud(path, units: str | None = None) -> PointCloud:
     """Return the validated PointCloud (float64 points, units, source) stored in ``path``.
 
@@ -46,8 +45,7 @@ def read_point_cloud(path, units: str | None = None) -> PointCloud:
     reader = _READERS.get(ext)
     if reader is None:
         shown = ext or "(none)"
-        raise RootscopeError(
-            f"unknown file extension {shown}; supported: {', '.join(SUPPORTED_EXTENSIONS)}", path)
+        raise RootscopeError(f"unknown file extension {shown}; supported: {', '.join(SUPPORTED_EXTENSIONS)}", path)
     try:
         points, file_units = reader(path)
     except RootscopeError:
@@ -71,7 +69,9 @@ def validate_points(points: np.ndarray, path=None) -> None:
     if bad_nan.any() or bad_inf.any():
         raise RootscopeError(
             f"{int(bad_nan.sum() + bad_inf.sum())} of {n} points have non-finite coordinates "
-            f"({int(bad_nan.sum())} NaN, {int(bad_inf.sum())} inf)", path)
+            f"({int(bad_nan.sum())} NaN, {int(bad_inf.sum())} inf)",
+            path,
+        )
     if n < MIN_POINTS:
         raise RootscopeError(f"only {n} points; at least {MIN_POINTS} are needed", path)
     lo, hi = points.min(axis=0), points.max(axis=0)
@@ -130,8 +130,9 @@ def _read_ply(path: Path):
     props = {p.name.lower(): p.name for p in vertex.properties}
     missing = [c for c in "xyz" if c not in props]
     if missing:
-        raise RootscopeError(f"PLY vertex element lacks propert{'y' if len(missing) == 1 else 'ies'} "
-                             f"{', '.join(missing)}", path)
+        raise RootscopeError(
+            f"PLY vertex element lacks propert{'y' if len(missing) == 1 else 'ies'} {', '.join(missing)}", path
+        )
     data = vertex.data
     try:
         pts = np.column_stack([np.asarray(data[props[c]], dtype=np.float64) for c in "xyz"])
@@ -145,8 +146,18 @@ def _read_ply(path: Path):
 
 # --------------------------------------------------------------------------- PCD
 
-_PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
-              ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
+_PCD_TYPES = {
+    ("F", 4): "f4",
+    ("F", 8): "f8",
+    ("I", 1): "i1",
+    ("I", 2): "i2",
+    ("I", 4): "i4",
+    ("I", 8): "i8",
+    ("U", 1): "u1",
+    ("U", 2): "u2",
+    ("U", 4): "u4",
+    ("U", 8): "u8",
+}
 
 
 def _read_pcd(path: Path):
@@ -202,8 +213,7 @@ def _read_pcd(path: Path):
         except ValueError as e:
             raise RootscopeError(f"corrupt PCD data ({_one_line(e)})", path) from None
         if len(pts) != n:
-            raise RootscopeError(f"truncated or corrupt PCD file: header says {n} points, "
-                                 f"data has {len(pts)}", path)
+            raise RootscopeError(f"truncated or corrupt PCD file: header says {n} points, data has {len(pts)}", path)
         return pts, units
 
     dtypes = []
@@ -230,7 +240,7 @@ def _read_pcd(path: Path):
         if len(body) < 8 + csize:
             raise RootscopeError(f"truncated PCD file: {len(body) - 8} of {csize} compressed bytes present", path)
         try:
-            data = lzf_decompress(body[8:8 + csize], usize)
+            data = lzf_decompress(body[8 : 8 + csize], usize)
         except ValueError as e:
             raise RootscopeError(f"corrupt PCD compressed data ({e})", path) from None
         # binary_compressed stores each field for all points, one field after another
@@ -261,7 +271,7 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
             length = ctrl + 1
             if i + length > n:
                 raise ValueError("literal run past the end of the data")
-            out += data[i:i + length]
+            out += data[i : i + length]
             i += length
             continue
         length = ctrl >> 5
@@ -278,7 +288,7 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
         if ref < 0:
             raise ValueError("back-reference before the start of the output")
         if ref + length <= len(out):
-            out += out[ref:ref + length]
+            out += out[ref : ref + length]
         else:  # overlapping copy repeats the referenced bytes
             for k in range(length):
                 out.append(out[ref + k])
@@ -367,11 +377,13 @@ def _read_text(path: Path):
     if cols is None:
         cols = [k for k, t in enumerate(data_tokens) if _is_number(t)][:3]
     try:
-        pts = np.loadtxt(io.StringIO(text[offset:]), delimiter=delim, usecols=cols,
-                         comments=("#", "//"), dtype=np.float64, ndmin=2)
+        pts = np.loadtxt(
+            io.StringIO(text[offset:]), delimiter=delim, usecols=cols, comments=("#", "//"), dtype=np.float64, ndmin=2
+        )
     except ValueError as e:
-        raise RootscopeError(_bad_text_line(text, offset, first_no, split, cols)
-                             or f"cannot parse numbers ({_one_line(e)})", path) from None
+        raise RootscopeError(
+            _bad_text_line(text, offset, first_no, split, cols) or f"cannot parse numbers ({_one_line(e)})", path
+        ) from None
     return pts, units
 
 
@@ -383,8 +395,7 @@ def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
         tokens = split(s)
         if len(tokens) <= max(cols) or not all(_is_number(tokens[c]) for c in cols):
             shown = s if len(s) <= 60 else s[:57] + "..."
-            return (f"line {first_no + n - 1} has no numeric x, y, z in columns "
-                    f"{[c + 1 for c in cols]}: {shown!r}")
+            return f"line {first_no + n - 1} has no numeric x, y, z in columns {[c + 1 for c in cols]}: {shown!r}"
     return None
 
 
@@ -396,9 +407,13 @@ def _read_las(path: Path):
 
     try:
         las = laspy.read(str(path))
-        pts = np.column_stack([np.asarray(las.x, dtype=np.float64),
-                               np.asarray(las.y, dtype=np.float64),
-                               np.asarray(las.z, dtype=np.float64)])
+        pts = np.column_stack(
+            [
+                np.asarray(las.x, dtype=np.float64),
+                np.asarray(las.y, dtype=np.float64),
+                np.asarray(las.z, dtype=np.float64),
+            ]
+        )
     except (OSError, MemoryError):
         raise
     except Exception as e:
@@ -421,8 +436,7 @@ def _las_units(las) -> str | None:
                     return "m" if key.value_offset == _EPSG_METRE_UNIT else None
             for key in keys:
                 # ProjectedCSTypeGeoKey: WGS 84 / UTM zones are in metres
-                if key.id == 3072 and (32601 <= key.value_offset <= 32660
-                                       or 32701 <= key.value_offset <= 32760):
+                if key.id == 3072 and (32601 <= key.value_offset <= 32660 or 32701 <= key.value_offset <= 32760):
                     return "m"
         wkt = getattr(vlr, "string", None)
         if isinstance(wkt, str) and wkt.strip():

@@ -80,8 +80,9 @@ def _add_metadata(parent: ET.Element, data: dict) -> None:
             el.text = "" if value is None else str(value)
 
 
-def write_rsml(tree: RootTree, path, *, plant_label: str = "plant", software: str = "rootscope",
-               extra_metadata: dict | None = None) -> Path:
+def write_rsml(
+    tree: RootTree, path, *, plant_label: str = "plant", software: str = "rootscope", extra_metadata: dict | None = None
+) -> Path:
     """Return ``path`` after writing ``tree`` as an RSML 1.0 file (one plant, nested roots)."""
     units = tree.units or "unknown"
     rsml = ET.Element("rsml")
@@ -116,8 +117,7 @@ def write_rsml(tree: RootTree, path, *, plant_label: str = "plant", software: st
         poly = ET.SubElement(ET.SubElement(el, "geometry"), "polyline")
         for p in r.points:
             ET.SubElement(poly, "point", {"x": _num(p[0]), "y": _num(p[1]), "z": _num(p[2])})
-        fn = ET.SubElement(ET.SubElement(el, "functions"), "function",
-                           {"name": "diameter", "domain": "polyline"})
+        fn = ET.SubElement(ET.SubElement(el, "functions"), "function", {"name": "diameter", "domain": "polyline"})
         for rad in r.radii:
             ET.SubElement(fn, "sample", {"value": _num(2.0 * rad)})
         for child in sorted(kids.get(r.id, []), key=lambda c: c.id):
@@ -150,10 +150,10 @@ def _kids(el: ET.Element, name: str) -> list:
 class _Raw:
     el: ET.Element
     rsml_id: str
-    pts: np.ndarray           # (M, 3) as stored in the file
+    pts: np.ndarray  # (M, 3) as stored in the file
     per_point_radius: np.ndarray | None
-    props: dict               # normalised property/attribute name -> text
-    parent: int | None     # index into the raw list
+    props: dict  # normalised property/attribute name -> text
+    parent: int | None  # index into the raw list
     doc_index: int
     children: list = field(default_factory=list)
 
@@ -200,8 +200,9 @@ def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dic
                     raise RootscopeError(f"{what}: a polyline point has no x/y coordinates", path)
                 if z is not None:
                     flags["has_z"] = True
-                coords.append((_float(x, what, path), _float(y, what, path),
-                               0.0 if z is None else _float(z, what, path)))
+                coords.append(
+                    (_float(x, what, path), _float(y, what, path), 0.0 if z is None else _float(z, what, path))
+                )
                 point_attrs.append(a)
         break
     pts = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
@@ -268,8 +269,11 @@ def _numbering(raws: list, order: list) -> dict:
         ids = {i: int(raws[i].rsml_id) for i in order}
     except ValueError:
         ids = None
-    if ids is not None and sorted(ids.values()) == list(range(len(order))) and all(
-            raws[i].parent is None or ids[raws[i].parent] < ids[i] for i in order):
+    if (
+        ids is not None
+        and sorted(ids.values()) == list(range(len(order)))
+        and all(raws[i].parent is None or ids[raws[i].parent] < ids[i] for i in order)
+    ):
         return ids
     return {i: k for k, i in enumerate(order)}
 
@@ -323,8 +327,9 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
         else:
             shift = 0
         final[i] = (pts, shift, depth)
-        roots.append(Root(id=ids[i], points=pts, radii=rad, parent=parent_id,
-                          parent_node=node, order=depth, label=r.rsml_id))
+        roots.append(
+            Root(id=ids[i], points=pts, radii=rad, parent=parent_id, parent_node=node, order=depth, label=r.rsml_id)
+        )
     roots.sort(key=lambda root: root.id)
 
     unit_text = (meta.get("unit") or "").strip()
@@ -350,8 +355,7 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
     }
     if skipped:
         metadata["rsml_roots_without_points"] = skipped
-    return RootTree(roots=roots, units=units, up=np.asarray(up, dtype=float), source=str(path),
-                    metadata=metadata)
+    return RootTree(roots=roots, units=units, up=np.asarray(up, dtype=float), source=str(path), metadata=metadata)
 
 
 def _parse_up(text) -> tuple | None:

@@ -83,8 +83,12 @@ def write_point_cloud_ply(points, path, units: str = "unknown", binary: bool = T
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     vertex = np.empty(len(pts), dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8")])
     vertex["x"], vertex["y"], vertex["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
-    ply = PlyData([PlyElement.describe(vertex, "vertex")], text=not binary, byte_order="<",
-                  comments=[f"units {units}", "written by rootscope"])
+    ply = PlyData(
+        [PlyElement.describe(vertex, "vertex")],
+        text=not binary,
+        byte_order="<",
+        comments=[f"units {units}", "written by rootscope"],
+    )
     return atomic_write(path, ply.write, mode="wb")
 
 
@@ -105,9 +109,12 @@ def write_skeleton_ply(graph: SkeletonGraph, path, units: str = "unknown") -> Pa
     vertex["radius"] = radii
     edge = np.empty(len(edges), dtype=[("vertex1", "<i4"), ("vertex2", "<i4")])
     edge["vertex1"], edge["vertex2"] = edges[:, 0], edges[:, 1]
-    ply = PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(edge, "edge")],
-                  text=False, byte_order="<",
-                  comments=[f"units {units}", f"base {int(graph.base)}", "rootscope skeleton"])
+    ply = PlyData(
+        [PlyElement.describe(vertex, "vertex"), PlyElement.describe(edge, "edge")],
+        text=False,
+        byte_order="<",
+        comments=[f"units {units}", f"base {int(graph.base)}", "rootscope skeleton"],
+    )
     return atomic_write(path, ply.write, mode="wb")
 
 

@@ -138,17 +138,19 @@ def reference_answer(item: dict) -> str:
     kind, label = item["kind"], item["label"]
     fields = item["plants"][0]["fields"]
     answers: dict[str, Callable[[], str]] = {
-        "value": lambda: T.value_answer(item["plants"][(label["plant"] or 1) - 1]["fields"],
-                                        label["field"], label["plant"]),
-        "judgment": lambda: T.judgment_answer(fields, label["field"], item["threshold"]["op"],
-                                              label["answer"], None),
-        "compare": lambda: T.compare_answer(item["plants"], label["field"], label["direction"],
-                                            _true_order(label)),
-        "mc_species": lambda: T.class_answer(fields, _profile(item), item["options"][_position(item)],
-                                             label["letter"]),
-        "mc_system_type": lambda: T.class_answer(fields, _profile(item), f"a {label['class']} root system",
-                                                 label["letter"],
-                                                 rationale=T.SYSTEM_RATIONALE.get(label["class"])),
+        "value": lambda: T.value_answer(
+            item["plants"][(label["plant"] or 1) - 1]["fields"], label["field"], label["plant"]
+        ),
+        "judgment": lambda: T.judgment_answer(fields, label["field"], item["threshold"]["op"], label["answer"], None),
+        "compare": lambda: T.compare_answer(item["plants"], label["field"], label["direction"], _true_order(label)),
+        "mc_species": lambda: T.class_answer(fields, _profile(item), item["options"][_position(item)], label["letter"]),
+        "mc_system_type": lambda: T.class_answer(
+            fields,
+            _profile(item),
+            f"a {label['class']} root system",
+            label["letter"],
+            rationale=T.SYSTEM_RATIONALE.get(label["class"]),
+        ),
         "mc_condition": lambda: T.condition_answer(fields, label["class"], label["letter"]),
         "inference": lambda: T.inference_answer(fields, label["condition"]),
     }
@@ -208,17 +210,20 @@ def classical_mc(train_items: list, test_items: list, *, seed: int = 0) -> dict:
         items = [it for it in test_items if it["kind"] == kind]
         if not items:
             continue
-        probs = _class_probabilities(rows, target, np.vstack([_features(it["plants"][0]) for it in items]),
-                                     seed)
+        probs = _class_probabilities(rows, target, np.vstack([_features(it["plants"][0]) for it in items]), seed)
         for it, p in zip(items, probs, strict=True):
             letter = T.LETTERS[int(np.argmax([p.get(k, 0.0) for k in it["label"]["option_keys"]]))]
             predictions[it["id"]] = letter
             results.append((kind, it["part"], letter == it["label"]["letter"]))
-    return {**_accuracy([r[2] for r in results]),
-            "by_kind": {k: _accuracy([r[2] for r in results if r[0] == k]) for k in MC_KINDS},
-            "by_part": {part: _accuracy([r[2] for r in results if r[1] == part])
-                        for part in sorted({r[1] for r in results})},
-            "kinds": list(MC_KINDS), "predictions": predictions}
+    return {
+        **_accuracy([r[2] for r in results]),
+        "by_kind": {k: _accuracy([r[2] for r in results if r[0] == k]) for k in MC_KINDS},
+        "by_part": {
+            part: _accuracy([r[2] for r in results if r[1] == part]) for part in sorted({r[1] for r in results})
+        },
+        "kinds": list(MC_KINDS),
+        "predictions": predictions,
+    }
 
 
 def _features(entry: dict) -> np.ndarray:
@@ -232,8 +237,7 @@ def _train_rows(items: list) -> dict:
     rows: dict = {}
     for it in items:
         for entry in it["plants"]:
-            rows.setdefault(entry["plant_id"], {"x": _features(entry), "species": entry["species"],
-                                                "condition": None})
+            rows.setdefault(entry["plant_id"], {"x": _features(entry), "species": entry["species"], "condition": None})
         pid = it["plants"][0]["plant_id"]
         if it["kind"] == "mc_condition":
             rows[pid]["condition"] = it["label"]["class"]

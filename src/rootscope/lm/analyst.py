@@ -51,8 +51,7 @@ MAX_NEW_TOKENS = 384
 RETRY_TEMPERATURE = 0.7
 #: the reference label of a session without a reference population
 NO_REFERENCE = "no reference population"
-NO_PLANTS_HINT = ("No plants loaded yet: /add FILE (a scan, an RSML file, a NAME.traits.json "
-                  "or a traits CSV) first.")
+NO_PLANTS_HINT = "No plants loaded yet: /add FILE (a scan, an RSML file, a NAME.traits.json or a traits CSV) first."
 
 
 @dataclass
@@ -129,8 +128,12 @@ class Analyst:
     length unit of scans and RSML files over what they say (``rootscope skeleton --units``).
     """
 
-    def __init__(self, backend: Backend | None = None, reference: ReferenceSet | str | Path | None = None,
-                 units: str | None = None):
+    def __init__(
+        self,
+        backend: Backend | None = None,
+        reference: ReferenceSet | str | Path | None = None,
+        units: str | None = None,
+    ):
         self.backend = backend
         self.units = units
         self._plants: list = []
@@ -149,8 +152,10 @@ class Analyst:
         new = read_plants(path, self.units)
         units = {p.units for p in self._plants + new}
         if len(units) > 1:
-            raise RootscopeError(f"plants in different length units ({', '.join(sorted(units))}); "
-                                 "a session's plants share one unit", path)
+            raise RootscopeError(
+                f"plants in different length units ({', '.join(sorted(units))}); a session's plants share one unit",
+                path,
+            )
         taken = {p.name for p in self._plants}
         for p in new:
             p.name = _unique(p.name, taken)
@@ -202,8 +207,7 @@ class Analyst:
             try:
                 self.backend = load_backend()
             except ImportError as e:
-                raise RootscopeError(f"the analyst needs the [lm] extra: pip install 'rootscope[lm]' "
-                                     f"({e})") from None
+                raise RootscopeError(f"the analyst needs the [lm] extra: pip install 'rootscope[lm]' ({e})") from None
         return self.backend
 
     # ---- items
@@ -214,10 +218,16 @@ class Analyst:
             fields = {f: {"value": values.get(f), "level": None} for f in FIELD_NAMES}
         else:
             fields = evidence_block(values, ref)
-        return {"index": index, "plant_id": plant.name, "species": None, "species_label": None,
-                "reference": ref.name if ref else None,
-                "reference_label": ref.label if ref else NO_REFERENCE,
-                "fields": fields, "observation": plant.observation}
+        return {
+            "index": index,
+            "plant_id": plant.name,
+            "species": None,
+            "species_label": None,
+            "reference": ref.name if ref else None,
+            "reference_label": ref.label if ref else NO_REFERENCE,
+            "fields": fields,
+            "observation": plant.observation,
+        }
 
     def item(self, question: str) -> dict:
         """Return the corpus-style item (no label) of a question about every loaded plant."""
@@ -232,24 +242,30 @@ class Analyst:
         question, options = split_options(question.strip())
         threshold = parse_threshold(question, units) if not options else None
         kind = guess_kind(question, len(plants), options, threshold)
-        item = {"kind": kind, "units": units, "plants": plants, "question": question,
-                "options": options, "threshold": threshold,
-                "label": None, "profile": None}
+        item = {
+            "kind": kind,
+            "units": units,
+            "plants": plants,
+            "question": question,
+            "options": options,
+            "threshold": threshold,
+            "label": None,
+            "profile": None,
+        }
         item["prompt"] = _prompt(item)
         return item
 
     def evidence_text(self) -> str:
         """Return the [Evidence] block the model sees."""
         prompt = self.item("")["prompt"]
-        return prompt[:prompt.index("\n\n[Observation]")]
+        return prompt[: prompt.index("\n\n[Observation]")]
 
     # ---- answers
 
     def _generate(self, item: dict, temperature: float, on_text: Callable | None) -> str:
         stream = StreamRenderer(item)
         pieces = []
-        for piece in self._backend().generate(item["prompt"], max_new_tokens=MAX_NEW_TOKENS,
-                                              temperature=temperature):
+        for piece in self._backend().generate(item["prompt"], max_new_tokens=MAX_NEW_TOKENS, temperature=temperature):
             pieces.append(piece)
             shown = stream.feed(piece)
             if shown and on_text:

@@ -53,8 +53,9 @@ class Backend:
 
     name = "backend"
 
-    def generate(self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None,
-                 temperature: float = 0.0) -> Iterator[str]:
+    def generate(
+        self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None, temperature: float = 0.0
+    ) -> Iterator[str]:
         raise NotImplementedError
 
     def complete(self, prompt: str, **kw) -> str:
@@ -64,8 +65,9 @@ class Backend:
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
         raise NotImplementedError
 
-    def cloze(self, prompt: str, stop: str, head: str, continuations: list, *,
-              max_new_tokens: int = 256) -> Choice | None:
+    def cloze(
+        self, prompt: str, stop: str, head: str, continuations: list, *, max_new_tokens: int = 256
+    ) -> Choice | None:
         """Return the model's own text up to ``stop`` plus ``head`` as the prefix, and the
         log-likelihood of each continuation after it; None when the backend cannot score
         arbitrary text (then MC falls back to ``choose``)."""
@@ -89,7 +91,7 @@ def continuation_nll(model, tokenizer, context: str, continuation: str, end: boo
     n = max(n, 1)
     with torch.inference_mode():
         x = torch.tensor([full], device=next(model.parameters()).device)
-        logits = model(input_ids=x).logits[0, n - 1:-1].float()
+        logits = model(input_ids=x).logits[0, n - 1 : -1].float()
         nll = torch.nn.functional.cross_entropy(logits, x[0, n:], reduction="sum")
     return float(nll), len(full) - n
 
@@ -98,7 +100,7 @@ def cut_at_marker(text: str) -> str:
     """Return ``text`` up to and including its ``Answer:`` marker (appended if missing)."""
     i = text.find(ANSWER_MARKER)
     if i >= 0:
-        return text[:i + len(ANSWER_MARKER)]
+        return text[: i + len(ANSWER_MARKER)]
     return text.rstrip() + ("\n" if text.strip() else "") + ANSWER_MARKER
 
 
@@ -144,9 +146,16 @@ class LocalBackend(Backend):
         """Return what the model sees for a corpus prompt (its ``prompt_format``, then the suffix)."""
         return format_prompt(prompt, self.prompt_format, self.suffix)
 
-    def generate(self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None,
-                 temperature: float = 0.0, min_new_tokens: int = 0,
-                 _formatted: bool = False) -> Iterator[str]:
+    def generate(
+        self,
+        prompt: str,
+        *,
+        max_new_tokens: int = 256,
+        stop: list | None = None,
+        temperature: float = 0.0,
+        min_new_tokens: int = 0,
+        _formatted: bool = False,
+    ) -> Iterator[str]:
         """Stream the answer; ``min_new_tokens`` holds the end of answer back (for timing)."""
         torch = self.torch
         text = prompt if _formatted else self.format(prompt)
@@ -180,12 +189,12 @@ class LocalBackend(Backend):
                     hit = min((now.find(s) + len(s) for s in stop if s in now), default=None)
                     if hit is not None:
                         if hit > len(shown):
-                            yield now[len(shown):hit]
+                            yield now[len(shown) : hit]
                         return
                 if now.endswith("\ufffd"):
                     continue  # half a character: wait for the rest
                 if len(now) > len(shown):
-                    yield now[len(shown):]
+                    yield now[len(shown) :]
                     shown = now
                 inp = torch.tensor([[nxt]], device=self.device)
 
@@ -197,17 +206,14 @@ class LocalBackend(Backend):
 
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
         text = self.format(prompt)
-        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[ANSWER_MARKER],
-                                    _formatted=True))
+        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[ANSWER_MARKER], _formatted=True))
         prefix = cut_at_marker(own)
         scores = [self.loglik(text + prefix, " " + str(c)) for c in choices]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
-    def cloze(self, prompt: str, stop: str, head: str, continuations: list, *,
-              max_new_tokens: int = 256) -> Choice:
+    def cloze(self, prompt: str, stop: str, head: str, continuations: list, *, max_new_tokens: int = 256) -> Choice:
         text = self.format(prompt)
         own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[stop], _formatted=True))
         prefix = own + head
         scores = [self.loglik(text + prefix, c, end=False) for c in continuations]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
-

@@ -100,12 +100,12 @@ def banner(analyst: Analyst) -> str:
     """Return the first lines of a chat: model, plants, commands."""
     names = ", ".join(p.name for p in analyst.plants)
     plants = f"{len(analyst.plants)} plant(s) loaded: {names}" if names else "no plants loaded"
-    return (f"rootscope chat with {analyst.model_name}; {plants}.\n"
-            f"Ask a question, or: {COMMANDS}")
+    return f"rootscope chat with {analyst.model_name}; {plants}.\nAsk a question, or: {COMMANDS}"
 
 
-def run_chat(analyst: Analyst, files: Iterable = (), *, input_fn: Callable[[str], str] = input,
-             out: TextIO | None = None) -> int:
+def run_chat(
+    analyst: Analyst, files: Iterable = (), *, input_fn: Callable[[str], str] = input, out: TextIO | None = None
+) -> int:
     """Run the terminal chat: load ``files``, then answer lines until /quit, EOF or Ctrl-C.
 
     Each file that cannot be loaded is reported and skipped. ``out`` defaults to the

@@ -40,48 +40,65 @@ def _need_lm() -> None:
 
 def _add_backend_options(p: argparse.ArgumentParser, model_help: str) -> None:
     p.add_argument("--model", metavar="DIR|NAME", help=model_help)
-    p.add_argument("--backend", choices=["local", "openai"], default="local",
-                   help="local: a Hugging Face model directory (default); openai: OpenAI's API or "
-                        "any OpenAI-compatible server (key from OPENAI_API_KEY)")
-    p.add_argument("--base-url", metavar="URL",
-                   help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1 (vLLM, Ollama, "
-                        "llama.cpp server)")
+    p.add_argument(
+        "--backend",
+        choices=["local", "openai"],
+        default="local",
+        help="local: a Hugging Face model directory (default); openai: OpenAI's API or "
+        "any OpenAI-compatible server (key from OPENAI_API_KEY)",
+    )
+    p.add_argument(
+        "--base-url",
+        metavar="URL",
+        help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1 (vLLM, Ollama, llama.cpp server)",
+    )
     p.add_argument("--device", help="torch device for a local model (default: cuda if present, else cpu)")
 
 
 def register(sub) -> None:
     """Add ``lm`` and ``chat`` to the top-level subcommands."""
-    p = sub.add_parser("lm", help="train and fine-tune the analyst language model",
-                       description="Train rootscope's default analyst from scratch, or fine-tune a "
-                                   "model (local with TRL, or OpenAI's fine-tuning API).")
+    p = sub.add_parser(
+        "lm",
+        help="train and fine-tune the analyst language model",
+        description="Train rootscope's default analyst from scratch, or fine-tune a "
+        "model (local with TRL, or OpenAI's fine-tuning API).",
+    )
     lsub = p.add_subparsers(dest="what", metavar="WHAT")
     lsub.required = True
 
     t = lsub.add_parser(
-        "train-default", help="train the shipped analyst from scratch on a corpus",
+        "train-default",
+        help="train the shipped analyst from scratch on a corpus",
         description="Train a tokenizer, pretrain a small Llama model on the corpus prompts and "
-                    "fine-tune it on the answers. Writes OUT/base (before fine-tuning) and "
-                    "OUT/analyst (the model `rootscope chat` uses).")
+        "fine-tune it on the answers. Writes OUT/base (before fine-tuning) and "
+        "OUT/analyst (the model `rootscope chat` uses).",
+    )
     t.add_argument("--data", required=True, metavar="QA_DIR", help="folder made by `rootscope qa build`")
     t.add_argument("--out", required=True, metavar="DIR")
-    t.add_argument("--no-evidence", action="store_true",
-                   help="train without the Evidence block (the no_evidence ablation)")
-    t.add_argument("--install", action="store_true",
-                   help="copy OUT/analyst into the package as the default model")
+    t.add_argument(
+        "--no-evidence", action="store_true", help="train without the Evidence block (the no_evidence ablation)"
+    )
+    t.add_argument("--install", action="store_true", help="copy OUT/analyst into the package as the default model")
     t.add_argument("--pretrain-epochs", type=float, default=None)
     t.add_argument("--finetune-epochs", type=float, default=None)
     t.add_argument("--limit", type=int, help="only the first N training pairs (quick runs)")
-    t.add_argument("--prompt-format", choices=FORMATS, default="compact",
-                   help="how the model sees a prompt (default compact: the question first, the "
-                        "evidence in half the tokens; corpus: the prompt as written)")
+    t.add_argument(
+        "--prompt-format",
+        choices=FORMATS,
+        default="compact",
+        help="how the model sees a prompt (default compact: the question first, the "
+        "evidence in half the tokens; corpus: the prompt as written)",
+    )
     t.set_defaults(func=cmd_train_default)
 
     f = lsub.add_parser(
-        "finetune", help="supervised fine-tuning on a corpus (TRL locally, or OpenAI)",
+        "finetune",
+        help="supervised fine-tuning on a corpus (TRL locally, or OpenAI)",
         description="Local: TRL SFTTrainer on the corpus prompt/completion pairs, loss on answer "
-                    "tokens only, optional LoRA; saves model, tokenizer and model card to OUT. "
-                    "--backend openai: uploads the corpus JSONL, creates a supervised fine-tuning "
-                    "job, polls it and records the fine-tuned model id in OUT (a JSON file).")
+        "tokens only, optional LoRA; saves model, tokenizer and model card to OUT. "
+        "--backend openai: uploads the corpus JSONL, creates a supervised fine-tuning "
+        "job, polls it and records the fine-tuned model id in OUT (a JSON file).",
+    )
     f.add_argument("--data", required=True, metavar="QA_DIR")
     f.add_argument("--base", metavar="MODEL_DIR", help="local model directory to fine-tune")
     f.add_argument("--out", metavar="DIR|JSON", help="output folder (local) or job record (openai)")
@@ -95,47 +112,64 @@ def register(sub) -> None:
     f.add_argument("--max-steps", type=int, help="stop after N optimiser steps")
     f.add_argument("--limit", type=int, help="only the first N training pairs")
     f.add_argument("--no-evidence", action="store_true", help="strip the Evidence block from prompts")
-    f.add_argument("--prompt-format", choices=FORMATS,
-                   help="how the model sees a prompt (default: what the base's rootscope.json "
-                        "records, else corpus)")
+    f.add_argument(
+        "--prompt-format",
+        choices=FORMATS,
+        help="how the model sees a prompt (default: what the base's rootscope.json records, else corpus)",
+    )
     f.set_defaults(func=cmd_finetune)
 
     c = sub.add_parser(
-        "chat", help="ask the analyst about scans, traits files or RSML",
+        "chat",
+        help="ask the analyst about scans, traits files or RSML",
         description="A terminal session with the analyst. Scans are skeletonized first; several "
-                    "plants can be held at once. Answers stream with references rendered to "
-                    "values; each answer passes the corpus verifier (regenerated once if not). "
-                    "Commands: /evidence, /add FILE, /plants, /remove NAME, /help, /quit.")
+        "plants can be held at once. Answers stream with references rendered to "
+        "values; each answer passes the corpus verifier (regenerated once if not). "
+        "Commands: /evidence, /add FILE, /plants, /remove NAME, /help, /quit.",
+    )
     c.add_argument("files", nargs="*", metavar="FILE", help="scan, NAME.traits.json, traits.csv or .rsml")
     _add_backend_options(c, "model directory (default: the shipped analyst) or OpenAI model name")
-    c.add_argument("--reference", metavar="reference.json",
-                   help="reference populations for the levels (default: the model's own)")
+    c.add_argument(
+        "--reference", metavar="reference.json", help="reference populations for the levels (default: the model's own)"
+    )
     c.set_defaults(func=cmd_chat)
 
 
 def register_evaluate(esub) -> None:
     """Add ``vqa`` under ``rootscope evaluate``."""
     e = esub.add_parser(
-        "vqa", help="MC and DA accuracy of the analyst, few-shot, zero-shot, ablations",
+        "vqa",
+        help="MC and DA accuracy of the analyst, few-shot, zero-shot, ablations",
         description="Evaluate a model on the corpus test split: MC by the log-likelihood of each "
-                    "option, DA by generating and comparing with the truth (values within 10 %%), "
-                    "overall, few-shot, zero-shot and per kind, with the ablations whose inputs "
-                    "are given (classical always).")
+        "option, DA by generating and comparing with the truth (values within 10 %%), "
+        "overall, few-shot, zero-shot and per kind, with the ablations whose inputs "
+        "are given (classical always).",
+    )
     e.add_argument("qa_dir", metavar="QA_DIR")
     _add_backend_options(e, "model directory (default: the shipped analyst) or OpenAI model name")
     e.add_argument("--json", required=True, metavar="OUT.json")
     e.add_argument("--markdown", metavar="OUT.md")
     e.add_argument("--base-model", metavar="DIR", help="the model before fine-tuning (no_finetune)")
-    e.add_argument("--no-evidence-model", metavar="DIR",
-                   help="a model trained without the Evidence block (no_evidence)")
-    e.add_argument("--dataset", metavar="DATASET",
-                   help="the simulated data set of the corpus, for the truth_evidence ablation")
+    e.add_argument(
+        "--no-evidence-model", metavar="DIR", help="a model trained without the Evidence block (no_evidence)"
+    )
+    e.add_argument(
+        "--dataset", metavar="DATASET", help="the simulated data set of the corpus, for the truth_evidence ablation"
+    )
     e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N items per kind")
-    e.add_argument("--split", choices=["test", "val", "train"], default="test",
-                   help="corpus split to answer (default test; train shows what the model learned)")
-    e.add_argument("--mc-protocol", choices=list(MC_PROTOCOLS), default="letter",
-                   help="letter: score the option letter after the model's own reasoning (default); "
-                        "cloze: score species and root-system names where the answer names its class")
+    e.add_argument(
+        "--split",
+        choices=["test", "val", "train"],
+        default="test",
+        help="corpus split to answer (default test; train shows what the model learned)",
+    )
+    e.add_argument(
+        "--mc-protocol",
+        choices=list(MC_PROTOCOLS),
+        default="letter",
+        help="letter: score the option letter after the model's own reasoning (default); "
+        "cloze: score species and root-system names where the answer names its class",
+    )
     e.set_defaults(func=cmd_evaluate_vqa)
 
 
@@ -149,10 +183,19 @@ def cmd_train_default(args) -> int:
         sched.pretrain_epochs = args.pretrain_epochs
     if args.finetune_epochs is not None:
         sched.finetune_epochs = args.finetune_epochs
-    info = train_default(args.data, args.out, evidence=not args.no_evidence, sched=sched,
-                         limit=args.limit, command=_command(), prompt_format=args.prompt_format)
-    print(f"trained in {info['total_seconds']:.0f} s; validation answer loss "
-          f"{info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']}")
+    info = train_default(
+        args.data,
+        args.out,
+        evidence=not args.no_evidence,
+        sched=sched,
+        limit=args.limit,
+        command=_command(),
+        prompt_format=args.prompt_format,
+    )
+    print(
+        f"trained in {info['total_seconds']:.0f} s; validation answer loss "
+        f"{info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']}"
+    )
     src = Path(args.out) / "analyst"
     if args.install:
         tmp = DEFAULT_DIR.with_name(DEFAULT_DIR.name + ".new")
@@ -183,11 +226,22 @@ def cmd_finetune(args) -> int:
         sched.finetune_lr = args.lr
     if args.batch_size is not None:
         sched.batch_size = args.batch_size
-    info = finetune(args.base, args.data, args.out, lora=args.lora, evidence=not args.no_evidence,
-                    sched=sched, limit=args.limit, max_steps=args.max_steps, command=_command(),
-                    prompt_format=args.prompt_format)
-    print(f"model card: {Path(args.out) / 'README.md'} "
-          f"(answer loss {info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']})")
+    info = finetune(
+        args.base,
+        args.data,
+        args.out,
+        lora=args.lora,
+        evidence=not args.no_evidence,
+        sched=sched,
+        limit=args.limit,
+        max_steps=args.max_steps,
+        command=_command(),
+        prompt_format=args.prompt_format,
+    )
+    print(
+        f"model card: {Path(args.out) / 'README.md'} "
+        f"(answer loss {info['metrics']['val_answer_loss_before']} -> {info['metrics']['val_answer_loss_after']})"
+    )
     return 0
 
 
@@ -207,10 +261,18 @@ def cmd_evaluate_vqa(args) -> int:
     base = LocalBackend(args.base_model, device=args.device) if args.base_model else None
     noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None
     name = args.model or (str(backend.model_dir) if hasattr(backend, "model_dir") else "default")
-    report = evaluate_vqa(args.qa_dir, backend, base_backend=base, no_evidence_backend=noev,
-                          dataset=args.dataset, limit_per_kind=args.limit_per_kind, split=args.split,
-                          mc_protocol=args.mc_protocol,
-                          progress=lambda s: print(s, flush=True), model_name=name)
+    report = evaluate_vqa(
+        args.qa_dir,
+        backend,
+        base_backend=base,
+        no_evidence_backend=noev,
+        dataset=args.dataset,
+        limit_per_kind=args.limit_per_kind,
+        split=args.split,
+        mc_protocol=args.mc_protocol,
+        progress=lambda s: print(s, flush=True),
+        model_name=name,
+    )
     report["command"] = _command()
     with atomic_open(args.json) as f:
         json.dump(report, f, indent=2)
@@ -219,6 +281,8 @@ def cmd_evaluate_vqa(args) -> int:
         with atomic_open(args.markdown) as f:
             f.write(markdown_report(report, report["command"]))
         print(f"wrote {args.markdown}")
-    print(f"MC {report['mc']}  DA {report['da']}  (few-shot {report['mc_fewshot']} / {report['da_fewshot']}, "
-          f"zero-shot {report['mc_zeroshot']} / {report['da_zeroshot']})")
+    print(
+        f"MC {report['mc']}  DA {report['da']}  (few-shot {report['mc_fewshot']} / {report['da_fewshot']}, "
+        f"zero-shot {report['mc_zeroshot']} / {report['da_zeroshot']})"
+    )
     return 0

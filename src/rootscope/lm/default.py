@@ -20,13 +20,16 @@ DEFAULT_DIR = Path(__file__).resolve().parent.parent / "data" / "analyst"
 def default_model_dir() -> Path:
     """Return the shipped analyst's directory, or a clear error when it is missing."""
     if not (DEFAULT_DIR / "config.json").is_file():
-        raise RootscopeError(f"{DEFAULT_DIR}: the default analyst is not installed; "
-                             "train it with `rootscope lm train-default` or name --model DIR")
+        raise RootscopeError(
+            f"{DEFAULT_DIR}: the default analyst is not installed; "
+            "train it with `rootscope lm train-default` or name --model DIR"
+        )
     return DEFAULT_DIR
 
 
-def load_backend(model: str | None = None, backend: str = "local", base_url: str | None = None,
-                 device: str | None = None) -> Backend:
+def load_backend(
+    model: str | None = None, backend: str = "local", base_url: str | None = None, device: str | None = None
+) -> Backend:
     """Return the backend a command line names: a local model directory (default: the
     shipped analyst) or an OpenAI(-compatible) model by name."""
     if backend == "openai":

@@ -196,15 +196,25 @@ def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192, protoco
         else:
             c = backend.choose(item["prompt"], ch, max_new_tokens=max_new_tokens)
             answer, used = f"{c.prefix} {ch[c.best]}", "letter"
-        rec.update(mode="mc", protocol=used, prediction=ch[c.best], truth=ch[truth_choice(item)],
-                   correct=c.best == truth_choice(item),
-                   scores=[round(s, 3) if math.isfinite(s) else None for s in c.scores])
+        rec.update(
+            mode="mc",
+            protocol=used,
+            prediction=ch[c.best],
+            truth=ch[truth_choice(item)],
+            correct=c.best == truth_choice(item),
+            scores=[round(s, 3) if math.isfinite(s) else None for s in c.scores],
+        )
     else:
         answer = backend.complete(item["prompt"], max_new_tokens=max_new_tokens)
         rec.update(mode="da", correct=da_correct(item, answer))
     reasons = verify(answer, item)
-    rec.update(answer=answer, rendered=render(answer, item), traceable=_traceable(reasons),
-               reasons=reasons, seconds=round(time.perf_counter() - t0, 3))
+    rec.update(
+        answer=answer,
+        rendered=render(answer, item),
+        traceable=_traceable(reasons),
+        reasons=reasons,
+        seconds=round(time.perf_counter() - t0, 3),
+    )
     return rec
 
 
@@ -227,8 +237,11 @@ def summarize(records: list) -> dict:
         rs = [r for r in records if r["kind"] == kind]
         if rs:
             mode = "mc" if kind in MC_KINDS else "da"
-            by_kind[kind] = {mode: _acc(rs), "n": len(rs),
-                             **{p: _acc([r for r in rs if r["part"] == p]) for p in PARTS}}
+            by_kind[kind] = {
+                mode: _acc(rs),
+                "n": len(rs),
+                **{p: _acc([r for r in rs if r["part"] == p]) for p in PARTS},
+            }
     out["by_kind"] = by_kind
     out["traceable"] = _acc([{"correct": r["traceable"]} for r in records])
     out["verifier_pass"] = _acc([{"correct": not r["reasons"]} for r in records])
@@ -236,16 +249,16 @@ def summarize(records: list) -> dict:
     return out
 
 
-def run_items(backend: Backend, items: list, progress: Callable | None = None, label: str = "",
-              protocol: str = "letter") -> list:
+def run_items(
+    backend: Backend, items: list, progress: Callable | None = None, label: str = "", protocol: str = "letter"
+) -> list:
     records = []
     t0 = time.perf_counter()
     for i, it in enumerate(items, 1):
         records.append(answer_item(backend, it, protocol=protocol))
         if progress and (i % 50 == 0 or i == len(items)):
             acc = _acc(records)
-            progress(f"{label} {i}/{len(items)}  accuracy so far {acc:.3f}  "
-                     f"{time.perf_counter() - t0:.0f} s")
+            progress(f"{label} {i}/{len(items)}  accuracy so far {acc:.3f}  {time.perf_counter() - t0:.0f} s")
     return records
 
 
@@ -268,7 +281,7 @@ class ReferenceAnswer(Backend):
     def choose(self, prompt, choices, **kw):
         answer = self.answer
         prefix = cut_at_marker(answer)
-        got = answer[len(prefix):].strip()
+        got = answer[len(prefix) :].strip()
         return Choice(prefix, [0.0 if str(c) == got else -math.inf for c in choices])
 
 
@@ -279,10 +292,19 @@ def ceiling(items: list) -> dict | None:
     return summarize([answer_item(ReferenceAnswer(it["answer"]), it) for it in items])
 
 
-def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = None,
-                 no_evidence_backend: Backend | None = None, dataset=None,
-                 limit_per_kind: int | None = None, progress: Callable | None = None,
-                 model_name: str = "", split: str = "test", mc_protocol: str = "letter") -> dict:
+def evaluate_vqa(
+    qa_dir,
+    backend: Backend,
+    *,
+    base_backend: Backend | None = None,
+    no_evidence_backend: Backend | None = None,
+    dataset=None,
+    limit_per_kind: int | None = None,
+    progress: Callable | None = None,
+    model_name: str = "",
+    split: str = "test",
+    mc_protocol: str = "letter",
+) -> dict:
     """Evaluate ``backend`` on a corpus split (the test split unless told) with the
     ablations it is given; ``split="train"`` shows what the model learned of its own data.
 
@@ -293,9 +315,17 @@ def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = Non
     items = select(read_items(qa_dir, split), limit_per_kind)
     t0 = time.perf_counter()
     records = run_items(backend, items, progress, "model", mc_protocol)
-    report = {"model": model_name, "qa_dir": str(qa_dir), "split": split, "n_items": len(items),
-              "limit_per_kind": limit_per_kind, "mc_protocol": mc_protocol, **summarize(records),
-              "ablations": {}, "ceiling": ceiling(items)}
+    report = {
+        "model": model_name,
+        "qa_dir": str(qa_dir),
+        "split": split,
+        "n_items": len(items),
+        "limit_per_kind": limit_per_kind,
+        "mc_protocol": mc_protocol,
+        **summarize(records),
+        "ablations": {},
+        "ceiling": ceiling(items),
+    }
     abl = report["ablations"]
     if base_backend is not None:
         abl["no_finetune"] = summarize(run_items(base_backend, items, progress, "no_finetune", mc_protocol))
@@ -315,9 +345,15 @@ def evaluate_vqa(qa_dir, backend: Backend, *, base_backend: Backend | None = Non
                 progress(f"classical baseline not run: {e}")
         else:
             same = [r for r in records if r["kind"] in cl.get("kinds", [])]
-            abl["classical"] = {"mc": cl["mc"], "da": None, "n": cl["n"], "kinds": cl.get("kinds"),
-                                "by_kind": cl.get("by_kind"), "by_part": cl.get("by_part"),
-                                "model_mc_same_kinds": _acc(same)}
+            abl["classical"] = {
+                "mc": cl["mc"],
+                "da": None,
+                "n": cl["n"],
+                "kinds": cl.get("kinds"),
+                "by_kind": cl.get("by_kind"),
+                "by_part": cl.get("by_part"),
+                "model_mc_same_kinds": _acc(same),
+            }
     report["seconds"] = round(time.perf_counter() - t0, 1)
     report["items"] = records
     return report
@@ -336,20 +372,31 @@ def markdown_report(report: dict, command: str = "") -> str:
     lines = ["# VQA evaluation", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
-    protocol = {"cloze": ("species and root system types: each option's name scored where the "
-                          "answer names its class; conditions and judgments: the letter"),
-                "letter": "the option letter scored after the model's own reasoning"}.get(
-        report.get("mc_protocol", "letter"), report.get("mc_protocol"))
-    lines += [(f"Model: `{report.get('model')}`; corpus `{report.get('qa_dir')}`; "
-              f"{report['n_items']} {report.get('split', 'test')} items ({report['n_mc']} MC, "
-              f"{report['n_da']} DA). MC protocol: {protocol}."), "",
-              "## Accuracy (Table II layout)", "",
-              "| model | MC | DA | MC few-shot | DA few-shot | MC zero-shot | DA zero-shot |",
-              "|---|---:|---:|---:|---:|---:|---:|"]
+    protocol = {
+        "cloze": (
+            "species and root system types: each option's name scored where the "
+            "answer names its class; conditions and judgments: the letter"
+        ),
+        "letter": "the option letter scored after the model's own reasoning",
+    }.get(report.get("mc_protocol", "letter"), report.get("mc_protocol"))
+    lines += [
+        (
+            f"Model: `{report.get('model')}`; corpus `{report.get('qa_dir')}`; "
+            f"{report['n_items']} {report.get('split', 'test')} items ({report['n_mc']} MC, "
+            f"{report['n_da']} DA). MC protocol: {protocol}."
+        ),
+        "",
+        "## Accuracy (Table II layout)",
+        "",
+        "| model | MC | DA | MC few-shot | DA few-shot | MC zero-shot | DA zero-shot |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
 
     def row(name, s):
-        return (f"| {name} | {_f(s.get('mc'))} | {_f(s.get('da'))} | {_f(s.get('mc_fewshot'))} | "
-                f"{_f(s.get('da_fewshot'))} | {_f(s.get('mc_zeroshot'))} | {_f(s.get('da_zeroshot'))} |")
+        return (
+            f"| {name} | {_f(s.get('mc'))} | {_f(s.get('da'))} | {_f(s.get('mc_fewshot'))} | "
+            f"{_f(s.get('da_fewshot'))} | {_f(s.get('mc_zeroshot'))} | {_f(s.get('da_zeroshot'))} |"
+        )
 
     lines.append(row("rootscope analyst", report))
     if report.get("ceiling"):
@@ -361,31 +408,60 @@ def markdown_report(report: dict, command: str = "") -> str:
         lines += ["", f"The classical baseline was not run: {a['classical']['error']}."]
     elif "classical" in a:
         c = a["classical"]
-        lines.append(f"| classical (gradient boosting, {', '.join(c.get('kinds') or [])}) | "
-                     f"{_f(c.get('mc'))} | - | - | - | - | - |")
-        lines += ["", (f"On the same kinds the analyst's MC is {_f(c.get('model_mc_same_kinds'))} "
-                      f"({c.get('n')} items).")]
+        lines.append(
+            f"| classical (gradient boosting, {', '.join(c.get('kinds') or [])}) | "
+            f"{_f(c.get('mc'))} | - | - | - | - | - |"
+        )
+        lines += [
+            "",
+            (f"On the same kinds the analyst's MC is {_f(c.get('model_mc_same_kinds'))} ({c.get('n')} items)."),
+        ]
     if report.get("ceiling"):
         v = report["ceiling"]["by_kind"].get("value", {}).get("da")
-        lines += ["", ("The ceiling row scores the corpus's own answers: DA below 1 is where the skeleton's "
-                       f"value is more than 10 % off the truth (value items: {_f(v)}); MC reference "
-                       "answers are written from the label.")]
-    lines += ["", "## Ablations (Tables IV-V layout)", "", "| variant | MC | DA | ΔMC | ΔDA |",
-              "|---|---:|---:|---:|---:|"]
+        lines += [
+            "",
+            (
+                "The ceiling row scores the corpus's own answers: DA below 1 is where the skeleton's "
+                f"value is more than 10 % off the truth (value items: {_f(v)}); MC reference "
+                "answers are written from the label."
+            ),
+        ]
+    lines += [
+        "",
+        "## Ablations (Tables IV-V layout)",
+        "",
+        "| variant | MC | DA | ΔMC | ΔDA |",
+        "|---|---:|---:|---:|---:|",
+    ]
     for name in ("no_finetune", "no_evidence", "truth_evidence"):
         if name in a:
             s = a[name]
             dm = None if s["mc"] is None or report["mc"] is None else s["mc"] - report["mc"]
             dd = None if s["da"] is None or report["da"] is None else s["da"] - report["da"]
-            lines.append(f"| {name} | {_f(s['mc'])} | {_f(s['da'])} | "
-                         f"{'-' if dm is None else f'{dm:+.2f}'} | {'-' if dd is None else f'{dd:+.2f}'} |")
-    lines += ["", "## Per kind (Table III layout)", "",
-              "| kind | mode | n | accuracy | regular | few-shot | zero-shot |", "|---|---|---:|---:|---:|---:|---:|"]
+            lines.append(
+                f"| {name} | {_f(s['mc'])} | {_f(s['da'])} | "
+                f"{'-' if dm is None else f'{dm:+.2f}'} | {'-' if dd is None else f'{dd:+.2f}'} |"
+            )
+    lines += [
+        "",
+        "## Per kind (Table III layout)",
+        "",
+        "| kind | mode | n | accuracy | regular | few-shot | zero-shot |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
     for kind, s in report["by_kind"].items():
         mode = "mc" if "mc" in s else "da"
-        lines.append(f"| {kind} | {mode.upper()} | {s['n']} | {_f(s[mode])} | {_f(s.get('regular'))} | "
-                     f"{_f(s.get('fewshot'))} | {_f(s.get('zeroshot'))} |")
-    lines += ["", (f"Answers whose every number is a cited evidence field: {_f(report.get('traceable'))}; "
-                  f"answers passing the whole verifier: {_f(report.get('verifier_pass'))}; "
-                  f"{report.get('seconds_per_item')} s per item."), ""]
+        lines.append(
+            f"| {kind} | {mode.upper()} | {s['n']} | {_f(s[mode])} | {_f(s.get('regular'))} | "
+            f"{_f(s.get('fewshot'))} | {_f(s.get('zeroshot'))} |"
+        )
+    lines += [
+        "",
+        (
+            f"Answers whose every number is a cited evidence field: {_f(report.get('traceable'))}; "
+            f"answers passing the whole verifier: {_f(report.get('verifier_pass'))}; "
+            f"{report.get('seconds_per_item')} s per item."
+        ),
+        "",
+    ]
     return "\n".join(lines)

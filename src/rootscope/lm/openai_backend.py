@@ -72,8 +72,9 @@ class _Api:
     def _key(self) -> str | None:
         key = os.environ.get(self.api_key_env) or None
         if key is None and is_openai(self.base_url):
-            raise RootscopeError(f"{self.api_key_env} is not set: the OpenAI API needs a key "
-                                 f"(export {self.api_key_env}=...)")
+            raise RootscopeError(
+                f"{self.api_key_env} is not set: the OpenAI API needs a key (export {self.api_key_env}=...)"
+            )
         return key
 
     def redact(self, text: str) -> str:
@@ -83,8 +84,7 @@ class _Api:
             text = text.replace(key, "***")
         return " ".join(text.split())
 
-    def open(self, method: str, path: str, data: bytes | None = None,
-             content_type: str = "application/json"):
+    def open(self, method: str, path: str, data: bytes | None = None, content_type: str = "application/json"):
         """Send a request and return the open response; failures are RootscopeErrors."""
         url = self.base_url + path
         headers = {} if data is None else {"Content-Type": content_type}
@@ -173,36 +173,48 @@ class OpenAIBackend(Backend):
 
     name = "openai"
 
-    def __init__(self, model: str, base_url: str | None = None, *,
-                 api_key_env: str = "OPENAI_API_KEY", system_prompt: str = SYSTEM_PROMPT,
-                 timeout: float = 120):
+    def __init__(
+        self,
+        model: str,
+        base_url: str | None = None,
+        *,
+        api_key_env: str = "OPENAI_API_KEY",
+        system_prompt: str = SYSTEM_PROMPT,
+        timeout: float = 120,
+    ):
         self.model = model
         self.system_prompt = system_prompt
         self._api = _Api(base_url, api_key_env, timeout)
         self.base_url = self._api.base_url
 
-    def _body(self, prompt: str, *, max_new_tokens: int, temperature: float,
-              stop: list | None = None, stream: bool = False) -> dict:
+    def _body(
+        self, prompt: str, *, max_new_tokens: int, temperature: float, stop: list | None = None, stream: bool = False
+    ) -> dict:
         messages = [{"role": "user", "content": prompt}]
         if self.system_prompt:
             messages.insert(0, {"role": "system", "content": self.system_prompt})
         # OpenAI replaced max_tokens (deprecated, refused by its reasoning models) with
         # max_completion_tokens; compatible servers know max_tokens.
         limit = "max_completion_tokens" if is_openai(self.base_url) else "max_tokens"
-        body = {"model": self.model, "messages": messages, "stream": stream,
-                limit: max_new_tokens, "temperature": temperature}
+        body = {
+            "model": self.model,
+            "messages": messages,
+            "stream": stream,
+            limit: max_new_tokens,
+            "temperature": temperature,
+        }
         if stop:
             body["stop"] = list(stop)
         return body
 
-    def generate(self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None,
-                 temperature: float = 0.0) -> Iterator[str]:
+    def generate(
+        self, prompt: str, *, max_new_tokens: int = 256, stop: list | None = None, temperature: float = 0.0
+    ) -> Iterator[str]:
         """Stream the answer's text pieces.
 
         A stop string ends the answer on the server, which leaves the stop string out.
         """
-        body = self._body(prompt, max_new_tokens=max_new_tokens, temperature=temperature,
-                          stop=stop, stream=True)
+        body = self._body(prompt, max_new_tokens=max_new_tokens, temperature=temperature, stop=stop, stream=True)
         with self._api.open("POST", "/chat/completions", json.dumps(body).encode()) as r:
             try:
                 for event in sse_events(r):
@@ -235,8 +247,7 @@ class OpenAIBackend(Backend):
         if position is None:
             return Choice(cut_at_marker(content), [-math.inf] * len(choices))
         alternatives, lead = position
-        return Choice(cut_at_marker(content),
-                      [first_token_logprob(c, alternatives, lead) for c in choices])
+        return Choice(cut_at_marker(content), [first_token_logprob(c, alternatives, lead) for c in choices])
 
 
 def _delta_content(event: dict) -> str | None:
@@ -254,8 +265,10 @@ def _content_and_logprobs(reply: dict) -> tuple[str, list]:
         raise RootscopeError("unexpected reply (no choices[0].message)") from None
     tokens = (choice.get("logprobs") or {}).get("content")
     if not tokens:
-        raise RootscopeError("the server returned no token logprobs: choose needs a model and "
-                             "server that support logprobs with top_logprobs")
+        raise RootscopeError(
+            "the server returned no token logprobs: choose needs a model and "
+            "server that support logprobs with top_logprobs"
+        )
     return content, tokens
 
 
@@ -275,9 +288,9 @@ def answer_position(tokens: list) -> tuple[list, str] | None:
     for t in tokens:
         token = t.get("token", "")
         stop = start + len(token)
-        if stop > end and token[max(end - start, 0):].strip():
+        if stop > end and token[max(end - start, 0) :].strip():
             own = {"token": token, "logprob": t.get("logprob", -math.inf)}
-            return [*(t.get("top_logprobs") or []), own], token[:max(end - start, 0)]
+            return [*(t.get("top_logprobs") or []), own], token[: max(end - start, 0)]
         start = stop
     return None
 
@@ -294,7 +307,7 @@ def first_token_logprob(choice, alternatives: list, lead: str = "") -> float:
         token = alt.get("token", "")
         if not token.startswith(lead):
             continue
-        token = token[len(lead):].strip()
+        token = token[len(lead) :].strip()
         if not token or not want.casefold().startswith(token.casefold()):
             continue
         rank = (len(token), want.startswith(token), alt.get("logprob", -math.inf))
@@ -303,10 +316,19 @@ def first_token_logprob(choice, alternatives: list, lead: str = "") -> float:
 
 
 # --------------------------------------------------------------------------- fine-tuning
-def openai_finetune(qa_dir, model: str, out=None, *, base_url: str | None = None,
-                    n_epochs: int | None = None, suffix: str = "rootscope",
-                    poll_seconds: float = 10.0, progress: Callable[[str], object] = print,
-                    api_key_env: str = "OPENAI_API_KEY", max_polls: int | None = None) -> dict:
+def openai_finetune(
+    qa_dir,
+    model: str,
+    out=None,
+    *,
+    base_url: str | None = None,
+    n_epochs: int | None = None,
+    suffix: str = "rootscope",
+    poll_seconds: float = 10.0,
+    progress: Callable[[str], object] = print,
+    api_key_env: str = "OPENAI_API_KEY",
+    max_polls: int | None = None,
+) -> dict:
     """Fine-tune ``model`` on a corpus folder's OpenAI export and follow the job.
 
     Uploads ``openai_train.jsonl`` (and ``openai_val.jsonl`` when present) to
@@ -324,21 +346,28 @@ def openai_finetune(qa_dir, model: str, out=None, *, base_url: str | None = None
     qa_dir = Path(qa_dir)
     train, val = qa_dir / TRAIN_FILE, qa_dir / VAL_FILE
     if not train.is_file():
-        raise RootscopeError(f"no {TRAIN_FILE}: build the corpus first (rootscope corpus build)",
-                             train)
+        raise RootscopeError(f"no {TRAIN_FILE}: build the corpus first (rootscope corpus build)", train)
     api = _Api(base_url, api_key_env, FINETUNE_TIMEOUT)
     training_file = _upload(api, train, progress)
     validation_file = _upload(api, val, progress) if val.is_file() else None
-    job = api.json("POST", "/fine_tuning/jobs",
-                   job_request(model, training_file, validation_file, suffix, n_epochs))
+    job = api.json("POST", "/fine_tuning/jobs", job_request(model, training_file, validation_file, suffix, n_epochs))
     progress(f"fine-tuning job {job['id']} created ({job.get('status')})")
-    record = {"job_id": job["id"], "model": model, "training_file": training_file,
-              "validation_file": validation_file, "events": [], "base_url": api.base_url}
+    record = {
+        "job_id": job["id"],
+        "model": model,
+        "training_file": training_file,
+        "validation_file": validation_file,
+        "events": [],
+        "base_url": api.base_url,
+    }
     seen: set = set()
     polls = 0
     while True:
-        record.update(status=job.get("status"), fine_tuned_model=job.get("fine_tuned_model"),
-                      trained_tokens=job.get("trained_tokens"))
+        record.update(
+            status=job.get("status"),
+            fine_tuned_model=job.get("fine_tuned_model"),
+            trained_tokens=job.get("trained_tokens"),
+        )
         if out is not None:
             write_json_atomic(out, record)
         if record["status"] in FINAL_STATES or (max_polls is not None and polls >= max_polls):
@@ -351,19 +380,23 @@ def openai_finetune(qa_dir, model: str, out=None, *, base_url: str | None = None
         polls += 1
     if record["status"] in ("failed", "cancelled"):
         error = (job.get("error") or {}).get("message")
-        raise RootscopeError(f"fine-tuning job {record['job_id']} {record['status']}"
-                             + (f": {error}" if error else ""))
-    progress(f"fine-tuning job {record['job_id']}: {record['status']}"
-             + (f", model {record['fine_tuned_model']}" if record["fine_tuned_model"] else ""))
+        raise RootscopeError(f"fine-tuning job {record['job_id']} {record['status']}" + (f": {error}" if error else ""))
+    progress(
+        f"fine-tuning job {record['job_id']}: {record['status']}"
+        + (f", model {record['fine_tuned_model']}" if record["fine_tuned_model"] else "")
+    )
     return record
 
 
-def job_request(model: str, training_file: str, validation_file: str | None, suffix: str,
-                n_epochs: int | None) -> dict:
+def job_request(model: str, training_file: str, validation_file: str | None, suffix: str, n_epochs: int | None) -> dict:
     """The body of ``POST /fine_tuning/jobs`` for a supervised job."""
     supervised = {} if n_epochs is None else {"hyperparameters": {"n_epochs": n_epochs}}
-    body = {"model": model, "training_file": training_file, "suffix": suffix,
-            "method": {"type": "supervised", "supervised": supervised}}
+    body = {
+        "model": model,
+        "training_file": training_file,
+        "suffix": suffix,
+        "method": {"type": "supervised", "supervised": supervised},
+    }
     if validation_file:
         body["validation_file"] = validation_file
     return body
@@ -381,11 +414,16 @@ def _upload(api: _Api, path: Path, progress: Callable[[str], object]) -> str:
 def multipart(fields: dict, file_field: str, filename: str, content: bytes) -> tuple[bytes, str]:
     """Encode form ``fields`` and one file as multipart/form-data; return (body, Content-Type)."""
     boundary = uuid.uuid4().hex
-    parts = [f'--{boundary}\r\nContent-Disposition: form-data; name="{name}"\r\n\r\n{value}\r\n'
-             .encode() for name, value in fields.items()]
-    parts.append(f'--{boundary}\r\nContent-Disposition: form-data; name="{file_field}"; '
-                 f'filename="{filename}"\r\nContent-Type: application/octet-stream\r\n\r\n'.encode()
-                 + content + b"\r\n")
+    parts = [
+        f'--{boundary}\r\nContent-Disposition: form-data; name="{name}"\r\n\r\n{value}\r\n'.encode()
+        for name, value in fields.items()
+    ]
+    parts.append(
+        f'--{boundary}\r\nContent-Disposition: form-data; name="{file_field}"; '
+        f'filename="{filename}"\r\nContent-Type: application/octet-stream\r\n\r\n'.encode()
+        + content
+        + b"\r\n"
+    )
     parts.append(f"--{boundary}--\r\n".encode())
     return b"".join(parts), f"multipart/form-data; boundary={boundary}"
 

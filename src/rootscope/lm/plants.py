@@ -54,8 +54,7 @@ def skeleton_config() -> SkeletonConfig:
 def _tree_plant(name: str, source: Path, tree) -> ChatPlant:
     """A plant measured on a root tree like the corpus extractor: traits, shape, Observation."""
     rec = traits_record(tree)
-    return ChatPlant(name, str(source), tree.units or "unknown", extracted_values(rec),
-                     RuleObserver().observe(rec))
+    return ChatPlant(name, str(source), tree.units or "unknown", extracted_values(rec), RuleObserver().observe(rec))
 
 
 def _traits_plant(name: str, source: Path, traits: dict) -> ChatPlant:
@@ -76,8 +75,7 @@ def _read_scan(path: Path, units: str | None) -> list:
             raise
         raise RootscopeError(str(e), path) from None
     except Exception as e:  # noqa: BLE001 - a bug must not end the session; report it as such
-        raise RootscopeError(f"internal error while skeletonizing ({type(e).__name__}: {e})",
-                             path) from None
+        raise RootscopeError(f"internal error while skeletonizing ({type(e).__name__}: {e})", path) from None
     return [_tree_plant(path.stem, path, sk.tree)]
 
 
@@ -100,7 +98,7 @@ def _read_traits_json(path: Path) -> list:
         raise RootscopeError(f"not valid JSON ({e})", path) from None
     if not isinstance(data, dict) or "root_count" not in data:
         raise RootscopeError("not a traits file written by `rootscope skeleton` (no root_count)", path)
-    name = path.name[:-len(".traits.json")] if path.name.endswith(".traits.json") else path.stem
+    name = path.name[: -len(".traits.json")] if path.name.endswith(".traits.json") else path.stem
     rsml = path.with_name(f"{name}.rsml")
     if path.name.endswith(".traits.json") and rsml.is_file():
         # `rootscope skeleton` wrote the tree beside it: the full evidence, shape included
@@ -175,7 +173,9 @@ def read_plants(path, units: str | None = None) -> list:
         return _read_traits_csv(path)
     if ext in SUPPORTED_EXTENSIONS:
         return _read_scan(path, units)
-    raise RootscopeError(f"unknown file type {ext or '(none)'}: give a scan "
-                         f"({', '.join(SUPPORTED_EXTENSIONS)}), an .rsml file, a NAME.traits.json "
-                         "or a traits .csv", path)
-
+    raise RootscopeError(
+        f"unknown file type {ext or '(none)'}: give a scan "
+        f"({', '.join(SUPPORTED_EXTENSIONS)}), an .rsml file, a NAME.traits.json "
+        "or a traits .csv",
+        path,
+    )

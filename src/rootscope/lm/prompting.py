@@ -45,9 +45,11 @@ FORMATS = ("corpus", "compact", "chat")
 #: what a model sees after the prompt (``corpus.export.hf_record``)
 ANSWER_SUFFIX = "\n\n[Answer]\n"
 #: the chat format's system message
-SYSTEM = ("You are rootscope's root-phenotyping analyst. Answer from the evidence in three lines: "
-          "Evidence: the fields you use, cited as [[name]] with their level; Reasoning; Answer. Never write "
-          "a number: cite its field. The reads are calibrated probabilities; cite them as [[name]] too.")
+SYSTEM = (
+    "You are rootscope's root-phenotyping analyst. Answer from the evidence in three lines: "
+    "Evidence: the fields you use, cited as [[name]] with their level; Reasoning; Answer. Never write "
+    "a number: cite its field. The reads are calibrated probabilities; cite them as [[name]] too."
+)
 #: where the chat format's answer starts (the assistant's turn), and how it ends
 CHAT_ANSWER = "<|im_start|>assistant\n"
 CHAT_END = "<|im_end|>"
@@ -68,7 +70,7 @@ def sections(prompt: str) -> dict:
     out = {}
     for n, (at, head) in enumerate(marks):
         end = marks[n + 1][0] if n + 1 < len(marks) else len(text)
-        out[head.strip("[]\n").lower()] = text[at + len(head):end].strip("\n")
+        out[head.strip("[]\n").lower()] = text[at + len(head) : end].strip("\n")
     return out
 
 
@@ -123,8 +125,7 @@ def to_chat(prompt: str) -> str:
         parts.append("Reads:\n" + s["reads"])
     parts.append("Question: " + s["question"])
     user = "\n\n".join(parts)
-    return (f"<|im_start|>system\n{SYSTEM}{CHAT_END}\n<|im_start|>user\n{user}{CHAT_END}\n"
-            + CHAT_ANSWER)
+    return f"<|im_start|>system\n{SYSTEM}{CHAT_END}\n<|im_start|>user\n{user}{CHAT_END}\n" + CHAT_ANSWER
 
 
 def check_format(fmt: str) -> str:

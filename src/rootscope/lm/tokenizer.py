@@ -51,25 +51,32 @@ def train_tokenizer(texts: Iterable[str], vocab_size: int = 4096, max_plants: in
     from transformers import PreTrainedTokenizerFast
 
     tok = Tokenizer(models.BPE(unk_token=None, byte_fallback=False))
-    tok.pre_tokenizer = pre_tokenizers.Sequence([
-        pre_tokenizers.Digits(individual_digits=True),
-        pre_tokenizers.ByteLevel(add_prefix_space=False, use_regex=True),
-    ])
+    tok.pre_tokenizer = pre_tokenizers.Sequence(
+        [
+            pre_tokenizers.Digits(individual_digits=True),
+            pre_tokenizers.ByteLevel(add_prefix_space=False, use_regex=True),
+        ]
+    )
     tok.decoder = decoders.ByteLevel()
     trainer = trainers.BpeTrainer(
-        vocab_size=vocab_size, min_frequency=2, special_tokens=list(SPECIAL_TOKENS),
-        initial_alphabet=pre_tokenizers.ByteLevel.alphabet(), show_progress=False)
+        vocab_size=vocab_size,
+        min_frequency=2,
+        special_tokens=list(SPECIAL_TOKENS),
+        initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
+        show_progress=False,
+    )
     tok.train_from_iterator(texts, trainer=trainer)
     # every field name is one token, the same in the evidence line ("- plant_2.width = ...")
     # and in the reference that cites it ("[[" "plant_2.width" "]]"): citing a field is
     # copying a token of the prompt, the easiest thing a small transformer learns
     tok.add_tokens([AddedToken(THRESHOLD, single_word=False, normalized=False, special=False)])
-    tok.add_tokens([AddedToken(n, single_word=True, normalized=False, special=False)
-                    for n in field_names(max_plants)])
+    tok.add_tokens([AddedToken(n, single_word=True, normalized=False, special=False) for n in field_names(max_plants)])
     bos, eos = tok.token_to_id(BOS), tok.token_to_id(EOS)
     tok.post_processor = processors.TemplateProcessing(
-        single=f"{BOS} $A", pair=f"{BOS} $A $B", special_tokens=[(BOS, bos), (EOS, eos)])
-    fast = PreTrainedTokenizerFast(tokenizer_object=tok, bos_token=BOS, eos_token=EOS,
-                                   pad_token=PAD, unk_token=UNK, model_max_length=4096)
+        single=f"{BOS} $A", pair=f"{BOS} $A $B", special_tokens=[(BOS, bos), (EOS, eos)]
+    )
+    fast = PreTrainedTokenizerFast(
+        tokenizer_object=tok, bos_token=BOS, eos_token=EOS, pad_token=PAD, unk_token=UNK, model_max_length=4096
+    )
     fast.padding_side = "left"  # generation pads on the left
     return fast

@@ -83,8 +83,9 @@ def strip_evidence(prompt: str) -> str:
     return prompt[:i] + prompt[j:]
 
 
-def read_pairs(qa_dir, split: str, *, evidence: bool = True, limit: int | None = None,
-               prompt_format: str = "corpus") -> list:
+def read_pairs(
+    qa_dir, split: str, *, evidence: bool = True, limit: int | None = None, prompt_format: str = "corpus"
+) -> list:
     """Return the prompt/completion records of ``hf_<split>.jsonl`` in a corpus folder,
     each prompt in ``prompt_format`` (``lm.prompting``) and ending in the answer suffix."""
     path = Path(qa_dir) / f"hf_{split}.jsonl"
@@ -119,12 +120,18 @@ def new_model(tokenizer, size: ModelSize | None = None, seed: int = 0):
 
     size = size or ModelSize()
     cfg = LlamaConfig(
-        vocab_size=len(tokenizer), hidden_size=size.hidden_size,
-        intermediate_size=size.intermediate_size, num_hidden_layers=size.num_hidden_layers,
-        num_attention_heads=size.num_attention_heads, num_key_value_heads=size.num_attention_heads,
-        max_position_embeddings=size.max_position_embeddings, tie_word_embeddings=True,
-        bos_token_id=tokenizer.bos_token_id, eos_token_id=tokenizer.eos_token_id,
-        pad_token_id=tokenizer.pad_token_id)
+        vocab_size=len(tokenizer),
+        hidden_size=size.hidden_size,
+        intermediate_size=size.intermediate_size,
+        num_hidden_layers=size.num_hidden_layers,
+        num_attention_heads=size.num_attention_heads,
+        num_key_value_heads=size.num_attention_heads,
+        max_position_embeddings=size.max_position_embeddings,
+        tie_word_embeddings=True,
+        bos_token_id=tokenizer.bos_token_id,
+        eos_token_id=tokenizer.eos_token_id,
+        pad_token_id=tokenizer.pad_token_id,
+    )
     torch.manual_seed(seed)
     return LlamaForCausalLM(cfg)
 
@@ -154,15 +161,29 @@ def _progress_callback(progress: Callable | None, label: str):
     class Printer(TrainerCallback):
         def on_log(self, args, state, control, logs=None, **kw):
             if progress and logs and "loss" in logs:
-                progress(f"{label} step {state.global_step}/{state.max_steps}  "
-                         f"epoch {logs.get('epoch', 0):.2f}  loss {logs['loss']:.4f}")
+                progress(
+                    f"{label} step {state.global_step}/{state.max_steps}  "
+                    f"epoch {logs.get('epoch', 0):.2f}  loss {logs['loss']:.4f}"
+                )
 
     return Printer()
 
 
-def _sft(model, tokenizer, rows: list, out: Path, *, epochs: float, lr: float, sched: Schedule,
-         completion_only: bool, progress: Callable | None, label: str, peft_config=None,
-         max_steps: int | None = None):
+def _sft(
+    model,
+    tokenizer,
+    rows: list,
+    out: Path,
+    *,
+    epochs: float,
+    lr: float,
+    sched: Schedule,
+    completion_only: bool,
+    progress: Callable | None,
+    label: str,
+    peft_config=None,
+    max_steps: int | None = None,
+):
     """Run TRL's SFTTrainer on ``rows`` and return (trained model, log history, seconds)."""
     # the [lm] extra, imported on use (see the module notes)
     import torch
@@ -182,16 +203,36 @@ def _sft(model, tokenizer, rows: list, out: Path, *, epochs: float, lr: float, s
     steps_per_epoch = math.ceil(n / sched.batch_size)
     total = max_steps or max(1, math.ceil(steps_per_epoch * epochs))
     cfg = SFTConfig(
-        output_dir=str(out / ".trainer"), max_steps=total, per_device_train_batch_size=sched.batch_size,
-        learning_rate=lr, lr_scheduler_type="cosine", warmup_steps=min(sched.warmup_steps, total // 10),
-        weight_decay=0.01, logging_steps=max(1, min(25, total // 20)), save_strategy="no",
-        report_to="none", max_length=sched.max_length, completion_only_loss=completion_only,
-        dataset_text_field="text", seed=sched.seed, use_cpu=cpu, bf16=use_bf16(), fp16=False,
-        dataloader_num_workers=0, train_sampling_strategy="group_by_length",
-        disable_tqdm=progress is not None, eos_token=tokenizer.eos_token)
-    trainer = SFTTrainer(model=model, args=cfg, train_dataset=Dataset.from_list(rows),
-                         processing_class=tokenizer, peft_config=peft_config,
-                         callbacks=[_progress_callback(progress, label)])
+        output_dir=str(out / ".trainer"),
+        max_steps=total,
+        per_device_train_batch_size=sched.batch_size,
+        learning_rate=lr,
+        lr_scheduler_type="cosine",
+        warmup_steps=min(sched.warmup_steps, total // 10),
+        weight_decay=0.01,
+        logging_steps=max(1, min(25, total // 20)),
+        save_strategy="no",
+        report_to="none",
+        max_length=sched.max_length,
+        completion_only_loss=completion_only,
+        dataset_text_field="text",
+        seed=sched.seed,
+        use_cpu=cpu,
+        bf16=use_bf16(),
+        fp16=False,
+        dataloader_num_workers=0,
+        train_sampling_strategy="group_by_length",
+        disable_tqdm=progress is not None,
+        eos_token=tokenizer.eos_token,
+    )
+    trainer = SFTTrainer(
+        model=model,
+        args=cfg,
+        train_dataset=Dataset.from_list(rows),
+        processing_class=tokenizer,
+        peft_config=peft_config,
+        callbacks=[_progress_callback(progress, label)],
+    )
     if progress is not None:
         # the [lm] extra, imported on use (see the module notes)
         from transformers.trainer_callback import PrinterCallback
@@ -243,10 +284,21 @@ def _torch_threads() -> None:
     torch.set_num_threads(n)
 
 
-def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
-             sched: Schedule | None = None, limit: int | None = None, max_steps: int | None = None,
-             progress: Callable | None = print, command: str | None = None, val_limit: int = 200,
-             prompt_format: str | None = None) -> dict:
+def finetune(
+    base,
+    qa_dir,
+    out,
+    *,
+    lora: bool = False,
+    evidence: bool = True,
+    sched: Schedule | None = None,
+    limit: int | None = None,
+    max_steps: int | None = None,
+    progress: Callable | None = print,
+    command: str | None = None,
+    val_limit: int = 200,
+    prompt_format: str | None = None,
+) -> dict:
     """Fine-tune the causal LM directory ``base`` on a corpus; save it with its card to ``out``.
 
     Prompts are given to the model in ``prompt_format`` (``lm.prompting``): by default the
@@ -284,12 +336,27 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
         # the [lm] extra, imported on use (see the module notes)
         from peft import LoraConfig
 
-        peft_config = LoraConfig(r=16, lora_alpha=32, lora_dropout=0.05, task_type="CAUSAL_LM",
-                                 target_modules=["q_proj", "k_proj", "v_proj", "o_proj"])
+        peft_config = LoraConfig(
+            r=16,
+            lora_alpha=32,
+            lora_dropout=0.05,
+            task_type="CAUSAL_LM",
+            target_modules=["q_proj", "k_proj", "v_proj", "o_proj"],
+        )
     model, history, seconds = _sft(
-        model, tokenizer, train, out, epochs=sched.finetune_epochs, lr=sched.finetune_lr, sched=sched,
-        completion_only=True, progress=progress, label="finetune", peft_config=peft_config,
-        max_steps=max_steps)
+        model,
+        tokenizer,
+        train,
+        out,
+        epochs=sched.finetune_epochs,
+        lr=sched.finetune_lr,
+        sched=sched,
+        completion_only=True,
+        progress=progress,
+        label="finetune",
+        peft_config=peft_config,
+        max_steps=max_steps,
+    )
     if lora:
         model.save_pretrained(out / "adapter")
         model = model.merge_and_unload()
@@ -307,10 +374,14 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
         "schedule": asdict(sched),
         "command": command or " ".join(sys.argv),
         "parameters": n_parameters(model),
-        "metrics": {"val_answer_loss_before": round(before, 4), "val_answer_loss_after": round(after, 4),
-                    "val_pairs": len(val), "train_loss_first": history[0]["loss"] if history else None,
-                    "train_loss_last": history[-1]["loss"] if history else None,
-                    "train_seconds": round(seconds, 1)},
+        "metrics": {
+            "val_answer_loss_before": round(before, 4),
+            "val_answer_loss_after": round(after, 4),
+            "val_pairs": len(val),
+            "train_loss_first": history[0]["loss"] if history else None,
+            "train_loss_last": history[-1]["loss"] if history else None,
+            "train_seconds": round(seconds, 1),
+        },
         "history": history,
     }
     _save(model, tokenizer, out, info, qa_dir)
@@ -319,10 +390,18 @@ def finetune(base, qa_dir, out, *, lora: bool = False, evidence: bool = True,
     return info
 
 
-def train_default(qa_dir, out, *, evidence: bool = True, size: ModelSize | None = None,
-                  sched: Schedule | None = None, limit: int | None = None,
-                  progress: Callable | None = print, command: str | None = None,
-                  prompt_format: str = "compact") -> dict:
+def train_default(
+    qa_dir,
+    out,
+    *,
+    evidence: bool = True,
+    size: ModelSize | None = None,
+    sched: Schedule | None = None,
+    limit: int | None = None,
+    progress: Callable | None = print,
+    command: str | None = None,
+    prompt_format: str = "compact",
+) -> dict:
     """Train the default analyst from nothing: tokenizer, pretrained base, fine-tuned model.
 
     The model learns prompts in ``prompt_format``, ``compact`` unless told (about half the
@@ -343,23 +422,49 @@ def train_default(qa_dir, out, *, evidence: bool = True, size: ModelSize | None 
     if progress:
         progress(f"tokenizer: {len(tokenizer)} tokens; model: {n_parameters(model) / 1e6:.2f} M parameters")
     texts = [{"text": r["prompt"]} for r in train]
-    model, history, seconds = _sft(model, tokenizer, texts, out / "base", epochs=sched.pretrain_epochs,
-                                   lr=sched.pretrain_lr, sched=sched, completion_only=False,
-                                   progress=progress, label="pretrain")
+    model, history, seconds = _sft(
+        model,
+        tokenizer,
+        texts,
+        out / "base",
+        epochs=sched.pretrain_epochs,
+        lr=sched.pretrain_lr,
+        sched=sched,
+        completion_only=False,
+        progress=progress,
+        label="pretrain",
+    )
     name = "rootscope-analyst" + ("" if evidence else "-no-evidence")
     base_info = {
-        "name": name + "-base", "answer_suffix": ANSWER_SUFFIX, "prompt_format": fmt, "evidence": evidence,
+        "name": name + "-base",
+        "answer_suffix": ANSWER_SUFFIX,
+        "prompt_format": fmt,
+        "evidence": evidence,
         "stage": "pretrained on the training prompts (no answers); not fine-tuned",
-        "data": str(qa_dir), "train_pairs": len(train), "size": asdict(size), "schedule": asdict(sched),
-        "command": command or " ".join(sys.argv), "parameters": n_parameters(model),
-        "metrics": {"train_loss_first": history[0]["loss"] if history else None,
-                    "train_loss_last": history[-1]["loss"] if history else None,
-                    "train_seconds": round(seconds, 1)},
+        "data": str(qa_dir),
+        "train_pairs": len(train),
+        "size": asdict(size),
+        "schedule": asdict(sched),
+        "command": command or " ".join(sys.argv),
+        "parameters": n_parameters(model),
+        "metrics": {
+            "train_loss_first": history[0]["loss"] if history else None,
+            "train_loss_last": history[-1]["loss"] if history else None,
+            "train_seconds": round(seconds, 1),
+        },
         "history": history,
     }
     _save(model, tokenizer, out / "base", base_info, qa_dir)
-    info = finetune(out / "base", qa_dir, out / "analyst", evidence=evidence, sched=sched, limit=limit,
-                    progress=progress, command=command)
+    info = finetune(
+        out / "base",
+        qa_dir,
+        out / "analyst",
+        evidence=evidence,
+        sched=sched,
+        limit=limit,
+        progress=progress,
+        command=command,
+    )
     info["name"] = name
     info["size"] = asdict(size)
     info["pretrain"] = base_info["metrics"]
@@ -383,7 +488,9 @@ def model_card(info: dict) -> str:
             "scratch by rootscope on its own Evidence-First corpus (simulated root systems). It is",
             "a template answerer, not a general assistant: it writes the corpus's three-line",
             "answers (Evidence, Reasoning, Answer) and cites measured values by field reference,",
-            "which rootscope renders and verifies. It knows nothing outside the corpus.", ""]
+            "which rootscope renders and verifies. It knows nothing outside the corpus.",
+            "",
+        ]
     lines += [
         f"- stage: {info.get('stage')}",
         f"- evidence block in prompts: {'yes' if info.get('evidence', True) else 'no (ablation)'}",
@@ -402,6 +509,10 @@ def model_card(info: dict) -> str:
             lines.append(f"| pretrain {k} | {v} |")
     if info.get("total_seconds"):
         lines.append(f"| total seconds | {info['total_seconds']} |")
-    lines += ["", "Loss is the mean cross-entropy per answer token on validation pairs (prompt",
-              "tokens carry no loss). Accuracy is measured by `rootscope evaluate vqa`.", ""]
+    lines += [
+        "",
+        "Loss is the mean cross-entropy per answer token on validation pairs (prompt",
+        "tokens carry no loss). Accuracy is measured by `rootscope evaluate vqa`.",
+        "",
+    ]
     return "\n".join(lines)

@@ -43,8 +43,14 @@ class Condition:
     lateral: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"key": self.key, "summary": self.summary, "rationale": self.rationale,
-                "reference": self.reference, "axial": dict(self.axial), "lateral": dict(self.lateral)}
+        return {
+            "key": self.key,
+            "summary": self.summary,
+            "rationale": self.rationale,
+            "reference": self.reference,
+            "axial": dict(self.axial),
+            "lateral": dict(self.lateral),
+        }
 
 
 CONTROL = Condition(
@@ -96,8 +102,7 @@ PHOSPHORUS_DEFICIT = Condition(
     "Lopez-Bucio J., Cruz-Ramirez A., Herrera-Estrella L. (2003) The role of nutrient "
     "availability in regulating root architecture. Current Opinion in Plant Biology "
     "6:280-287; Lynch J.P., Brown K.M. (2001) Topsoil foraging. Plant and Soil 237:225-237.",
-    axial={"r": 0.70, "lmax": 0.70, "tropismN": 0.70, "theta": 1.30, "la": 0.70, "lb": 0.70,
-           "ln": 0.75},
+    axial={"r": 0.70, "lmax": 0.70, "tropismN": 0.70, "theta": 1.30, "la": 0.70, "lb": 0.70, "ln": 0.75},
     lateral={"ln": 0.75, "r": 1.25, "lmax": 1.30, "theta": 1.15},
 )
 
@@ -115,12 +120,10 @@ COMPACTION = Condition(
     lateral={"r": 0.65, "lmax": 0.75, "a": 1.35, "tropismS": 1.30, "ln": 0.85},
 )
 
-CONDITIONS: dict = {c.key: c for c in [CONTROL, DROUGHT, NITROGEN_DEFICIT, PHOSPHORUS_DEFICIT,
-                                         COMPACTION]}
+CONDITIONS: dict = {c.key: c for c in [CONTROL, DROUGHT, NITROGEN_DEFICIT, PHOSPHORUS_DEFICIT, COMPACTION]}
 
 # deviation attribute of each mean attribute (CPlantBox RootRandomParameter)
-_DEV = {"r": "rs", "lmax": "lmaxs", "ln": "lns", "lb": "lbs", "la": "las", "theta": "thetas",
-        "a": "a_s"}
+_DEV = {"r": "rs", "lmax": "lmaxs", "ln": "lns", "lb": "lbs", "la": "las", "theta": "thetas", "a": "a_s"}
 
 
 def condition_names() -> list:

@@ -65,22 +65,33 @@ class Preset:
 
 
 _ALL = tuple(CONDITIONS)
-PRESETS: dict = {p.name: p for p in [
-    Preset("small",
-           "24 modest plants (2 tap-rooted, 2 fibrous species; control, drought, P deficit; "
-           "2 per cell), younger half of each age range: tests and the demo (< 60 s on 2 cores)",
-           {"daucus_carota": 2, "pisum_sativum": 2, "hordeum_vulgare": 2, "triticum_aestivum": 2},
-           ("control", "drought", "phosphorus_deficit"), age_window=(0.0, 0.5)),
-    Preset("benchmark",
-           "600 plants: all 12 species x 5 conditions x 10, balanced for per-species figures",
-           {k: 10 for k in SPECIES}, _ALL),
-    Preset("full",
-           "1,500 plants in the paper's composition: two primary species with many samples "
-           "(Daucus carota, < 100 roots: 900; Zea mays, 100-500 roots: 500) and ten "
-           "complementary species with 10 each (2 per condition)",
-           {k: (180 if k == "daucus_carota" else 100 if k == "zea_mays" else 2) for k in SPECIES},
-           _ALL),
-]}
+PRESETS: dict = {
+    p.name: p
+    for p in [
+        Preset(
+            "small",
+            "24 modest plants (2 tap-rooted, 2 fibrous species; control, drought, P deficit; "
+            "2 per cell), younger half of each age range: tests and the demo (< 60 s on 2 cores)",
+            {"daucus_carota": 2, "pisum_sativum": 2, "hordeum_vulgare": 2, "triticum_aestivum": 2},
+            ("control", "drought", "phosphorus_deficit"),
+            age_window=(0.0, 0.5),
+        ),
+        Preset(
+            "benchmark",
+            "600 plants: all 12 species x 5 conditions x 10, balanced for per-species figures",
+            {k: 10 for k in SPECIES},
+            _ALL,
+        ),
+        Preset(
+            "full",
+            "1,500 plants in the paper's composition: two primary species with many samples "
+            "(Daucus carota, < 100 roots: 900; Zea mays, 100-500 roots: 500) and ten "
+            "complementary species with 10 each (2 per condition)",
+            {k: (180 if k == "daucus_carota" else 100 if k == "zea_mays" else 2) for k in SPECIES},
+            _ALL,
+        ),
+    ]
+}
 
 
 def get_preset(name) -> Preset:
@@ -125,8 +136,7 @@ def plant_age(species: str, seed: int, age_window=(0.0, 1.0)) -> float:
     return round(float(_rng(seed, 0).uniform(a, b)), 1)
 
 
-def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int | None = None,
-                 seed: int = 0) -> list:
+def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int | None = None, seed: int = 0) -> list:
     """Return the PlantSpecs of a data set, in a fixed order.
 
     ``species``/``conditions`` restrict (or, for species outside the preset, extend) the
@@ -157,8 +167,7 @@ def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int 
 # --------------------------------------------------------------------------- one plant
 
 
-def simulate_tree(species: str, condition: str = "control", age: float | None = None,
-                  seed: int = 0):
+def simulate_tree(species: str, condition: str = "control", age: float | None = None, seed: int = 0):
     """Grow one plant; return (RootTree in cm, details dict). No files are written.
 
     ``age`` defaults to one drawn from the species' range with ``seed``.
@@ -197,13 +206,24 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
     traits = compute_traits(vis)
     rule = truth_visibility(s.resolution)
     write_point_cloud_ply(pts, folder / "scan.ply", units="cm", binary=True)
-    write_rsml(tree, folder / "truth.rsml", plant_label=spec.plant_id,
-               extra_metadata={"species": sp.key, "condition": cond.key, "age_days": spec.age,
-                               "seed": spec.seed, "parameter_file": sp.parameter_file,
-                               "simulator": "CPlantBox"})
-    write_traits_json(traits, folder / "truth.json",
-                      extra={"visibility": rule, "n_roots_simulated": len(tree),
-                             "plant_id": spec.plant_id})
+    write_rsml(
+        tree,
+        folder / "truth.rsml",
+        plant_label=spec.plant_id,
+        extra_metadata={
+            "species": sp.key,
+            "condition": cond.key,
+            "age_days": spec.age,
+            "seed": spec.seed,
+            "parameter_file": sp.parameter_file,
+            "simulator": "CPlantBox",
+        },
+    )
+    write_traits_json(
+        traits,
+        folder / "truth.json",
+        extra={"visibility": rule, "n_roots_simulated": len(tree), "plant_id": spec.plant_id},
+    )
     n = int(traits.root_count)
     meta = {
         "format_version": FORMAT_VERSION,
@@ -237,8 +257,11 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
         "n_roots_simulated": len(tree),
         "bucket": bucket(n),
         "files": {"scan": "scan.ply", "truth_rsml": "truth.rsml", "truth_json": "truth.json"},
-        "timing_s": {"simulate": round(t_sim, 3), "scan": round(t_scan, 3),
-                     "total": round(time.perf_counter() - t0, 3)},
+        "timing_s": {
+            "simulate": round(t_sim, 3),
+            "scan": round(t_scan, 3),
+            "total": round(time.perf_counter() - t0, 3),
+        },
     }
     text = json.dumps(_jsonable(meta), indent=2, allow_nan=False) + "\n"
     atomic_write(folder / "meta.json", lambda f: f.write(text))  # last: marks the plant finished
@@ -301,7 +324,9 @@ def _prepare_out(out_dir: Path, config: dict) -> None:
             if key in old and old[key] != config[key]:
                 raise RootscopeError(
                     f"output folder holds a data set made with {key}={old[key]!r}, not "
-                    f"{config[key]!r}; use another folder (plants would not match)", out_dir)
+                    f"{config[key]!r}; use another folder (plants would not match)",
+                    out_dir,
+                )
     text = json.dumps(config, indent=2) + "\n"
     atomic_write(cfg_path, lambda f: f.write(text))  # also proves the folder is writable
 
@@ -313,10 +338,17 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def generate_dataset(out_dir, preset="small", species=None, conditions=None,
-                     n_per_cell: int | None = None, seed: int = 0, scanner="realistic",
-                     workers: int | None = None,
-                     progress: Callable | None = None) -> DatasetResult:
+def generate_dataset(
+    out_dir,
+    preset="small",
+    species=None,
+    conditions=None,
+    n_per_cell: int | None = None,
+    seed: int = 0,
+    scanner="realistic",
+    workers: int | None = None,
+    progress: Callable | None = None,
+) -> DatasetResult:
     """Make (or finish) a simulated data set in ``out_dir``; return what was done.
 
     Finished plants (meta.json present) are skipped, so an interrupted run resumes.
@@ -330,12 +362,18 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
     s = get_scanner(scanner)
     plan = plan_dataset(p, species, conditions, n_per_cell, seed)
     out_dir = Path(out_dir)
-    config = {"format_version": FORMAT_VERSION, "generator": "rootscope.simulation",
-              "preset": p.name, "seed": int(seed), "scanner": s.name,
-              "scanner_settings": s.to_dict(),
-              "species": sorted({ps.species for ps in plan}),
-              "conditions": sorted({ps.condition for ps in plan}),
-              "n_planned": len(plan), "units": "cm"}
+    config = {
+        "format_version": FORMAT_VERSION,
+        "generator": "rootscope.simulation",
+        "preset": p.name,
+        "seed": int(seed),
+        "scanner": s.name,
+        "scanner_settings": s.to_dict(),
+        "species": sorted({ps.species for ps in plan}),
+        "conditions": sorted({ps.condition for ps in plan}),
+        "n_planned": len(plan),
+        "units": "cm",
+    }
     _prepare_out(out_dir, config)
     workers = default_workers() if workers is None else max(1, int(workers))
 
@@ -371,8 +409,7 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
                 record(*_work(j))
         elif jobs:
             # spawn: fresh interpreters, no C++ state of CPlantBox inherited by fork
-            ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
-                                     mp_context=mp.get_context("spawn"))
+            ex = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"))
             try:
                 futs = {ex.submit(_work, j): j[0]["plant_id"] for j in jobs}
                 for fut in as_completed(futs):
@@ -387,9 +424,15 @@ def generate_dataset(out_dir, preset="small", species=None, conditions=None,
     finally:
         # also after an interruption: the manifest lists what is finished so far
         manifest = write_manifest(out_dir, plan, rows, seed)
-    return DatasetResult(out_dir=out_dir, n_planned=total, n_generated=len(rows) - n_skipped,
-                         n_skipped=n_skipped, failures=failures, manifest=manifest,
-                         elapsed_s=time.perf_counter() - t0)
+    return DatasetResult(
+        out_dir=out_dir,
+        n_planned=total,
+        n_generated=len(rows) - n_skipped,
+        n_skipped=n_skipped,
+        failures=failures,
+        manifest=manifest,
+        elapsed_s=time.perf_counter() - t0,
+    )
 
 
 # --------------------------------------------------------------------------- description
@@ -413,8 +456,7 @@ def dataset_table(out_dir) -> str:
     conds += sorted({r["condition"] for r in rows} - set(conds))
     species = [k for k in SPECIES if any(r["species"] == k for r in rows)]
     species += sorted({r["species"] for r in rows} - set(species))
-    head = ["species", "system"] + conds + ["plants", "age (d)", "roots (visible)",
-                                            "points per scan"]
+    head = ["species", "system"] + conds + ["plants", "age (d)", "roots (visible)", "points per scan"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
     for sp in species:
         rs = [r for r in rows if r["species"] == sp]
@@ -422,18 +464,40 @@ def dataset_table(out_dir) -> str:
         system = rs[0]["system"]
         counts = [str(sum(r["condition"] == c for r in rs)) for c in conds]
         pts = [r["n_points"] for r in rs]
-        lines.append("| " + " | ".join(
-            [f"*{name}*", system] + counts + [str(len(rs)), _rng_txt(r["age_days"] for r in rs),
-                                              _rng_txt(r["root_count"] for r in rs),
-                                              f"{min(pts) / 1000:.0f}k-{max(pts) / 1000:.0f}k"]) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                [f"*{name}*", system]
+                + counts
+                + [
+                    str(len(rs)),
+                    _rng_txt(r["age_days"] for r in rs),
+                    _rng_txt(r["root_count"] for r in rs),
+                    f"{min(pts) / 1000:.0f}k-{max(pts) / 1000:.0f}k",
+                ]
+            )
+            + " |"
+        )
     pts = [r["n_points"] for r in rows]
-    total = ["**total**", ""] + [str(sum(r["condition"] == c for r in rows)) for c in conds] + [
-        str(len(rows)), _rng_txt(r["age_days"] for r in rows), _rng_txt(r["root_count"] for r in rows),
-        f"{min(pts) / 1000:.0f}k-{max(pts) / 1000:.0f}k"]
+    total = (
+        ["**total**", ""]
+        + [str(sum(r["condition"] == c for r in rows)) for c in conds]
+        + [
+            str(len(rows)),
+            _rng_txt(r["age_days"] for r in rows),
+            _rng_txt(r["root_count"] for r in rows),
+            f"{min(pts) / 1000:.0f}k-{max(pts) / 1000:.0f}k",
+        ]
+    )
     lines.append("| " + " | ".join(total) + " |")
     buckets = {b: sum(r["bucket"] == b for r in rows) for b in ("lt100", "100to500", "ge500")}
     splits = {s: sum(r["split"] == s for r in rows) for s, _ in SPLITS}
-    lines += ["", "Visible-root buckets: " + ", ".join(f"{k} {v}" for k, v in buckets.items())
-              + ". Splits: " + ", ".join(f"{k} {v}" for k, v in splits.items())
-              + f". Median points per scan: {int(np.median(pts)):,}."]
+    lines += [
+        "",
+        "Visible-root buckets: "
+        + ", ".join(f"{k} {v}" for k, v in buckets.items())
+        + ". Splits: "
+        + ", ".join(f"{k} {v}" for k, v in splits.items())
+        + f". Median points per scan: {int(np.median(pts)):,}.",
+    ]
     return "\n".join(lines) + "\n"

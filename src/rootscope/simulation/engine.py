@@ -47,7 +47,8 @@ def require_plantbox():
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise RootscopeError(
             "root system simulation needs CPlantBox, which is not installed "
-            f"({e}); install it with `pip install rootscope[sim]` (GPL-3 licensed)") from e
+            f"({e}); install it with `pip install rootscope[sim]` (GPL-3 licensed)"
+        ) from e
     return plantbox
 
 
@@ -140,9 +141,17 @@ def tree_from_plant(plant, units: str = "cm", source: str | None = None) -> Root
             continue
         radius = float(o.getParameter("a"))
         order = round(o.getParameter("order")) + 1
-        roots.append(Root(id=oid, points=pts, radii=np.full(len(pts), radius), parent=parent_id,
-                          parent_node=pnode, order=order,
-                          label=f"subType{round(o.getParameter('subType'))}"))
+        roots.append(
+            Root(
+                id=oid,
+                points=pts,
+                radii=np.full(len(pts), radius),
+                parent=parent_id,
+                parent_node=pnode,
+                order=order,
+                label=f"subType{round(o.getParameter('subType'))}",
+            )
+        )
         pts_of[oid] = pts
         kept.add(oid)
     base = None
@@ -152,9 +161,15 @@ def tree_from_plant(plant, units: str = "cm", source: str | None = None) -> Root
     return RootTree(roots=roots, units=units, up=np.array([0.0, 0.0, 1.0]), base=base, source=source)
 
 
-def grow(parameter_file: str, days: float, seed: int, *,
-         modify: Callable | None = None, box: tuple = (60.0, 60.0, 120.0),
-         source: str | None = None) -> GrownPlant:
+def grow(
+    parameter_file: str,
+    days: float,
+    seed: int,
+    *,
+    modify: Callable | None = None,
+    box: tuple = (60.0, 60.0, 120.0),
+    source: str | None = None,
+) -> GrownPlant:
     """Grow one plant from a CPlantBox parameter file for ``days`` days.
 
     ``parameter_file`` is a path or a file name in CPlantBox's root-system folder.
@@ -178,5 +193,6 @@ def grow(parameter_file: str, days: float, seed: int, *,
         plant.simulate(float(days), False)
         tree = tree_from_plant(plant, source=source or os.path.basename(path))
         n_organs = len(plant.getOrgans(ROOT_ORGAN))
-    return GrownPlant(tree=tree, n_organs=n_organs, sim_days=float(days),
-                      parameter_file=os.path.basename(path), _keep=(plant, sdf))
+    return GrownPlant(
+        tree=tree, n_organs=n_organs, sim_days=float(days), parameter_file=os.path.basename(path), _keep=(plant, sdf)
+    )

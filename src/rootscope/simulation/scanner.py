@@ -70,8 +70,9 @@ class ScannerSettings:
 
 
 SCANNERS: dict = {
-    "clean": ScannerSettings(name="clean", noise=0.002, n_views=0, outlier_fraction=0.0,
-                             density_amplitude=0.0, fine_roots=False),
+    "clean": ScannerSettings(
+        name="clean", noise=0.002, n_views=0, outlier_fraction=0.0, density_amplitude=0.0, fine_roots=False
+    ),
     "realistic": ScannerSettings(name="realistic"),
 }
 
@@ -83,8 +84,7 @@ def get_scanner(name_or_settings) -> ScannerSettings:
     k = str(name_or_settings).strip().lower()
     if k in SCANNERS:
         return SCANNERS[k]
-    raise RootscopeError(f"unknown scanner preset {name_or_settings!r}; valid presets: "
-                         f"{', '.join(SCANNERS)}")
+    raise RootscopeError(f"unknown scanner preset {name_or_settings!r}; valid presets: {', '.join(SCANNERS)}")
 
 
 def scanner_settings(name: str = "realistic", **overrides) -> ScannerSettings:
@@ -130,8 +130,14 @@ def _basis(d: np.ndarray):
     return e1, e2
 
 
-def visible_mask(points: np.ndarray, occluders: np.ndarray, directions: np.ndarray,
-                 pixel: float, tolerance: float, max_pixels: int = 16_000_000):
+def visible_mask(
+    points: np.ndarray,
+    occluders: np.ndarray,
+    directions: np.ndarray,
+    pixel: float,
+    tolerance: float,
+    max_pixels: int = 16_000_000,
+):
     """True for points seen from at least one direction, by z-buffers of the occluders.
 
     Orthographic views along ``-directions[k]``; pixel size ``pixel``; a point is seen
@@ -158,8 +164,8 @@ def visible_mask(points: np.ndarray, occluders: np.ndarray, directions: np.ndarr
         oi = ((ou - u0) / pixel).astype(np.int64) * nv + ((ov - v0) / pixel).astype(np.int64)
         zbuf = np.full(nu * nv, np.inf)
         np.minimum.at(zbuf, oi, od)
-        pi = oi[len(occluders):]
-        pd = od[len(occluders):]
+        pi = oi[len(occluders) :]
+        pd = od[len(occluders) :]
         seen |= pd <= zbuf[pi] + tolerance
     return seen, pixel
 
@@ -171,8 +177,7 @@ class _DensityField:
     random field of correlation length ``length``.
     """
 
-    def __init__(self, rng: np.random.Generator, amplitude: float, length: float,
-                 n_features: int = 16):
+    def __init__(self, rng: np.random.Generator, amplitude: float, length: float, n_features: int = 16):
         self.w = rng.normal(scale=1.0 / max(length, 1e-9), size=(n_features, 3))
         self.b = rng.uniform(0, 2 * np.pi, n_features)
         self.amplitude = amplitude
@@ -216,12 +221,17 @@ def scan(tree: RootTree, settings="realistic", rng=None, return_root_index: bool
         mod_keep = float((w * np.exp(fm - field.offset)).sum() / max(w.sum(), 1e-300))
     density = float(np.clip(s.target_points / (eff_area * mod_keep), s.density_min, s.density_max))
     density = min(density, s.max_raw_points / total_area)
-    info = {"settings": s.to_dict(), "units": tree.units, "surface_area": total_area,
-            "effective_area": eff_area, "density_modulation_keep": mod_keep, "density": density}
+    info = {
+        "settings": s.to_dict(),
+        "units": tree.units,
+        "surface_area": total_area,
+        "effective_area": eff_area,
+        "density_modulation_keep": mod_keep,
+        "density": density,
+    }
 
     # 1. area-weighted surface samples
-    pts, root_of = sample_tube_surface(tree, density=density, rng=rng, hide_inside_parent=True,
-                                       return_root_index=True)
+    pts, root_of = sample_tube_surface(tree, density=density, rng=rng, hide_inside_parent=True, return_root_index=True)
     info["n_sampled"] = len(pts)
     radius = np.array([float(np.mean(r.radii)) for r in tree.roots])[root_of]
 
@@ -237,7 +247,7 @@ def scan(tree: RootTree, settings="realistic", rng=None, return_root_index: bool
     dirs = view_directions(s.n_views, s.view_elevations_deg)
     if len(dirs):
         pixel = s.resolution
-        n_occ = int(min(s.max_occluders, s.occluder_density * total_area / pixel ** 2))
+        n_occ = int(min(s.max_occluders, s.occluder_density * total_area / pixel**2))
         occ_pixel = float(np.sqrt(s.occluder_density * total_area / max(n_occ, 1)))
         pixel = max(pixel, occ_pixel)  # too few occluders for the resolution: coarser pixels
         occ = sample_tube_surface(tree, n_points=n_occ, rng=rng, hide_inside_parent=False)

@@ -22,25 +22,40 @@ module                  stage
 """
 
 from .config import (
-                     BaseRule,
-                     CleanConfig,
-                     Crossings,
-                     GraphConfig,
-                     LoopCut,
-                     Pruning,
-                     RootsConfig,
-                     SkeletonConfig,
-                     TraitsConfig,
-                     Visibility,
-                     WLBCConfig,
-                     with_settings,
+    BaseRule,
+    CleanConfig,
+    Crossings,
+    GraphConfig,
+    LoopCut,
+    Pruning,
+    RootsConfig,
+    SkeletonConfig,
+    TraitsConfig,
+    Visibility,
+    WLBCConfig,
+    with_settings,
 )
 from .pipeline import Skeleton, skeletonize
 from .stages import Stages
 from .traits import Traits, compute_traits, per_root_table
 
 __all__ = [
-    "BaseRule", "CleanConfig", "Crossings", "GraphConfig", "LoopCut", "Pruning", "RootsConfig", "Skeleton",
-    "SkeletonConfig", "Stages", "Traits", "TraitsConfig", "Visibility", "WLBCConfig", "compute_traits",
-    "per_root_table", "skeletonize", "with_settings",
+    "BaseRule",
+    "CleanConfig",
+    "Crossings",
+    "GraphConfig",
+    "LoopCut",
+    "Pruning",
+    "RootsConfig",
+    "Skeleton",
+    "SkeletonConfig",
+    "Stages",
+    "Traits",
+    "TraitsConfig",
+    "Visibility",
+    "WLBCConfig",
+    "compute_traits",
+    "per_root_table",
+    "skeletonize",
+    "with_settings",
 ]

@@ -17,15 +17,15 @@ from .config import BaseRule, GraphConfig
 from .nodes import estimate_radii, node_tangents
 
 
-def choose_base(nodes, edges, labels, original, up, base_point=None, radii=None,
-                cfg: GraphConfig | None = None) -> int:
+def choose_base(nodes, edges, labels, original, up, base_point=None, radii=None, cfg: GraphConfig | None = None) -> int:
     """Return the base node of the piece with most input points (stray pieces are noise):
     the node nearest ``base_point`` if given, else by the radius profile (``profile_base``).
     ``radii``: the nodes' radii on this tree, if already estimated."""
     rule = (cfg or GraphConfig()).base
     k = len(nodes)
     _, comp = connected_components(
-        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
+        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False
+    )
     npts = np.bincount(comp[labels], minlength=comp.max() + 1)
     keep_nodes = np.flatnonzero(comp == np.argmax(npts))
     if base_point is not None:
@@ -57,7 +57,7 @@ def profile_base(nodes, edges, comp_nodes, up, radii, rule: BaseRule):
     arc = rule.arc * height
     thick = np.empty(len(cand))
     for a in range(0, len(cand), 256):  # in chunks, so the distance matrix stays small
-        dist = dijkstra(G, directed=False, indices=cand[a:a + 256], limit=arc)
+        dist = dijkstra(G, directed=False, indices=cand[a : a + 256], limit=arc)
         for i, row in enumerate(dist):
             thick[a + i] = np.median(radii[np.isfinite(row)])
     ok = cand[thick >= rule.thick * thick.max()]

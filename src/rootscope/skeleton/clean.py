@@ -59,7 +59,7 @@ def _knn_distances(points: np.ndarray, k: int):
     # In blocks, so the (block, k+1) distance and index arrays stay ~50 MB each.
     step = max(1, 3_000_000 // (k + 1))
     for s in range(0, n, step):
-        o = order[s:s + step]
+        o = order[s : s + step]
         d, _ = tree.query(points[o], k=k + 1, workers=-1)
         # Column 0 is the point itself (distance 0, or a duplicate at distance 0).
         mean[o] = d[:, 1:].mean(axis=1)
@@ -138,8 +138,7 @@ def _voxel_count(points: np.ndarray, voxel_size: float, origin: np.ndarray) -> i
     return int(np.count_nonzero(np.diff(keys))) + 1
 
 
-def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: float | None = None,
-                        max_iter: int = 16):
+def downsample_to_count(points, target: int, tol: float = 0.1, *, spacing: float | None = None, max_iter: int = 16):
     """Voxel-downsample to roughly ``target`` points.
 
     Returns ``(centroids, labels, voxel_size)``. The voxel size is searched in
@@ -308,13 +307,17 @@ def clean(cloud: PointCloud, cfg: CleanConfig | None = None) -> CleanResult:
     n_outliers = n_input - len(inliers)
     if len(inliers) < MIN_POINTS:
         raise RootscopeError(
-            f"only {len(inliers)} points left after outlier removal; at least {MIN_POINTS} are needed", src)
+            f"only {len(inliers)} points left after outlier removal; at least {MIN_POINTS} are needed", src
+        )
 
     spacing = float(nn_in.mean()) if len(nn_in) else None
     cent, labels, vs = downsample_to_count(inliers, int(target_points), spacing=spacing)
     if vs == 0.0:
-        vs = spacing if spacing and spacing > 0 else float(
-            np.linalg.norm(np.ptp(inliers, axis=0)) / max(len(inliers), 1))
+        vs = (
+            spacing
+            if spacing and spacing > 0
+            else float(np.linalg.norm(np.ptp(inliers, axis=0)) / max(len(inliers), 1))
+        )
 
     if cfg.keep_largest and len(cent) > 1:
         radius = 3.0 * vs if cfg.component_radius is None else float(cfg.component_radius)
@@ -328,7 +331,14 @@ def clean(cloud: PointCloud, cfg: CleanConfig | None = None) -> CleanResult:
             cent = cent[cmask]
 
     if len(cent) < MIN_POINTS:
-        raise RootscopeError(
-            f"only {len(cent)} points left after cleaning; at least {MIN_POINTS} are needed", src)
-    return CleanResult(points=cent, inliers=inliers, voxel_size=float(vs), n_input=n_input,
-                       n_outliers=int(n_outliers), n_output=len(cent), labels=labels, units=units)
+        raise RootscopeError(f"only {len(cent)} points left after cleaning; at least {MIN_POINTS} are needed", src)
+    return CleanResult(
+        points=cent,
+        inliers=inliers,
+        voxel_size=float(vs),
+        n_input=n_input,
+        n_outliers=int(n_outliers),
+        n_output=len(cent),
+        labels=labels,
+        units=units,
+    )

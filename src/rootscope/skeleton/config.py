@@ -131,8 +131,9 @@ class WLBCConfig:
     @classmethod
     def lbc(cls, **kw: Any) -> WLBCConfig:
         """Plain Laplacian-based contraction (Cao et al. 2010): uniform weights, no direction."""
-        base: dict[str, Any] = dict(weights="uniform", project_tangent=False, kappa=0.0, alpha1=0.0,
-                                    alpha2=1.0, growth=2.0)
+        base: dict[str, Any] = dict(
+            weights="uniform", project_tangent=False, kappa=0.0, alpha1=0.0, alpha2=1.0, growth=2.0
+        )
         base.update(kw)
         return cls(**base)
 
@@ -410,8 +411,22 @@ def _paths(cls, prefix=()) -> dict:
     return out
 
 
-_CONFIGS = {c.__name__: c for c in (CleanConfig, WLBCConfig, Visibility, BaseRule, LoopCut, Pruning, Crossings,
-                                    GraphConfig, RootsConfig, TraitsConfig, SkeletonConfig)}
+_CONFIGS = {
+    c.__name__: c
+    for c in (
+        CleanConfig,
+        WLBCConfig,
+        Visibility,
+        BaseRule,
+        LoopCut,
+        Pruning,
+        Crossings,
+        GraphConfig,
+        RootsConfig,
+        TraitsConfig,
+        SkeletonConfig,
+    )
+}
 
 
 def _nested_type(f):
@@ -429,8 +444,12 @@ def _nested_type(f):
 def _replace_path(obj, path: tuple, value):
     if len(path) == 1:
         current = getattr(obj, path[0])
-        if isinstance(value, bool) and dataclasses.is_dataclass(current) and not isinstance(current, type) \
-                and hasattr(current, "enabled"):
+        if (
+            isinstance(value, bool)
+            and dataclasses.is_dataclass(current)
+            and not isinstance(current, type)
+            and hasattr(current, "enabled")
+        ):
             value = dataclasses.replace(current, enabled=value)  # loops=False: the step off
         return dataclasses.replace(obj, **{path[0]: value})
     child = getattr(obj, path[0])
@@ -457,8 +476,9 @@ def with_settings(config: SkeletonConfig | None = None, **settings) -> SkeletonC
             if not found:
                 raise RootscopeError(f"unknown skeleton setting {name!r}")
             if len(found) > 1:
-                raise RootscopeError(f"setting {name!r} is ambiguous; give one of "
-                                     + ", ".join("__".join(p) for p in found))
+                raise RootscopeError(
+                    f"setting {name!r} is ambiguous; give one of " + ", ".join("__".join(p) for p in found)
+                )
             path = found[0]
         cfg = _replace_path(cfg, path, value)
     return cfg

@@ -137,6 +137,7 @@ def implicit_step(x, L, a1, a2, tol=1e-2, maxiter=200, anchor=None):
     relative to the size of this iteration's move, not to the coordinates. L is
     symmetric, so L^T L v = L (L v).
     """
+
     def apply_l(v):
         lv = L @ v
         out = a1 * lv
@@ -175,15 +176,17 @@ def smoothness_loss(t, i, j) -> float:
     sgn = np.sign((t[i] * t[j]).sum(1))
     sgn[sgn == 0] = 1.0
     cnt = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
-    mean = np.stack([np.bincount(i, sgn * t[j, a], n) + np.bincount(j, sgn * t[i, a], n)
-                     for a in range(3)], 1) / np.maximum(cnt, 1)[:, None]
+    mean = (
+        np.stack([np.bincount(i, sgn * t[j, a], n) + np.bincount(j, sgn * t[i, a], n) for a in range(3)], 1)
+        / np.maximum(cnt, 1)[:, None]
+    )
     return float(((t - mean) ** 2).sum(1).mean())
 
 
 def connectivity_loss(x, rho, i, j, sigma) -> float:
     """Return eq. (9): sum over neighbour pairs of |rho_i - rho_j| exp(-d^2 / sigma^2)."""
     d2 = ((x[i] - x[j]) ** 2).sum(1)
-    return float((np.abs(rho[i] - rho[j]) * np.exp(-d2 / sigma ** 2)).sum())
+    return float((np.abs(rho[i] - rho[j]) * np.exp(-d2 / sigma**2)).sum())
 
 
 def geometric_loss(s, original, inside_radius) -> float:
@@ -229,8 +232,9 @@ def _normal_part(d, t, power=0.0):
 # --------------------------------------------------------------------------- driver
 
 
-def contract(points: np.ndarray, config: WLBCConfig | None = None,
-             provider: DirectionDensityProvider | None = None) -> Contraction:
+def contract(
+    points: np.ndarray, config: WLBCConfig | None = None, provider: DirectionDensityProvider | None = None
+) -> Contraction:
     """Return the W-LBC contraction of ``points`` (N, 3)."""
     cfg = config or WLBCConfig()
     provider = provider or GeometricProvider()
@@ -257,9 +261,11 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
             s = implicit_step(x, L, a1, a2, cfg.cg_tol, cfg.cg_maxiter, anchor)
         if cfg.project_tangent:
             s = x + _normal_part(s - x, t, cfg.damping_power)
-        e = scale * (wlbc_energy(s, x, L, a1, a2)
-                     + cfg.beta1 * n * smoothness_loss(t, i, j)
-                     + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h)
+        e = scale * (
+            wlbc_energy(s, x, L, a1, a2)
+            + cfg.beta1 * n * smoothness_loss(t, i, j)
+            + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h
+        )
         energy.append(e)
         x = s
         t_new, spread = pca_frame(x, nbrs, init=t)  # warm start: neighbourhoods change little
@@ -274,5 +280,14 @@ def contract(points: np.ndarray, config: WLBCConfig | None = None,
             break
         a1 = min(a1 * cfg.growth, cfg.alpha_max)
         a2 = min(a2 * cfg.growth, cfg.alpha_max)
-    return Contraction(points=x, original=x0, tangents=t, density=rho, iterations=it,
-                       energy=energy, converged=converged, pairs=(i, j), spacing=h)
+    return Contraction(
+        points=x,
+        original=x0,
+        tangents=t,
+        density=rho,
+        iterations=it,
+        energy=energy,
+        converged=converged,
+        pairs=(i, j),
+        spacing=h,
+    )

@@ -92,8 +92,9 @@ def continue_crossings(graph: SkeletonGraph, rule: Crossings | None = None) -> S
         edges.discard((min(x, c), max(x, c)))
         edges.add((min(t, c), max(t, c)))
         parent[c] = t
-    return SkeletonGraph(nodes=nodes, edges=np.array(sorted(edges), dtype=np.int64).reshape(-1, 2),
-                         radii=radii, base=graph.base)
+    return SkeletonGraph(
+        nodes=nodes, edges=np.array(sorted(edges), dtype=np.int64).reshape(-1, 2), radii=radii, base=graph.base
+    )
 
 
 def _unit(x):

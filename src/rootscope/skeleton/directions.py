@@ -21,8 +21,7 @@ class DirectionDensityProvider(Protocol):
 
     name: str
 
-    def estimate(self, points: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ...
+    def estimate(self, points: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -113,7 +112,6 @@ def get_provider(name_or_obj) -> DirectionDensityProvider:
     """Return a provider by name ("geometric") or pass an object through."""
     if isinstance(name_or_obj, str):
         if name_or_obj not in PROVIDERS:
-            raise RootscopeError(f"unknown direction provider {name_or_obj!r}; "
-                                 f"valid: {', '.join(PROVIDERS)}")
+            raise RootscopeError(f"unknown direction provider {name_or_obj!r}; valid: {', '.join(PROVIDERS)}")
         return PROVIDERS[name_or_obj]()
     return name_or_obj

@@ -50,8 +50,7 @@ def spanning_tree(nodes, labels, edges, lengths, contraction: Contraction, cfg: 
 
 def reconnect(nodes, tree, cfg: GraphConfig, spacing: float):
     """Return ``tree`` plus the refined edges that join its pieces (the ``reconnect`` stage)."""
-    return reconnect_gaps(nodes, tree, node_tangents(nodes, tree), cfg.tau_c * spacing, cfg.tau_t,
-                          cfg.min_piece_nodes)
+    return reconnect_gaps(nodes, tree, node_tangents(nodes, tree), cfg.tau_c * spacing, cfg.tau_t, cfg.min_piece_nodes)
 
 
 def reconnect_gaps(nodes, edges, tangents, tau_c, tau_t, min_piece_nodes=4):
@@ -96,7 +95,8 @@ def gap_pieces(nodes, edges, min_piece_nodes=4):
     """
     k = len(nodes)
     ncomp, comp = connected_components(
-        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False)
+        sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(k, k)), directed=False
+    )
     deg = np.bincount(edges.ravel(), minlength=k)
     size = np.bincount(comp, minlength=ncomp)
     real = size[comp] >= min_piece_nodes

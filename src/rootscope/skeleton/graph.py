@@ -26,9 +26,16 @@ from .nodes import cluster_nodes, estimate_radii, node_tangents
 from .stages import Stages
 
 
-def build_skeleton_graph(contraction: Contraction, up, cfg: GraphConfig | None = None, *, base_point=None,
-                         resolution: float | None = None, stages: Stages | None = None,
-                         debug: dict | None = None) -> SkeletonGraph:
+def build_skeleton_graph(
+    contraction: Contraction,
+    up,
+    cfg: GraphConfig | None = None,
+    *,
+    base_point=None,
+    resolution: float | None = None,
+    stages: Stages | None = None,
+    debug: dict | None = None,
+) -> SkeletonGraph:
     """Return the root skeleton tree (SkeletonGraph) of a contraction.
 
     ``contraction.pairs`` are the input kNN pairs (i, j) that say which points were
@@ -42,11 +49,11 @@ def build_skeleton_graph(contraction: Contraction, up, cfg: GraphConfig | None =
     spacing = cfg.node_spacing * contraction.spacing
     nodes, labels = cluster_nodes(contraction.points, spacing)
     if len(nodes) < 2:
-        raise RootscopeError("the contracted cloud collapsed to a single node; "
-                             "the scan is too small or too uniform for a skeleton")
+        raise RootscopeError(
+            "the contracted cloud collapsed to a single node; the scan is too small or too uniform for a skeleton"
+        )
     if pairs is None:
-        raise RootscopeError("the contraction has no input-neighbour pairs (Contraction.pairs); "
-                             "the graph needs them")
+        raise RootscopeError("the contraction has no input-neighbour pairs (Contraction.pairs); the graph needs them")
     e, ln = candidate_edges(nodes, labels, pairs[0], pairs[1], cfg.tau_d * spacing)
     mst = st.spanning_tree(nodes, labels, e, ln, contraction, cfg, spacing)
     tree = st.reconnect(nodes, mst, cfg, spacing)
@@ -55,7 +62,7 @@ def build_skeleton_graph(contraction: Contraction, up, cfg: GraphConfig | None =
     res = cfg.visibility.resolution
     res = res if res is not None else (resolution if resolution is not None else 0.0)
     # the loop cut may use the gap reconnection's edges too: they are appended after the MST's
-    candidates = np.vstack([e, tree[len(mst):]])
+    candidates = np.vstack([e, tree[len(mst) :]])
     radii = estimate_radii(nodes, node_tangents(nodes, tree), labels, original)
     base = st.base(nodes, tree, labels, original, up, base_point, radii, cfg)
     tree = st.loops(nodes, tree, candidates, base, up, spacing, radii, cfg)

@@ -81,8 +81,9 @@ def cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii=None, 
     """
     rule = rule or LoopCut()
     k = len(nodes)
-    cost, direction, grown = grow_from_base(nodes, candidates, base, -np.asarray(up, float), rule.turn * spacing,
-                                            rule.memory)
+    cost, direction, grown = grow_from_base(
+        nodes, candidates, base, -np.asarray(up, float), rule.turn * spacing, rule.memory
+    )
     parent = RootedTree(k, tree, base).parent.copy()
     in_tree = {(min(u, v), max(u, v)) for u, v in tree.tolist()}
     for u, v in grown[np.argsort(cost[grown[:, 1]], kind="stable")].tolist():
@@ -97,7 +98,7 @@ def cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii=None, 
         pu, pv = up_path(parent, u, k), up_path(parent, v, k)
         at = {x: i for i, x in enumerate(pu)}
         j = next(i for i, x in enumerate(pv) if x in at)
-        loop = pu[:at[pv[j]] + 1] + pv[:j][::-1]  # u ... common ancestor ... v
+        loop = pu[: at[pv[j]] + 1] + pv[:j][::-1]  # u ... common ancestor ... v
         if radii is not None:
             # not the new edge's own radii: at a junction it may run on a strand at the
             # surface of a thick root (too thin), at a contact two roots' points mix in

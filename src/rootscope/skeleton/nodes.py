@@ -62,4 +62,4 @@ def members(labels: np.ndarray, k: int) -> list:
     """Return, per node, the indices of the input points grouped into it."""
     order = np.argsort(labels, kind="stable")
     bounds = np.searchsorted(labels[order], np.arange(k + 1))
-    return [order[bounds[u]:bounds[u + 1]] for u in range(k)]
+    return [order[bounds[u] : bounds[u + 1]] for u in range(k)]

@@ -37,8 +37,9 @@ class Skeleton:
     debug: dict = field(default_factory=dict)
 
 
-def skeletonize(cloud: PointCloud, config: SkeletonConfig | None = None, *, stages: Stages | None = None,
-                debug: bool = False) -> Skeleton:
+def skeletonize(
+    cloud: PointCloud, config: SkeletonConfig | None = None, *, stages: Stages | None = None, debug: bool = False
+) -> Skeleton:
     """Return the Skeleton (graph, root tree, traits) of a point cloud.
 
     ``stages`` replaces stage functions (see ``skeleton.stages``); ``debug`` keeps the
@@ -60,14 +61,25 @@ def skeletonize(cloud: PointCloud, config: SkeletonConfig | None = None, *, stag
     secs["contract"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     dbg: dict | None = {} if debug else None
-    graph = build_skeleton_graph(con, up, cfg.graph, base_point=cfg.base_point, resolution=cr.voxel_size,
-                                 stages=st, debug=dbg)
+    graph = build_skeleton_graph(
+        con, up, cfg.graph, base_point=cfg.base_point, resolution=cr.voxel_size, stages=st, debug=dbg
+    )
     secs["graph"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     tree = st.roots(graph, cloud.units, up, cfg.roots)
     tree.source = cloud.source
     traits = st.traits(tree, cfg.traits)
     secs["traits"] = time.perf_counter() - t0
-    return Skeleton(cloud=cloud, points=pts, contraction=con, graph=graph, tree=tree, traits=traits,
-                    voxel_size=cr.voxel_size, n_outliers=cr.n_outliers, seconds=secs, config=cfg,
-                    debug=dbg or {})
+    return Skeleton(
+        cloud=cloud,
+        points=pts,
+        contraction=con,
+        graph=graph,
+        tree=tree,
+        traits=traits,
+        voxel_size=cr.voxel_size,
+        n_outliers=cr.n_outliers,
+        seconds=secs,
+        config=cfg,
+        debug=dbg or {},
+    )

@@ -15,8 +15,18 @@ from .nodes import estimate_radii, members, node_tangents
 from .tree import RootedTree
 
 
-def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacing: float,
-                    resolution: float, base: int, debug: dict | None = None) -> SkeletonGraph:
+def root_tree_graph(
+    nodes,
+    edges,
+    labels,
+    original,
+    up,
+    cfg: GraphConfig,
+    spacing: float,
+    resolution: float,
+    base: int,
+    debug: dict | None = None,
+) -> SkeletonGraph:
     """Return the pruned, tip-extended skeleton tree of the piece that holds ``base`` (the
     ``prune`` stage). ``debug`` (a dict) receives ``pruned``: each removed branch's tip
     position, its nodes, its length and its parent's radius as the spur rule measured them."""
@@ -29,13 +39,21 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
     radii = estimate_radii(nodes, tang, labels, original)
     own = members(labels, k)
     vis = cfg.visibility
-    pruned = _prune_spurs(T, nodes, radii, own, original, max(vis.resolutions * resolution, vis.min_root_length),
-                          rule, margin=rule.spur_margin * spacing, parent_radii=vis.parent_radii)
+    pruned = _prune_spurs(
+        T,
+        nodes,
+        radii,
+        own,
+        original,
+        max(vis.resolutions * resolution, vis.min_root_length),
+        rule,
+        margin=rule.spur_margin * spacing,
+        parent_radii=vis.parent_radii,
+    )
     if debug is not None:
         debug["pruned"] = pruned
     for u in [u for u in T.order if T.alive[u] and T.degree(u) == 1]:
-        axis, ext = _tip_extension(T, nodes, own, original, u, n_back=8, cap=rule.final_extension_radii,
-                                   radii=radii)
+        axis, ext = _tip_extension(T, nodes, own, original, u, n_back=8, cap=rule.final_extension_radii, radii=radii)
         nodes[u] = nodes[u] + ext * axis
     # a junction's own points mix parent and child: give it the parent's radius
     junctions = [u for u in T.order if T.alive[u] and T.degree(u) >= 3]
@@ -44,8 +62,7 @@ def root_tree_graph(nodes, edges, labels, original, up, cfg: GraphConfig, spacin
     alive = [u for u in T.order if T.alive[u]]
     remap = -np.ones(k, dtype=np.int64)
     remap[alive] = np.arange(len(alive))
-    e = np.array([(remap[T.parent[v]], remap[v]) for v in alive if T.parent[v] >= 0],
-                 dtype=np.int64).reshape(-1, 2)
+    e = np.array([(remap[T.parent[v]], remap[v]) for v in alive if T.parent[v] >= 0], dtype=np.int64).reshape(-1, 2)
     return SkeletonGraph(nodes=nodes[alive], edges=e, radii=radii[alive], base=int(remap[base]))
 
 
@@ -72,8 +89,11 @@ def _tip_extension(T: RootedTree, nodes, own, original, u, n_back=3, cap=1.5, ra
     chain = [u]
     v = u
     for _ in range(n_back):
-        nxt = T.parent[v] if T.parent[v] >= 0 and T.parent[v] not in chain else (
-            T.children[v][0] if T.children[v] and T.children[v][0] not in chain else -1)
+        nxt = (
+            T.parent[v]
+            if T.parent[v] >= 0 and T.parent[v] not in chain
+            else (T.children[v][0] if T.children[v] and T.children[v][0] not in chain else -1)
+        )
         if nxt < 0:
             break
         chain.append(nxt)
@@ -124,8 +144,10 @@ def _upstream_radius(T: RootedTree, radii, junction, n=3):
 
 def _branch_length(T, nodes, own, original, path, j, cap, radii=None):
     pts = nodes[path + [j]]
-    return (float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-            + _tip_extension(T, nodes, own, original, path[0], cap=cap, radii=radii)[1])
+    return (
+        float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        + _tip_extension(T, nodes, own, original, path[0], cap=cap, radii=radii)[1]
+    )
 
 
 def _is_tip_fork(T, nodes, own, original, path, j, length, limit, radius, rule: Pruning):
@@ -178,8 +200,9 @@ def _protrudes(T: RootedTree, nodes, path, j, length, radius, protrusion_radii):
     return gap >= protrusion_radii * radius
 
 
-def _prune_spurs(T: RootedTree, nodes, radii, own, original, floor, rule: Pruning, margin=0.0,
-                 parent_radii=3.0) -> list:
+def _prune_spurs(
+    T: RootedTree, nodes, radii, own, original, floor, rule: Pruning, margin=0.0, parent_radii=3.0
+) -> list:
     """Remove tip branches that are not visible roots, shortest first, until none is left;
     return what was removed (tip position, nodes, length, parent radius per branch).
 
@@ -205,16 +228,20 @@ def _prune_spurs(T: RootedTree, nodes, radii, own, original, floor, rule: Prunin
             length = _branch_length(T, nodes, own, original, path, j, rule.tip_extension_radii)
             pr = _upstream_radius(T, radii, j)
             limit = max(parent_radii * pr + min(margin, rule.spur_margin_radii * pr), floor)
-            if (length < limit or _is_tip_fork(T, nodes, own, original, path, j, length, limit, pr, rule)
-                    or not _protrudes(T, nodes, path, j, length, pr, rule.protrusion_radii)):
+            if (
+                length < limit
+                or _is_tip_fork(T, nodes, own, original, path, j, length, limit, pr, rule)
+                or not _protrudes(T, nodes, path, j, length, pr, rule.protrusion_radii)
+            ):
                 spurs.append((length, path, j, pr))
         seen_junctions = set()
         for length, path, j, pr in sorted(spurs, key=lambda s: s[0]):
             if j in seen_junctions:
                 continue  # re-evaluate the others once this junction has changed
             seen_junctions.add(j)
-            removed.append({"tip": nodes[path[0]].copy(), "nodes": nodes[path].copy(), "length": length,
-                            "parent_radius": pr})
+            removed.append(
+                {"tip": nodes[path[0]].copy(), "nodes": nodes[path].copy(), "length": length, "parent_radius": pr}
+            )
             for u in path:
                 T.alive[u] = False
             own[j] = np.concatenate([own[j]] + [own[u] for u in path])

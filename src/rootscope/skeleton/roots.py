@@ -19,8 +19,9 @@ def _walk(nodes, start, first, children, arc):
         prev, u = u, children[u][0]
 
 
-def decompose_and_refine(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1),
-                         cfg: RootsConfig | None = None) -> RootTree:
+def decompose_and_refine(
+    graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: RootsConfig | None = None
+) -> RootTree:
     """Return the RootTree of a skeleton with its junctions refined (the ``roots`` stage):
     ``refine_junctions(decompose(...))``."""
     cfg = cfg or RootsConfig()
@@ -83,8 +84,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
         rad = radii[path].copy()
         if len(path) > 1:
             rad[0] = rad[1]  # the start node carries the parent's radius, not this root's
-        roots.append(Root(id=rid, points=nodes[path], radii=rad, parent=par, parent_node=pnode,
-                          order=ordr))
+        roots.append(Root(id=rid, points=nodes[path], radii=rad, parent=par, parent_node=pnode, order=ordr))
         todo += [(u, v, rid, idx, ordr + 1) for u, v, idx in laterals]
     return RootTree(roots=roots, units=units, up=np.asarray(up, float), base=nodes[graph.base].copy())
 
@@ -120,7 +120,7 @@ def refine_junctions(tree: RootTree, cfg: RootsConfig | None = None) -> RootTree
         node = r.parent_node
         if r.parent in shift:
             node = _remap(node, *shift[r.parent])
-        pr = float(np.median(p.radii[max(node - 5, 0):node + 1])) if len(p.radii) else 0.0
+        pr = float(np.median(p.radii[max(node - 5, 0) : node + 1])) if len(p.radii) else 0.0
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(r.points, axis=0), axis=1))])
         a, b = blob_radii * pr, (blob_radii + fit_radii) * pr
         if pr <= 0 or s[-1] < b or len(r.points) < 4:

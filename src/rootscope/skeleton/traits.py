@@ -81,8 +81,13 @@ class Traits:
 # --------------------------------------------------------------------------- visibility
 
 
-def is_visible(length: float, parent_radius: float, resolution: float | None = None,
-               min_root_length: float | None = None, rule: Visibility | None = None) -> bool:
+def is_visible(
+    length: float,
+    parent_radius: float,
+    resolution: float | None = None,
+    min_root_length: float | None = None,
+    rule: Visibility | None = None,
+) -> bool:
     """True when a root protrudes beyond its parent's surface and the scanner could see it.
 
     The visibility rule (``Visibility``): length >= 3 x the parent's radius at the
@@ -93,9 +98,7 @@ def is_visible(length: float, parent_radius: float, resolution: float | None = N
     """
     rule = rule or Visibility()
     res, floor = _scan_terms(rule, resolution, min_root_length)
-    return (length >= rule.parent_radii * parent_radius
-            and length >= rule.resolutions * res
-            and length >= floor)
+    return length >= rule.parent_radii * parent_radius and length >= rule.resolutions * res and length >= floor
 
 
 def _scan_terms(rule: Visibility, resolution: float | None, min_root_length: float | None) -> tuple:
@@ -105,8 +108,12 @@ def _scan_terms(rule: Visibility, resolution: float | None, min_root_length: flo
     return float(res), float(floor)
 
 
-def visible_tree(tree: RootTree, resolution: float | None = None, min_root_length: float | None = None,
-                 rule: Visibility | None = None) -> RootTree:
+def visible_tree(
+    tree: RootTree,
+    resolution: float | None = None,
+    min_root_length: float | None = None,
+    rule: Visibility | None = None,
+) -> RootTree:
     """Return the tree without roots that are not visible (and their descendants); the
     rule it applied is recorded in ``metadata["visibility"]``."""
     rule = rule or Visibility()
@@ -123,8 +130,14 @@ def visible_tree(tree: RootTree, resolution: float | None = None, min_root_lengt
             pr = 0.0
         if is_visible(r.length, pr, resolution, min_root_length, rule):
             keep[r.id] = r
-    out = RootTree(roots=list(keep.values()), units=tree.units, up=tree.up, base=tree.base,
-                   source=tree.source, metadata=dict(tree.metadata))
+    out = RootTree(
+        roots=list(keep.values()),
+        units=tree.units,
+        up=tree.up,
+        base=tree.base,
+        source=tree.source,
+        metadata=dict(tree.metadata),
+    )
     out.metadata["visibility"] = {
         "parent_radii": rule.parent_radii,
         "resolutions": rule.resolutions,
@@ -257,19 +270,21 @@ def per_root_table(tree: RootTree, cfg: TraitsConfig | None = None) -> list:
     rows = []
     for r in tree.roots:
         ang = branching_angle(by_id[r.parent], r, cfg.angle_arc_radii) if r.parent in by_id else None
-        rows.append({
-            "root_id": r.id,
-            "parent_id": r.parent,
-            "order": r.order,
-            "parent_node": r.parent_node,
-            "length": r.length,
-            "branching_angle_deg": float("nan") if ang is None else ang,
-            "mean_radius": float(np.mean(r.radii)) if len(r.radii) else 0.0,
-            "path_length_to_tip": tips[r.id],
-            "tip_depth": h0 - float(r.points[-1] @ tree.up),
-            "n_points": len(r.points),
-            "units": tree.units,
-        })
+        rows.append(
+            {
+                "root_id": r.id,
+                "parent_id": r.parent,
+                "order": r.order,
+                "parent_node": r.parent_node,
+                "length": r.length,
+                "branching_angle_deg": float("nan") if ang is None else ang,
+                "mean_radius": float(np.mean(r.radii)) if len(r.radii) else 0.0,
+                "path_length_to_tip": tips[r.id],
+                "tip_depth": h0 - float(r.points[-1] @ tree.up),
+                "n_points": len(r.points),
+                "units": tree.units,
+            }
+        )
     return rows
 
 
@@ -296,8 +311,6 @@ def max_extent_2d(p: np.ndarray) -> float:
         hv = p[:: max(1, len(p) // 2000)]
     d = hv[:, None, :] - hv[None, :, :]
     return float(np.sqrt((d * d).sum(-1)).max())
-
-
 
 
 def _hull_volume(p: np.ndarray) -> float:

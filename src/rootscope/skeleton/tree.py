@@ -42,7 +42,7 @@ class RootedTree:
             if T.parent[r] == -2:
                 start = len(T.order)
                 T._grow(r)
-                for v in T.order[start + 1:]:
+                for v in T.order[start + 1 :]:
                     T.children[T.parent[v]].append(v)
         T.alive = T.parent != -2
         return T
@@ -65,8 +65,7 @@ class RootedTree:
 
     def edges(self) -> np.ndarray:
         """Return the (parent, child) edges of the nodes the base reaches, in DFS order."""
-        return np.array([(self.parent[v], v) for v in self.order if self.parent[v] >= 0],
-                        dtype=np.int64).reshape(-1, 2)
+        return np.array([(self.parent[v], v) for v in self.order if self.parent[v] >= 0], dtype=np.int64).reshape(-1, 2)
 
     def ancestors(self, u: int, limit: int) -> list:
         """Return u and its ancestors, at most ``limit`` steps up."""
