@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import RootscopeError
+from .pretrained import is_adapter_dir, load_analyst
 from .prompting import ANSWER_SUFFIX, format_prompt
 
 #: the line that holds the conclusion
@@ -114,6 +115,8 @@ class LocalBackend(Backend):
 
         self.torch = torch
         self.model_dir = Path(model_dir) if model_dir is not None else None
+        if (model is None or tokenizer is None) and self.model_dir is not None and is_adapter_dir(self.model_dir):
+            model, tokenizer = load_analyst(self.model_dir, device or ("cuda" if torch.cuda.is_available() else "cpu"))
         if model is None or tokenizer is None:
             # the [lm] extra, as torch above
             from transformers import AutoModelForCausalLM, AutoTokenizer

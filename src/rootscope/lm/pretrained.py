@@ -117,3 +117,27 @@ def base_model_dir(progress: Callable[[str], None] | None = None) -> Path:
     if progress:
         progress(f"converted in {time.perf_counter() - t0:.0f} s")
     return target
+
+
+def is_adapter_dir(path) -> bool:
+    """True when ``path`` holds a rootscope LoRA adapter (not a whole model)."""
+    p = Path(path)
+    return (p / "adapter_config.json").is_file() and not (p / "config.json").is_file()
+
+
+def load_analyst(adapter_dir, device: str = "cpu"):
+    """Return (model, tokenizer) of an adapter folder: the cached base with the adapter merged."""
+    # the [lm] extra, only when a model runs
+    import torch
+    from peft import PeftModel
+    from transformers import AutoModelForCausalLM, AutoTokenizer
+
+    base = base_model_dir()
+    tokenizer = AutoTokenizer.from_pretrained(base)
+    fix_tokenizer(tokenizer)
+    model = AutoModelForCausalLM.from_pretrained(base, dtype=torch.float32)
+    try:
+        model = PeftModel.from_pretrained(model, str(adapter_dir)).merge_and_unload()
+    except (OSError, ValueError) as e:
+        raise RootscopeError(f"{adapter_dir}: cannot load the adapter: {e}") from e
+    return model.to(device).eval(), tokenizer
