@@ -177,7 +177,7 @@ def test_a_bad_file_is_a_clear_error_and_changes_nothing(files, tmp_path):
     ("Would you say the root count is large?", "judgment"),
     ("Which plant has the most roots?", "compare"),
     ("Compare the plants: which has the deepest root system?", "compare"),
-    ("Which species is this? A) maize B) wheat C) rice", "mc_choice"),
+    ("Which species is this? A) maize B) wheat C) rice", "mc_species"),
     ("What does the morphology suggest about the soil?", "inference"),
 ])
 def test_item_kind_is_guessed_from_the_question(files, question, kind):
@@ -185,7 +185,7 @@ def test_item_kind_is_guessed_from_the_question(files, question, kind):
     a.add(files["csv"])
     item = a.item(question)
     assert item["kind"] == kind and item["label"] is None and len(item["plants"]) == 2
-    assert item["prompt"].endswith(item["question"] if kind != "mc_choice" else "C) rice")
+    assert item["prompt"].endswith(item["question"] if not kind.startswith("mc_") else "C) rice")
 
 
 def test_items_read_options_and_thresholds(files):
@@ -201,6 +201,8 @@ def test_items_read_options_and_thresholds(files):
     assert j["kind"] == "judgment"
     assert j["threshold"] == {"value": pytest.approx(3.0), "kind": "length", "field": "max_depth", "op": ">"}
     assert a.item("Is the root count below 5?")["threshold"]["op"] == "<"
+    lv = a.item("Would you say the root count is large?")  # a level question, answered True/False
+    assert lv["question_kind"] == "level" and lv["kind"] == "judgment" and lv["threshold"] is None
 
 
 def test_levels_come_from_the_reference_and_are_left_out_without_one(files, tmp_path):

@@ -6,8 +6,10 @@ Evidence-First corpus asks them:
 - ``add(path)`` loads plants with ``plants.read_plants`` (a scan, an RSML file, a
   ``NAME.traits.json`` or a traits CSV).
 - ``item(question)`` builds a corpus-style item of every loaded plant, with no label:
-  the kind is guessed from the question (``questions.guess_kind``), options are read
-  from it (``A) ... B) ...``) and a judgment's threshold too (``questions.parse_threshold``).
+  the kind is guessed from the question (``questions.guess_kind``, kept as
+  ``question_kind``; ``kind`` is the corpus kind the model and the verifier read,
+  ``questions.corpus_kind``: a ``level`` question is a judgment or a value), options are
+  read from it (``A) ... B) ...``) and a judgment's threshold too (``questions.parse_threshold``).
 - ``ask(question)`` builds the prompt with ``corpus.build.prompt_text``, streams the
   model's answer with every ``[[...]]`` reference rendered to its value and unit as soon
   as it closes (``StreamRenderer``), and checks it with ``corpus.verify.verify``. An
@@ -43,7 +45,7 @@ from ..errors import RootscopeError
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import guess_kind, parse_threshold, split_options
+from .questions import corpus_kind, guess_kind, parse_threshold, split_options
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -232,8 +234,8 @@ class Analyst:
         question, options = split_options(question.strip())
         threshold = parse_threshold(question, units) if not options else None
         kind = guess_kind(question, len(plants), options, threshold)
-        item = {"kind": kind, "units": units, "plants": plants, "question": question,
-                "options": options, "threshold": threshold,
+        item = {"kind": corpus_kind(kind, question), "question_kind": kind, "units": units,
+                "plants": plants, "question": question, "options": options, "threshold": threshold,
                 "label": None, "profile": None}
         item["prompt"] = _prompt(item)
         return item
