@@ -1,10 +1,12 @@
 """Streaming speed of the analyst: a 100-token answer on the demo scan's evidence.
 
-    python benchmarks/analyst_speed.py [--model DIR] [--json OUT.json]
+    python benchmarks/analyst_speed.py [--model DIR] [--threads N] [--json OUT.json]
 
-Loads the model (default: the shipped analyst), skeletonizes the demo scan into a chat
-session, and streams answers of exactly 100 new tokens (the end of answer is held back),
-timing the first piece and the whole answer. Target: under 3 s for 100 tokens on 2 cores.
+Loads the model (default: the shipped analyst: the pretrained base, cached, with its
+adapter merged), skeletonizes the demo scan into a chat session, and streams answers of
+exactly 100 new tokens (the end of answer is held back), timing the first piece on screen
+and the whole answer. Targets on 2 cores: the first piece within 1.5 s, 100 tokens within
+10 s.
 """
 
 from __future__ import annotations
@@ -28,7 +30,12 @@ def main() -> None:
     ap.add_argument("--model", help="model directory (default: the shipped analyst)")
     ap.add_argument("--tokens", type=int, default=100)
     ap.add_argument("--json", help="write the timings here")
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (default: torch's own)")
     args = ap.parse_args()
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
 
     from rootscope.lm.analyst import Analyst
     from rootscope.lm.analyst import _prompt as chat_prompt
@@ -60,11 +67,14 @@ def main() -> None:
         )
         print(f"{q!r}: prompt {n_prompt} tokens, first piece {first:.3f} s, {args.tokens} tokens in {total:.2f} s")
     med = statistics.median(r["total_s"] for r in rows)
-    print(f"median {med:.2f} s for {args.tokens} tokens (target < 3 s); model load {load_s:.2f} s")
+    first = statistics.median(r["first_piece_s"] for r in rows)
+    print(
+        f"median first piece {first:.2f} s (target 1.5 s), {med:.2f} s for {args.tokens} tokens (target 10 s); "
+        f"model load {load_s:.2f} s"
+    )
     if args.json:
-        Path(args.json).write_text(
-            json.dumps({"rows": rows, "median_total_s": med, "load_s": round(load_s, 3)}, indent=2) + "\n"
-        )
+        out = {"rows": rows, "median_first_piece_s": first, "median_total_s": med, "load_s": round(load_s, 3)}
+        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
 
 
 if __name__ == "__main__":

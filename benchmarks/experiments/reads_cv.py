@@ -20,7 +20,7 @@ from sklearn.model_selection import StratifiedKFold, cross_val_predict
 
 from rootscope.corpus.evidence import extracted_values
 from rootscope.corpus.extract import read_tree
-from rootscope.corpus.reads import Scaler, _softmax, fit_logistic, plant_features, tree_read_features
+from rootscope.corpus.reads import Scaler, fit_logistic, plant_features, tree_read_features
 from rootscope.dataset import read_manifest
 
 ZERO_SHOT = ("crypsis_aculeata", "medicago_truncatula")

@@ -402,35 +402,48 @@ def test_run_chat_warns_after_a_failed_retry_and_ends_on_eof_or_ctrl_c(files):
 # --------------------------------------------------------------------------- the shipped model
 
 
-def _shipped():
-    from rootscope.lm.default import DEFAULT_DIR
+def _tiny():
+    from rootscope.lm.default import TINY_DIR
 
-    if not (DEFAULT_DIR / "config.json").is_file():
-        pytest.skip("the default analyst is not installed")
-    return DEFAULT_DIR
+    if not (TINY_DIR / "config.json").is_file():
+        pytest.skip("the tiny analyst is not installed")
+    return TINY_DIR
 
 
-def test_shipped_analyst_is_small_and_documented():
-    d = _shipped()
+def test_tiny_analyst_is_small_and_documented():
+    d = _tiny()
     assert (d / "model.safetensors").stat().st_size <= 25 * 2**20
     card = (d / "README.md").read_text()
     assert "trained from" in card and "val_answer_loss_after" in card
     assert (d / "reference.json").is_file() and (d / "tokenizer.json").is_file()
 
 
-def test_rootscope_chat_answers_about_the_demo_scan_with_the_shipped_model():
-    """The whole path a user types: rootscope chat SCAN, a question, /quit."""
+def test_shipped_analyst_is_a_small_documented_adapter_with_its_reads():
+    from rootscope.lm.default import DEFAULT_DIR
+
+    if not (DEFAULT_DIR / "adapter_config.json").is_file():
+        pytest.skip("the default analyst is not installed")
+    assert (DEFAULT_DIR / "adapter_model.safetensors").stat().st_size <= 10 * 2**20
+    info = json.loads((DEFAULT_DIR / "rootscope.json").read_text())
+    assert info["prompt_format"] == "chat" and info["base"]["name"] == "SmolLM2-135M-Instruct"
+    card = (DEFAULT_DIR / "README.md").read_text()
+    assert "Where its knowledge comes from" in card and "zero-shot" in card and "test plants" in card
+    assert (DEFAULT_DIR / "reads.json").is_file() and (DEFAULT_DIR / "reference.json").is_file()
+
+
+def test_rootscope_chat_answers_about_the_demo_scan_with_the_tiny_model():
+    """The whole path a user types: rootscope chat --model DIR SCAN, a question, /quit."""
     import os
     import subprocess
     import sys
 
-    _shipped()
+    tiny = _tiny()
     demo = Path(__file__).resolve().parents[2] / "src" / "rootscope" / "data" / "demo_root.ply"
     # one torch/BLAS thread: on 2 shared cores two threads spin against each other and the
     # other tests' work (about 9 s instead of 20+ s here); the answer is the same
     env = {**os.environ, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
     r = subprocess.run(
-        [sys.executable, "-m", "rootscope.cli", "chat", str(demo)],
+        [sys.executable, "-m", "rootscope.cli", "chat", "--model", str(tiny), str(demo)],
         check=False,
         input="/plants\nWhat is the total root length of this plant?\n/quit\n",
         capture_output=True,

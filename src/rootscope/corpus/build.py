@@ -384,6 +384,7 @@ class CorpusBuilder:
         profile=None,
         option_classes=None,
         compare=None,
+        value_of=None,
     ) -> dict:
         item = {
             "kind": kind,
@@ -396,7 +397,10 @@ class CorpusBuilder:
             "profile": profile,
             "option_classes": option_classes,
             "compare": compare,
+            "value_of": value_of,
         }
+        # the reads come from what the question says: its options, threshold, field and
+        # plant (the same that lm.questions reads from a chat question)
         item["reads"] = item_reads(item, self.reads)
         read = T.KIND_READ.get(kind)
         item["answer"] = T.cite_read(answer, read, item["reads"].get(read)) if read else answer
@@ -426,6 +430,7 @@ class CorpusBuilder:
             q,
             ans,
             {"field": name, "plant": plant, "true_value": p.truth[name], "measured_value": p.values[name]},
+            value_of=(name, plant),
         )
 
     def judgment(self, p: Plant, rng, species_given: bool) -> dict | None:
@@ -593,7 +598,8 @@ def prompt_text(item: dict) -> str:
         obs = item["plants"][0]["observation"]
     text = f"[Evidence]\n{blocks}\n\n"
     if item.get("reads"):
-        text += f"[Reads]\n{reads_block(item['reads'])}\n\n"
+        fmt = lambda name, v: format_value(name, v, item["units"])  # noqa: E731
+        text += f"[Reads]\n{reads_block(item['reads'], fmt)}\n\n"
     text += f"[Observation]\n{obs}\n\n[Question]\n{item['question']}"
     if item.get("options"):
         text += "\nOptions:\n" + "\n".join(f"{T.LETTERS[i]}) {o}" for i, o in enumerate(item["options"]))

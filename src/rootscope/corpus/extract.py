@@ -47,8 +47,8 @@ from ..io import atomic_open, read_point_cloud
 from ..render import view_frame
 from ..skeleton import compute_traits, skeletonize
 from ..skeleton.traits import max_extent_2d
-from .reads import tree_read_features
 from ..types import Root, RootTree
+from .reads import tree_read_features
 
 #: bump when the skeleton settings or the cache format change (forces re-skeletonizing)
 EXTRACT_VERSION = 2

@@ -41,6 +41,7 @@ species table, not from any plant of it).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,11 +52,20 @@ from .fields import FIELDS
 
 READS_VERSION = 1
 #: names of the reads, cited like fields (``[[species_read]]``)
-READ_NAMES = ("species_read", "system_read", "condition_read", "threshold_read", "compare_read")
+READ_NAMES = ("species_read", "system_read", "condition_read", "threshold_read", "value_read", "compare_read")
 SYSTEMS = ("tap", "fibrous")
 CONDITIONS = ("control", "drought", "nitrogen_deficit", "phosphorus_deficit", "compaction")
 #: fields whose values are positive quantities read on a log scale
 _LOG_KINDS = ("count", "length", "density", "volume", "per_length")
+#: the tree features (``tree_read_features``) that are lengths, converted with the plant's unit
+LENGTH_FEATURES = (
+    "radius_q10",
+    "radius_q50",
+    "radius_q90",
+    "primary_radius",
+    "mean_length_order_2",
+    "mean_length_order_3",
+)
 
 
 # --------------------------------------------------------------------------- features
@@ -75,7 +85,7 @@ def tree_read_features(tree: RootTree) -> dict:
         o = np.argsort(seg_rad)
         cw = np.cumsum(seg_len[o]) / seg_len.sum()
         for q in (0.1, 0.5, 0.9):
-            out[f"radius_q{int(q * 100)}"] = float(seg_rad[o][min(np.searchsorted(cw, q), len(o) - 1)])
+            out[f"radius_q{int(q * 100)}"] = float(seg_rad[o][min(int(np.searchsorted(cw, q)), len(o) - 1)])
     first = [r for r in roots if r.parent < 0]
     if first:
         main = max(first, key=lambda r: r.length)
@@ -185,14 +195,14 @@ class Logistic:
         )
 
 
-def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: int = 5, seed: int = 0) -> Logistic:
+def fit_logistic(Z: np.ndarray, labels: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: int = 5, seed: int = 0) -> Logistic:
     """Return a logistic regression whose L2 weight and temperature are chosen by
     cross-validated log-loss on (Z, y); ``info`` records the cross-validated accuracy."""
     # scikit-learn fits; the result is kept as plain arrays (the read needs numpy only)
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold
 
-    y = np.asarray(y)
+    y = np.asarray(labels)
     classes = sorted(set(y.tolist()))
     if len(classes) < 2:  # one class (a tiny data set): the read is certain, and says so
         return Logistic(
@@ -211,7 +221,7 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
         return Logistic(classes, coef, b, 1.0, {"C": 1.0, "cv_accuracy": None, "n": int(len(y))})
     k = max(2, min(folds, n_min))
     skf = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
-    best = None
+    best: tuple[float, float, float, float] | None = None
     for c in cs:
         logits = np.zeros((len(y), len(classes)))
         for tr, te in skf.split(Z, y):
@@ -228,6 +238,7 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
             if best is None or ll < best[0]:
                 acc = float(np.mean(np.array(classes)[p.argmax(1)] == y))
                 best = (ll, c, t, acc)
+    assert best is not None
     _, c, t, acc = best
     m = LogisticRegression(C=c, max_iter=4000).fit(Z, y)
     coef, b = m.coef_.T, m.intercept_
@@ -249,50 +260,90 @@ def fit_logistic(Z: np.ndarray, y: list, cs=(0.03, 0.1, 0.3, 1.0, 3.0), folds: i
 @dataclass
 class ErrorModel:
     """The skeleton's relative error per field on the training plants: sorted log(true /
-    measured). ``p_above(field, measured, threshold)`` is the share of those errors that put
-    the true value above the threshold."""
+    measured), for all of them and per species (species with ``MIN_SPECIES`` plants).
 
-    log_ratios: dict  # field -> sorted np.ndarray
+    ``p_above`` is the share of those errors that put the true value above a threshold,
+    ``p_extreme`` the chance that a plant's true value is the largest of several, and
+    ``estimate`` the measured value corrected by the median error. Each takes the errors
+    of the plant's species when it has them (the species named, or the species read's
+    best guess), else of every training plant.
+    """
+
+    log_ratios: dict  # field -> sorted np.ndarray (every training plant)
+    by_species: dict = field(default_factory=dict)  # species -> field -> sorted np.ndarray
+    MIN_SPECIES = 8
 
     @classmethod
-    def fit(cls, pairs: dict) -> ErrorModel:
-        """``pairs``: field -> list of (measured, true) values of training plants."""
-        out = {}
-        for name, vals in pairs.items():
-            r = [math.log(t / m) for m, t in vals if m and t and m > 0 and t > 0]
-            if len(r) >= 10:
-                out[name] = np.sort(np.asarray(r))
-        return cls(out)
+    def fit(cls, pairs: dict, species_pairs: dict | None = None) -> ErrorModel:
+        """``pairs``: field -> list of (measured, true) values of training plants;
+        ``species_pairs``: species -> the same, per species."""
 
-    def p_above(self, name: str, measured: float | None, threshold: float) -> float | None:
-        r = self.log_ratios.get(name)
+        def ratios(vals, least):
+            r = [math.log(t / m) for m, t in vals if m and t and m > 0 and t > 0]
+            return np.sort(np.asarray(r)) if len(r) >= least else None
+
+        out = {name: r for name, vals in pairs.items() if (r := ratios(vals, 10)) is not None}
+        per: dict = {}
+        for sp, fields in (species_pairs or {}).items():
+            got = {name: r for name, vals in fields.items() if (r := ratios(vals, cls.MIN_SPECIES)) is not None}
+            if got:
+                per[sp] = got
+        return cls(out, per)
+
+    def ratios(self, name: str, species: str | None = None) -> np.ndarray | None:
+        own = self.by_species.get(species or "", {}).get(name)
+        return own if own is not None else self.log_ratios.get(name)
+
+    def p_above(self, name: str, measured: float | None, threshold: float, species: str | None = None) -> float | None:
+        r = self.ratios(name, species)
         if r is None or measured is None or not measured > 0 or not threshold > 0:
             return None
         # true = measured * exp(r) > threshold  <=>  r > log(threshold / measured)
         cut = math.log(threshold / measured)
         n = len(r)
-        above = n - np.searchsorted(r, cut, side="right")
+        above = n - int(np.searchsorted(r, cut, side="right"))
         return float((above + 0.5) / (n + 1))  # never exactly 0 or 1
 
     def p_extreme(
-        self, name: str, measured: list, largest: bool = True, draws: int = 4000, seed: int = 0
+        self,
+        name: str,
+        measured: list,
+        largest: bool = True,
+        species: list | None = None,
+        draws: int = 4000,
+        seed: int = 0,
     ) -> list | None:
         """Return, per plant, P(its true value is the largest (smallest)), by sampling each
-        plant's error from the training errors."""
-        r = self.log_ratios.get(name)
-        if r is None or not measured or any(m is None or not m > 0 for m in measured):
+        plant's error from the training errors of its species."""
+        species = species or [None] * len(measured)
+        rs = [self.ratios(name, s) for s in species]
+        if not measured or any(r is None for r in rs) or any(m is None or not m > 0 for m in measured):
             return None
         rng = np.random.default_rng(seed)
-        t = np.asarray(measured, float)[None, :] * np.exp(rng.choice(r, size=(draws, len(measured))))
+        err = np.column_stack([rng.choice(r, size=draws) for r in rs if r is not None])
+        t = np.asarray(measured, float)[None, :] * np.exp(err)
         win = t.argmax(1) if largest else t.argmin(1)
         return [float(x) for x in np.bincount(win, minlength=len(measured)) / draws]
 
+    def estimate(self, name: str, measured: float | None, species: str | None = None) -> float | None:
+        """Return the measured value corrected by the median error (None without errors)."""
+        r = self.ratios(name, species)
+        if r is None or measured is None or not measured > 0:
+            return None
+        return float(measured * math.exp(float(np.median(r))))
+
     def to_dict(self) -> dict:
-        return {k: [round(float(x), 5) for x in v] for k, v in self.log_ratios.items()}
+        def enc(d):
+            return {k: [round(float(x), 5) for x in v] for k, v in d.items()}
+
+        return {"all": enc(self.log_ratios), "by_species": {s: enc(v) for s, v in self.by_species.items()}}
 
     @classmethod
     def from_dict(cls, d: dict) -> ErrorModel:
-        return cls({k: np.asarray(v, float) for k, v in d.items()})
+        def dec(x):
+            return {k: np.asarray(v, float) for k, v in x.items()}
+
+        return cls(dec(d["all"]), {s: dec(v) for s, v in d.get("by_species", {}).items()})
 
 
 # --------------------------------------------------------------------------- novelty
@@ -324,7 +375,7 @@ class Novelty:
         return 1.0 / (1.0 + np.exp(-(self.a + self.b * d)))
 
     @staticmethod
-    def _geometry(Z: np.ndarray, y: np.ndarray, shrink: float = 0.3) -> tuple:
+    def _geometry(Z: np.ndarray, y: np.ndarray, shrink: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
         classes = sorted(set(y.tolist()))
         centres = np.array([Z[y == c].mean(0) for c in classes])
         R = Z - centres[[classes.index(v) for v in y]]
@@ -333,32 +384,34 @@ class Novelty:
         return centres, np.linalg.inv(cov)
 
     @classmethod
-    def fit(cls, Z: np.ndarray, y: list, prior: float = 1 / 6, folds: int = 5, seed: int = 0) -> Novelty:
+    def fit(cls, Z: np.ndarray, labels: list, prior: float = 1 / 6, folds: int = 5, seed: int = 0) -> Novelty:
         """Fit the geometry on every plant; calibrate on held-out species (novel) and
         held-out folds of every species (not novel)."""
         from sklearn.linear_model import LogisticRegression  # fitting only
         from sklearn.model_selection import StratifiedKFold
 
-        y = np.asarray(y)
+        y = np.asarray(labels)
         if len(set(y.tolist())) < 3 or min(int((y == c).sum()) for c in set(y.tolist())) < 2:
             # too few species to hold one out: the prior stands for novelty
-            return cls(*cls._geometry(Z, y), float(math.log(prior / (1 - prior))), 0.0)
+            centres, prec = cls._geometry(Z, y)
+            return cls(centres, prec, float(math.log(prior / (1 - prior))), 0.0)
         xs, ts = [], []
         for held in sorted(set(y.tolist())):
             keep = y != held
-            probe = cls(*cls._geometry(Z[keep], y[keep]), 0.0, 1.0)
+            probe = cls(*cls._geometry(Z[keep], y[keep]), a=0.0, b=1.0)
             xs.append(probe.distance(Z[~keep]))
             ts.append(np.ones((~keep).sum()))
         k = max(2, min(folds, min(int((y == c).sum()) for c in set(y.tolist()))))
         for tr, te in StratifiedKFold(k, shuffle=True, random_state=seed).split(Z, y):
-            probe = cls(*cls._geometry(Z[tr], y[tr]), 0.0, 1.0)
+            probe = cls(*cls._geometry(Z[tr], y[tr]), a=0.0, b=1.0)
             xs.append(probe.distance(Z[te]))
             ts.append(np.zeros(len(te)))
         x = np.log(np.maximum(np.concatenate(xs), 1e-9))[:, None]
         t = np.concatenate(ts)
         w = np.where(t == 1, prior / max(t.mean(), 1e-9), (1 - prior) / max(1 - t.mean(), 1e-9))
         lr = LogisticRegression(C=10.0).fit(x, t, sample_weight=w)
-        return cls(*cls._geometry(Z, y), float(lr.intercept_[0]), float(lr.coef_[0, 0]))
+        centres, prec = cls._geometry(Z, y)
+        return cls(centres, prec, float(lr.intercept_[0]), float(lr.coef_[0, 0]))
 
     def to_dict(self) -> dict:
         return {"centres": self.centres.tolist(), "precision": self.precision.tolist(), "a": self.a, "b": self.b}
@@ -407,9 +460,11 @@ class ReadModel:
         condition = fit_logistic(cls._relative(Z, sp, medians), [p["condition"] for p in plants], seed=seed)
         novelty = Novelty.fit(Z, sp, seed=seed)
         pairs: dict = {}
+        species_pairs: dict = {}
         for p in plants:
             for name, mt in p.get("pairs", {}).items():
                 pairs.setdefault(name, []).append(mt)
+                species_pairs.setdefault(p["species"], {}).setdefault(name, []).append(mt)
         info = {
             "version": READS_VERSION,
             "train_plants": len(plants),
@@ -424,7 +479,7 @@ class ReadModel:
             system,
             condition,
             novelty,
-            ErrorModel.fit(pairs),
+            ErrorModel.fit(pairs, species_pairs),
             {k: v.tolist() for k, v in medians.items()},
             dict(species_system),
             dict(species_labels),
@@ -450,17 +505,34 @@ class ReadModel:
         if what == "species":
             p = self.species.proba(z)[0]
             nov = float(self.novelty.p_novel(z)[0])
-            out = {c: float(x) * (1 - nov) for c, x in zip(self.species.classes, p)}
+            out: dict = {c: float(x) * (1 - nov) for c, x in zip(self.species.classes, p, strict=True)}
             out[None] = nov
             return out
         if what == "system":
-            return {c: float(x) for c, x in zip(self.system.classes, self.system.proba(z)[0])}
+            # a training species fixes its system type; the novel share goes by the direct read
+            sp = self.class_probabilities(z, "species")
+            direct = dict(zip(self.system.classes, self.system.proba(z)[0].tolist(), strict=True))
+            out = {c: sp[None] * p for c, p in direct.items()}
+            for k, p in sp.items():
+                if k is not None:
+                    s = self.species_system.get(k)
+                    out[s] = out.get(s, 0.0) + p
+            return out
         if species is None or species not in self.species_medians:
             # the species read's best guess stands in for an unnamed or unseen species
             sp = self.class_probabilities(z, "species")
             species = max((k for k in sp if k is not None), key=lambda k: sp[k])
         rel = self._relative(z[None, :], [species], {k: np.asarray(v) for k, v in self.species_medians.items()})
-        return {c: float(x) for c, x in zip(self.condition.classes, self.condition.proba(rel)[0])}
+        return dict(zip(self.condition.classes, self.condition.proba(rel)[0].tolist(), strict=True))
+
+    def species_guess(self, z: np.ndarray, named: str | None = None) -> str | None:
+        """Return the species whose errors a plant's reads use: the one named, else the
+        species read's likeliest training species unless the plant is more likely novel."""
+        if named is not None:
+            return named
+        sp = self.class_probabilities(z, "species")
+        best = max((k for k in sp if k is not None), key=lambda k: sp[k])
+        return best if sp[best] > sp[None] else None
 
     def option_probabilities(self, z: np.ndarray, what: str, keys: list, species: str | None = None) -> list:
         """Return the probability of each option (class keys; None for an unmatched option),
@@ -541,40 +613,49 @@ def _ranked(entries: list, top: int | None = None) -> list:
 
 
 def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
-    """Return the reads of an item (see the module docstring): class reads for a one-plant
-    item (ranked over its options, with their letters, when the options are of that class,
-    else the likeliest classes), a threshold read when the item has a threshold, a compare
-    read when several plants are compared on a field.
+    """Return the reads of an item (see the module docstring).
 
-    The item needs ``plants`` (each with ``read_features``, and ``species`` +
-    ``species_label`` when the prompt names the species), optionally ``option_classes``
-    ((what, keys) of its options), ``threshold`` and ``compare`` ((field, "max"|"min")).
+    - one plant: the class reads (ranked over the item's options, with their letters,
+      when the options are of that class; else the likeliest classes);
+    - a threshold (``item["threshold"]``: field, op, value): the threshold read;
+    - a value question (``item["value_of"]``: (field, plant index or None)): the value
+      read, the measured value corrected by the skeleton's median error;
+    - several plants compared (``item["compare"]``: (field, "max" | "min")): the compare read.
+
+    Errors are those of each plant's species: the one the prompt names (``species`` with
+    ``species_label``), else the species read's best guess, else every training plant's.
+    The item needs ``plants`` with ``read_features`` (None: no class reads for that plant).
     """
     reads: dict = {}
     plants = item["plants"]
     what_opts, keys = item.get("option_classes") or (None, None)
-    if len(plants) == 1 and plants[0].get("read_features") is not None:
-        p = plants[0]
-        z = model.standardise(p["read_features"])
-        named = p.get("species") if p.get("species_label") else None
+    zs = [model.standardise(p["read_features"]) if p.get("read_features") is not None else None for p in plants]
+    named = [p.get("species") if p.get("species_label") else None for p in plants]
+    guess = [model.species_guess(z, n) if z is not None else n for z, n in zip(zs, named, strict=True)]
+    if len(plants) == 1 and zs[0] is not None:
+        z = zs[0]
         for what in ("species", "system", "condition"):
             if what_opts == what and keys:
-                probs = model.option_probabilities(z, what, list(keys), named)
+                option_p = model.option_probabilities(z, what, list(keys), named[0])
                 opts = item.get("options") or [None] * len(keys)
                 entries = [
                     {"letter": letters[i], "key": k, "label": _name(model, what, k, opts[i]), "p": pr}
-                    for i, (k, pr) in enumerate(zip(keys, probs))
+                    for i, (k, pr) in enumerate(zip(keys, option_p, strict=True))
                 ]
                 reads[_WHAT_READ[what]] = {"what": what, "ranked": _ranked(entries)}
                 continue
-            probs = model.class_probabilities(z, what, named)
+            probs = model.class_probabilities(z, what, named[0])
             entries = [{"letter": None, "key": k, "label": _name(model, what, k), "p": pr} for k, pr in probs.items()]
             reads[_WHAT_READ[what]] = {"what": what, "ranked": _ranked(entries, 3)}
+
+    def value(k, name):
+        e = plants[k]["fields"].get(name) or {}
+        return e.get("value")
+
     thr = item.get("threshold")
     if thr:
-        k = thr.get("plant") or (1 if len(plants) == 1 else None)
-        e = plants[k - 1]["fields"].get(thr["field"]) if k else None
-        pa = model.errors.p_above(thr["field"], None if e is None else e.get("value"), float(thr["value"]))
+        k = (thr.get("plant") or 1) - 1
+        pa = model.errors.p_above(thr["field"], value(k, thr["field"]), float(thr["value"]), guess[k])
         if pa is not None:
             holds = pa if thr["op"] == ">" else 1.0 - pa
             reads["threshold_read"] = {
@@ -586,11 +667,24 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
                     ]
                 ),
             }
+    if item.get("value_of"):
+        name, plant = item["value_of"]
+        k = (plant or 1) - 1
+        est = model.errors.estimate(name, value(k, name), guess[k])
+        if est is not None:
+            reads["value_read"] = {
+                "what": "value",
+                "field": name,
+                "plant": plant,
+                "value": est,
+                "measured": value(k, name),
+                "species": guess[k],
+                "ranked": [],
+            }
     cmp_ = item.get("compare")
     if cmp_ and len(plants) > 1:
         name, direction = cmp_
-        vals = [(q["fields"].get(name) or {}).get("value") for q in plants]
-        pe = model.errors.p_extreme(name, vals, largest=direction == "max")
+        pe = model.errors.p_extreme(name, [value(k, name) for k in range(len(plants))], direction == "max", guess)
         if pe is not None:
             reads["compare_read"] = {
                 "what": "plant",
@@ -607,14 +701,27 @@ def entry_text(e: dict) -> str:
     return (f"({e['letter']}) " if e.get("letter") else "") + f"{e['label']} {e['p']:.2f}"
 
 
-def read_text(read: dict) -> str:
-    """Return a read as the prompt shows it: ``(B) Lupinus albus 0.81, then (D) ... 0.12``."""
+def read_text(read: dict, fmt: Callable | None = None) -> str:
+    """Return a read as the prompt shows it: ``(B) Lupinus albus 0.81, then (D) ... 0.12``;
+    a value read as ``<estimate> (measured <value>, corrected for the skeleton's error on
+    <species>)``, its numbers written by ``fmt(field, value)``."""
+    if read["what"] == "value":
+        f = fmt or (lambda name, v: f"{v:.3g}")
+        whose = model_species_words(read.get("species"))
+        return (
+            f"{f(read['field'], read['value'])} (measured {f(read['field'], read['measured'])}, "
+            f"corrected for the skeleton's typical error on {whose})"
+        )
     return ", then ".join(entry_text(e) for e in read["ranked"])
 
 
-def reads_block(reads: dict) -> str:
-    """Return the ``[Reads]`` lines of a prompt, one ``name: ranked read`` per read."""
-    return "\n".join(f"{name}: {read_text(reads[name])}" for name in READ_NAMES if name in reads)
+def model_species_words(species: str | None) -> str:
+    return "training plants of this species" if species else "all training plants"
+
+
+def reads_block(reads: dict, fmt: Callable | None = None) -> str:
+    """Return the ``[Reads]`` lines of a prompt, one ``name: read`` per read."""
+    return "\n".join(f"{name}: {read_text(reads[name], fmt)}" for name in READ_NAMES if name in reads)
 
 
 def top(read: dict):

@@ -89,7 +89,11 @@ def lookup(item: dict, plant: int | None, name: str):
         return None if t is None else {"value": t["value"], "level": None, "kind": t["kind"]}
     if name in READ_NAMES:
         read = (item.get("reads") or {}).get(name) if plant is None else None
-        return None if read is None else {"value": None, "level": None, "kind": "read", "read": read}
+        if read is None:
+            return None
+        if read["what"] == "value":  # a value: rendered, compared and scored like the field
+            return {"value": read["value"], "level": None, "kind": FIELD_BY_NAME[read["field"]].kind, "read": read}
+        return {"value": None, "level": None, "kind": "read", "read": read}
     plants = item["plants"]
     if plant is None:
         if len(plants) != 1:

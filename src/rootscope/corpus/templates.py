@@ -445,8 +445,9 @@ def condition_profile(condition: str) -> dict:
 
 # --------------------------------------------------------------------------- reads
 
-#: the read an answer of each kind cites (``cite_read``); value answers cite none
+#: the read an answer of each kind cites (``cite_read``)
 KIND_READ = {
+    "value": "value_read",
     "mc_species": "species_read",
     "mc_system_type": "system_read",
     "mc_condition": "condition_read",
@@ -455,6 +456,7 @@ KIND_READ = {
     "compare": "compare_read",
 }
 READ_LABELS = {
+    "value_read": "value read",
     "species_read": "species read",
     "system_read": "root-system read",
     "condition_read": "condition read",
@@ -474,6 +476,8 @@ def cite_read(answer: str, name: str, read: dict | None) -> str:
     Reasoning opening with what the read ranks first (nothing changes without the read)."""
     if read is None:
         return answer
+    if read["what"] == "value":
+        return _value_with_read(answer, name, read)
     lines = answer.split("\n")
     label = READ_LABELS[name]
     for i, line in enumerate(lines):
@@ -482,4 +486,22 @@ def cite_read(answer: str, name: str, read: dict | None) -> str:
         elif line.startswith("Reasoning: "):
             rest = line[len("Reasoning: ") :]
             lines[i] = f"Reasoning: the {label} ranks {read_top_words(read)} first; " + rest[:1].lower() + rest[1:]
+    return "\n".join(lines)
+
+
+def _value_with_read(answer: str, name: str, read: dict) -> str:
+    """A value answer that concludes with the value read (the measurement corrected for the
+    skeleton's typical error) and says it measured the field."""
+    field_ref = ref(read["field"], read.get("plant"))
+    lines = answer.split("\n")
+    for i, line in enumerate(lines):
+        if line.startswith("Evidence: "):
+            lines[i] = line.rstrip(".") + f", {READ_LABELS[name]} [[{name}]]."
+        elif line.startswith("Reasoning: "):
+            lines[i] = (
+                line + f" The skeleton measured {field_ref}; corrected for its typical error on such "
+                f"plants, the {READ_LABELS[name]} estimates [[{name}]]."
+            )
+        elif line.startswith("Answer: "):
+            lines[i] = f"Answer: [[{name}]]"
     return "\n".join(lines)

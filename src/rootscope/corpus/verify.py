@@ -93,6 +93,9 @@ def read_conclusion(kind: str, text: str | None, item: dict):
         if not m:
             return None
         plant, name = parse_ref(m)
+        read = (item.get("reads") or {}).get(name) if plant is None else None
+        if read is not None and read["what"] == "value":  # the value read estimates one field
+            return (read.get("plant") or 1, read["field"])
         return (plant or 1, name)
     if kind == "judgment":
         m = re.match(r"\W*(true|false|yes|no)\b", text, re.IGNORECASE)

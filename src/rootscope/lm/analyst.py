@@ -38,14 +38,16 @@ from pathlib import Path
 
 from ..corpus.build import prompt_text
 from ..corpus.evidence import Reference, ReferenceSet, evidence_block
-from ..corpus.fields import FIELD_NAMES, in_units, length_unit
+from ..corpus.fields import FIELD_BY_NAME, FIELD_NAMES, in_units, length_unit
+from ..corpus.reads import CONDITION_NAMES, LENGTH_FEATURES, SYSTEM_NAMES, ReadModel, item_reads, plant_features
 from ..corpus.render import render
 from ..corpus.verify import verify
 from ..errors import RootscopeError
+from ..units import Units
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import corpus_kind, guess_kind, parse_threshold, split_options
+from .questions import corpus_kind, read_question
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -89,8 +91,10 @@ class StreamRenderer:
     def __init__(self, item: dict):
         self.item = item
         self.pending = ""
+        self.text = ""
 
     def feed(self, piece: str) -> str:
+        self.text += piece
         self.pending += piece
         m = _OPEN_TAIL.search(self.pending)
         cut = m.start() if m else len(self.pending)
@@ -98,8 +102,21 @@ class StreamRenderer:
         return render(ready, self.item)
 
     def flush(self) -> str:
+        """Return the rest, and the option's name after a bare option letter at the end."""
         rest, self.pending = self.pending, ""
-        return render(rest, self.item)
+        return render(rest, self.item) + option_name(self.text, self.item)
+
+
+_LETTER_END = re.compile(r"(?im)^\s*answer\s*:\s*\(?([A-E])\)?\s*$")
+
+
+def option_name(raw: str, item: dict) -> str:
+    """Return " (<option>)" when an answer ends in a bare option letter of the item, else ""."""
+    m = _LETTER_END.search(raw.rstrip().splitlines()[-1] if raw.strip() else "")
+    opts = item.get("options") or []
+    if not m or "ABCDE".index(m.group(1).upper()) >= len(opts):
+        return ""
+    return f" ({opts['ABCDE'.index(m.group(1).upper())]})"
 
 
 # --------------------------------------------------------------------------- the session
@@ -119,6 +136,39 @@ def _unique(name: str, taken: set) -> str:
     while out in taken:
         out, k = f"{name}_{k}", k + 1
     return out
+
+
+#: the read a question about each topic is answered from
+_TOPIC_READ = {"species": "species", "system_type": "system", "condition": "condition"}
+#: words that say a level question asks for "more than typical" (else "less than typical")
+_LOW_WORDS = re.compile(r"\b(shallow|short|narrow|small|few|low|thin|fine|sparse|straight|light|little)\b", re.I)
+
+
+def level_polarity(question: str) -> str:
+    """Return "<" for a level question about a low value ("Are the roots thin?"), else ">"."""
+    return "<" if _LOW_WORDS.search(question) else ">"
+
+
+def _plant_number(question: str, n_plants: int) -> int | None:
+    """Return the plant a question names ("of plant 2") when there are several, else None."""
+    m = re.search(r"\bplant\s*(\d+)\b", question, re.I)
+    if n_plants > 1 and m and 1 <= int(m.group(1)) <= n_plants:
+        return int(m.group(1))
+    return None
+
+
+def _read_options(model: ReadModel, entry: dict, what: str, k: int = 4) -> tuple:
+    """Return (options, (what, keys)): the read's likeliest classes of a plant, as options."""
+    z = model.standardise({n: (float("nan") if v is None else v) for n, v in entry["read_features"].items()})
+    probs = model.class_probabilities(z, what)
+    keys = [c for c in sorted(probs, key=lambda c: -probs[c]) if c is not None][:k]
+    return [model_label(model, what, c) for c in keys], (what, keys)
+
+
+def model_label(model: ReadModel, what: str, key) -> str:
+    if what == "species":
+        return model.species_labels.get(key, str(key))
+    return {"system": SYSTEM_NAMES, "condition": CONDITION_NAMES}[what].get(key, str(key))
 
 
 class Analyst:
@@ -141,6 +191,8 @@ class Analyst:
         self._plants: list = []
         self._reference = _load_reference(reference) if isinstance(reference, (str, Path)) else reference
         self._reference_resolved = reference is not None
+        self._reads: ReadModel | None = None
+        self._reads_resolved = False
 
     # ---- plants
 
@@ -214,12 +266,28 @@ class Analyst:
 
     # ---- items
 
+    def read_model(self) -> ReadModel | None:
+        """The calibrated reads of the model's corpus (``reads.json`` beside it; None: no reads)."""
+        if not self._reads_resolved:
+            d = self._model_dir()
+            path = d / "reads.json" if d is not None else None
+            if path is not None and path.is_file():
+                try:
+                    self._reads = ReadModel.from_dict(json.loads(path.read_text(encoding="utf-8")))
+                except (OSError, ValueError, KeyError, TypeError) as e:
+                    raise RootscopeError(f"not a reads.json of a corpus ({type(e).__name__}: {e})", path) from None
+            self._reads_resolved = True
+        return self._reads
+
     def _entry(self, plant: ChatPlant, index: int, ref: Reference | None, units: str) -> dict:
         values = in_units(plant.values, plant.units, units)
         if ref is None:
             fields = {f: {"value": values.get(f), "level": None} for f in FIELD_NAMES}
         else:
             fields = evidence_block(values, ref)
+        factor = Units.parse(length_unit(plant.units)).factor(length_unit(units))
+        extra = {k: v * factor if k in LENGTH_FEATURES else v for k, v in (plant.read_extra or {}).items()}
+        features = plant_features(values, extra)
         return {
             "index": index,
             "plant_id": plant.name,
@@ -229,10 +297,18 @@ class Analyst:
             "reference_label": ref.label if ref else NO_REFERENCE,
             "fields": fields,
             "observation": plant.observation,
+            "read_features": {k: (v if v == v else None) for k, v in features.items()},
         }
 
     def item(self, question: str) -> dict:
-        """Return the corpus-style item (no label) of a question about every loaded plant."""
+        """Return the corpus-style item (no label) of a question about every loaded plant.
+
+        The question is read by ``questions.read_question``: its options, kind, field,
+        threshold and superlative decide which reads the prompt carries. A yes/no question
+        about a level ("Is this root system deep?") is a judgment against the reference's
+        median; a question about the species, root-system type or condition without
+        options gets the read's likeliest classes as its options.
+        """
         if not self._plants:
             raise RootscopeError(NO_PLANTS_HINT)
         refs = self.reference()
@@ -241,12 +317,27 @@ class Analyst:
         if refs is not None and length_unit(refs.units).known and length_unit(units).known:
             units = refs.units  # the model reads numbers in the unit it was trained on
         plants = [self._entry(p, i + 1, ref, units) for i, p in enumerate(self._plants)]
-        question, options = split_options(question.strip())
-        threshold = parse_threshold(question, units) if not options else None
-        kind = guess_kind(question, len(plants), options, threshold)
+        q = read_question(question, len(plants), units)
+        question, options, kind, threshold = q["question"], q["options"], q["kind"], q["threshold"]
+        option_classes = q["option_classes"] if options else None
+        model = self.read_model()
+        if kind == "level" and q["field"] and ref is not None and threshold is None:
+            median = ref.quantile(q["field"], 0.5)
+            if median is not None:
+                threshold = {
+                    "value": median,
+                    "kind": FIELD_BY_NAME[q["field"]].kind,
+                    "field": q["field"],
+                    "op": level_polarity(question),
+                }
+        if not options and q["topic"] in _TOPIC_READ and model is not None and len(plants) == 1:
+            options, option_classes = _read_options(model, plants[0], _TOPIC_READ[q["topic"]])
+            kind = f"mc_{q['topic']}"
+        kind = corpus_kind(kind, question)
+        plant_k = _plant_number(question, len(plants))
         item = {
-            "kind": corpus_kind(kind, question),
-            "question_kind": kind,
+            "kind": kind,
+            "question_kind": q["kind"],
             "units": units,
             "plants": plants,
             "question": question,
@@ -254,7 +345,13 @@ class Analyst:
             "threshold": threshold,
             "label": None,
             "profile": None,
+            "option_classes": option_classes,
+            "value_of": (q["field"], plant_k) if kind == "value" and q["field"] else None,
+            "compare": (q["field"], q["superlative"])
+            if kind == "compare" and q["field"] and q["superlative"]
+            else None,
         }
+        item["reads"] = item_reads(item, model) if model is not None else {}
         item["prompt"] = _prompt(item)
         return item
 
@@ -294,4 +391,4 @@ class Analyst:
             raw = self._generate(item, RETRY_TEMPERATURE, on_text)
             reasons = verify(raw, item)
         warning = f"the answer failed the evidence check twice ({', '.join(reasons)})" if reasons else None
-        return Reply(raw, render(raw, item), reasons, retried, warning)
+        return Reply(raw, render(raw, item) + option_name(raw, item), reasons, retried, warning)

@@ -220,3 +220,74 @@ class LocalBackend(Backend):
         prefix = own + head
         scores = [self.loglik(text + prefix, c, end=False) for c in continuations]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
+
+    # ------------------------------------------------------------------ batches
+    def answer_batch(self, prompts: list, choices: list, *, max_new_tokens: int = 192) -> list:
+        """Answer many corpus prompts at once (greedy, left-padded, one ``generate`` call);
+        return one ``(answer text, choice scores or None)`` per prompt.
+
+        For a prompt with ``choices`` (an MC item) the scores are the log-probabilities of
+        each choice's first token right after the model's own ``Answer:``, read from the
+        same forward pass that produced it (the batched form of ``choose``: on the shipped
+        model every choice is one token and the end of the answer follows it); the answer
+        then ends with the likeliest choice. A model that never writes ``Answer:`` gets the
+        scores after its text, as ``choose`` does.
+        """
+        torch = self.torch
+        tok = self.tokenizer
+        texts = [self.format(p) for p in prompts]
+        old_side = tok.padding_side
+        tok.padding_side = "left"
+        try:
+            enc = tok(texts, return_tensors="pt", padding=True, add_special_tokens=True).to(self.device)
+        finally:
+            tok.padding_side = old_side
+        width = enc["input_ids"].shape[1]
+        first = [None if not c else [self._first_token(" " + str(x)) for x in c] for c in choices]
+        recorder = _ChoiceRecorder(tok, width, first)
+        with torch.inference_mode():
+            out = self.model.generate(
+                **enc,
+                max_new_tokens=max_new_tokens,
+                do_sample=False,
+                logits_processor=[recorder],
+                pad_token_id=tok.pad_token_id if tok.pad_token_id is not None else tok.eos_token_id,
+                eos_token_id=tok.eos_token_id,
+            )
+        results: list[tuple[str, list | None]] = []
+        for b in range(len(prompts)):
+            gen = tok.decode(out[b, width:], skip_special_tokens=True)
+            if first[b] is None:
+                results.append((gen, None))
+                continue
+            scores = recorder.scores.get(b)
+            prefix = cut_at_marker(gen)
+            if scores is None:  # no Answer: written: score after the text, as choose does
+                scores = [self.loglik(texts[b] + prefix, " " + str(c)) for c in choices[b]]
+            best = max(range(len(scores)), key=lambda i: scores[i])
+            results.append((f"{prefix} {choices[b][best]}", scores))
+        return results
+
+    def _first_token(self, text: str) -> int:
+        return int(self.tokenizer(text, add_special_tokens=False)["input_ids"][0])
+
+
+class _ChoiceRecorder:
+    """A logits processor that keeps, per sequence of a batch, the log-probabilities of its
+    choices' first tokens at the step right after its generated text ends in ``Answer:``."""
+
+    def __init__(self, tokenizer, width: int, first_tokens: list):
+        self.tokenizer, self.width, self.first = tokenizer, width, first_tokens
+        self.scores: dict = {}
+
+    def __call__(self, input_ids, scores):
+        import torch  # the [lm] extra, as in LocalBackend
+
+        for b, ids in enumerate(self.first):
+            if ids is None or b in self.scores:
+                continue
+            tail = self.tokenizer.decode(input_ids[b, self.width :][-8:], skip_special_tokens=True)
+            if tail.rstrip().endswith(ANSWER_MARKER):
+                logp = torch.log_softmax(scores[b].float(), -1)
+                self.scores[b] = [float(logp[i]) for i in ids]
+        return scores

@@ -15,11 +15,15 @@ from .backend import Backend, LocalBackend
 from .openai_backend import OpenAIBackend
 
 DEFAULT_DIR = Path(__file__).resolve().parent.parent / "data" / "analyst"
+#: the 3.6 M-parameter analyst trained from scratch (the default before the pretrained one):
+#: the fast tests' model and the ``tiny`` row of ``rootscope evaluate vqa``
+TINY_DIR = DEFAULT_DIR.with_name("analyst_tiny")
 
 
 def default_model_dir() -> Path:
-    """Return the shipped analyst's directory, or a clear error when it is missing."""
-    if not (DEFAULT_DIR / "config.json").is_file():
+    """Return the shipped analyst's directory (a LoRA adapter folder, or a whole model), or a
+    clear error when it is missing."""
+    if not any((DEFAULT_DIR / f).is_file() for f in ("config.json", "adapter_config.json")):
         raise RootscopeError(
             f"{DEFAULT_DIR}: the default analyst is not installed; "
             "train it with `rootscope lm train-default` or name --model DIR"

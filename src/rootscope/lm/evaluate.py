@@ -159,6 +159,49 @@ def without_evidence(item: dict) -> dict:
     return it
 
 
+def without_reads(item: dict) -> dict:
+    """Return a copy of ``item`` whose prompt has no [Reads] block and which has no reads
+    (``no_reads``: the fine-tuned model reading the evidence numbers alone)."""
+    it = copy.deepcopy(item)
+    it["prompt"] = strip_reads(it["prompt"])
+    it["reads"] = {}
+    return it
+
+
+def strip_reads(prompt: str) -> str:
+    """Return a corpus prompt without its [Reads] block."""
+    i = prompt.find("[Reads]\n")
+    if i < 0:
+        return prompt
+    j = prompt.find("\n\n[", i)
+    return prompt[:i] + (prompt[j + 2 :] if j >= 0 else "")
+
+
+def reads_answer(item: dict) -> str:
+    """Return the answer the reads alone give (``classical``: the calibrated classifiers
+    and the error model, no language model): the likeliest entry of the kind's read."""
+    name = T.KIND_READ.get(item["kind"])
+    read = (item.get("reads") or {}).get(name) if name else None
+    if item["kind"] == "value":
+        f, plant = item["label"]["field"], item["label"].get("plant")
+        cite = f"[[{name}]]" if read is not None else T.ref(f, plant)
+        return f"Evidence: {cite}.\nAnswer: {cite}"
+    if read is None:
+        return "Evidence: none.\nAnswer: none"
+    top = read["ranked"][0]
+    concl = {
+        "judgment": str(top["key"]),
+        "compare": f"plant {top['key']}",
+        "inference": T.CONCLUSIONS.get(top["key"], str(top["key"])),
+    }.get(item["kind"], top.get("letter") or "")
+    return f"Evidence: [[{name}]].\nAnswer: {concl}"
+
+
+def reads_alone(items: list) -> dict:
+    """Return the summary of the reads' own answers on the items (the ``classical`` row)."""
+    return summarize([answer_item(ReferenceAnswer(reads_answer(it)), it) for it in items])
+
+
 def cloze_options(item: dict) -> tuple | None:
     """Return (stop, head, continuations) of an MC item for ``Backend.cloze``, or None for
     a kind whose answer names no class (``judgment``, ``mc_condition``) or an option the
@@ -218,6 +261,67 @@ def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192, protoco
     return rec
 
 
+def _record(item: dict, answer: str, scores: list | None, seconds: float) -> dict:
+    """The per-item record of an answer generated in a batch (see ``answer_item``)."""
+    rec = {"id": item["id"], "kind": item["kind"], "part": item["part"]}
+    if item["kind"] in MC_KINDS:
+        ch = choices_of(item)
+        best = max(range(len(ch)), key=lambda i: scores[i]) if scores else 0
+        rec.update(
+            mode="mc",
+            protocol="letter",
+            prediction=ch[best],
+            truth=ch[truth_choice(item)],
+            correct=best == truth_choice(item),
+            scores=[round(s, 3) if math.isfinite(s) else None for s in (scores or [])],
+        )
+    else:
+        rec.update(mode="da", correct=da_correct(item, answer))
+    reasons = verify(answer, item)
+    rec.update(
+        answer=answer,
+        rendered=render(answer, item),
+        traceable=_traceable(reasons),
+        reasons=reasons,
+        seconds=round(seconds, 3),
+    )
+    return rec
+
+
+def answer_items_batched(
+    backend,
+    items: list,
+    batch_size: int = 16,
+    max_new_tokens: int = 192,
+    progress: Callable | None = None,
+    label: str = "",
+) -> list:
+    """Answer items in batches of similar prompt length (``LocalBackend.answer_batch``);
+    return their records in item order."""
+    order = sorted(range(len(items)), key=lambda i: len(items[i]["prompt"]))
+    records: dict = {}
+    t0 = time.perf_counter()
+    for start in range(0, len(order), batch_size):
+        idx = order[start : start + batch_size]
+        batch = [items[i] for i in idx]
+        t1 = time.perf_counter()
+        outs = backend.answer_batch(
+            [it["prompt"] for it in batch],
+            [choices_of(it) if it["kind"] in MC_KINDS else None for it in batch],
+            max_new_tokens=max_new_tokens,
+        )
+        each = (time.perf_counter() - t1) / len(batch)
+        for i, it, (answer, scores) in zip(idx, batch, outs, strict=True):
+            records[i] = _record(it, answer, scores, each)
+        if progress:
+            done = [records[i] for i in records]
+            progress(
+                f"{label} {len(records)}/{len(items)}  accuracy so far {_acc(done):.3f}  "
+                f"{time.perf_counter() - t0:.0f} s"
+            )
+    return [records[i] for i in range(len(items))]
+
+
 def _acc(recs: list) -> float | None:
     return round(sum(r["correct"] for r in recs) / len(recs), 4) if recs else None
 
@@ -250,8 +354,17 @@ def summarize(records: list) -> dict:
 
 
 def run_items(
-    backend: Backend, items: list, progress: Callable | None = None, label: str = "", protocol: str = "letter"
+    backend: Backend,
+    items: list,
+    progress: Callable | None = None,
+    label: str = "",
+    protocol: str = "letter",
+    batch_size: int = 16,
 ) -> list:
+    """Answer and score items: in batches where the backend can (``answer_batch``, the
+    letter protocol), one by one otherwise."""
+    if protocol == "letter" and batch_size > 1 and hasattr(backend, "answer_batch"):
+        return answer_items_batched(backend, items, batch_size, progress=progress, label=label)
     records = []
     t0 = time.perf_counter()
     for i, it in enumerate(items, 1):
@@ -298,6 +411,8 @@ def evaluate_vqa(
     *,
     base_backend: Backend | None = None,
     no_evidence_backend: Backend | None = None,
+    tiny_backend: Backend | None = None,
+    no_reads: bool = True,
     dataset=None,
     limit_per_kind: int | None = None,
     progress: Callable | None = None,
@@ -332,9 +447,16 @@ def evaluate_vqa(
     if no_evidence_backend is not None:
         ne = [without_evidence(it) for it in items]
         abl["no_evidence"] = summarize(run_items(no_evidence_backend, ne, progress, "no_evidence", mc_protocol))
+    if no_reads and any(it.get("reads") for it in items):
+        nr = [without_reads(it) for it in items]
+        abl["no_reads"] = summarize(run_items(backend, nr, progress, "no_reads", mc_protocol))
     if dataset is not None:
         truth = ablations.truth_evidence_items(items, dataset, Path(qa_dir) / "reference.json")
         abl["truth_evidence"] = summarize(run_items(backend, truth, progress, "truth_evidence", mc_protocol))
+    if any(it.get("reads") for it in items):
+        abl["reads_alone"] = reads_alone(items)
+    if tiny_backend is not None:
+        abl["tiny"] = summarize(run_items(tiny_backend, items, progress, "tiny", mc_protocol))
     if split != "train":  # the classifier learns the train split: scored on it, it says nothing
         train = read_items(qa_dir, "train")
         try:
@@ -401,15 +523,19 @@ def markdown_report(report: dict, command: str = "") -> str:
     lines.append(row("rootscope analyst", report))
     if report.get("ceiling"):
         lines.append(row("ceiling: the corpus's reference answers", report["ceiling"]))
-    for name in ("no_finetune", "no_evidence", "truth_evidence"):
+    labels = {
+        "reads_alone": "classical: the calibrated reads alone (no language model)",
+        "tiny": "tiny: the 3.6 M model trained from scratch",
+    }
+    for name in ("no_finetune", "no_evidence", "no_reads", "truth_evidence", "reads_alone", "tiny"):
         if name in a:
-            lines.append(row(name, a[name]))
+            lines.append(row(labels.get(name, name), a[name]))
     if "classical" in a and a["classical"].get("error"):
         lines += ["", f"The classical baseline was not run: {a['classical']['error']}."]
     elif "classical" in a:
         c = a["classical"]
         lines.append(
-            f"| classical (gradient boosting, {', '.join(c.get('kinds') or [])}) | "
+            f"| gradient boosting on the 25 evidence numbers ({', '.join(c.get('kinds') or [])}) | "
             f"{_f(c.get('mc'))} | - | - | - | - | - |"
         )
         lines += [
@@ -433,7 +559,7 @@ def markdown_report(report: dict, command: str = "") -> str:
         "| variant | MC | DA | ΔMC | ΔDA |",
         "|---|---:|---:|---:|---:|",
     ]
-    for name in ("no_finetune", "no_evidence", "truth_evidence"):
+    for name in ("no_finetune", "no_evidence", "no_reads", "truth_evidence", "tiny"):
         if name in a:
             s = a[name]
             dm = None if s["mc"] is None or report["mc"] is None else s["mc"] - report["mc"]

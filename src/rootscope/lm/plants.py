@@ -44,6 +44,7 @@ class ChatPlant:
     units: str
     values: dict  # field -> value; None (or absent) when not measured
     observation: str
+    read_extra: dict | None = None  # the tree's distribution features for the reads (its units)
 
 
 def skeleton_config() -> SkeletonConfig:
@@ -54,7 +55,14 @@ def skeleton_config() -> SkeletonConfig:
 def _tree_plant(name: str, source: Path, tree) -> ChatPlant:
     """A plant measured on a root tree like the corpus extractor: traits, shape, Observation."""
     rec = traits_record(tree)
-    return ChatPlant(name, str(source), tree.units or "unknown", extracted_values(rec), RuleObserver().observe(rec))
+    return ChatPlant(
+        name,
+        str(source),
+        tree.units or "unknown",
+        extracted_values(rec),
+        RuleObserver().observe(rec),
+        rec.get("read_features"),
+    )
 
 
 def _traits_plant(name: str, source: Path, traits: dict) -> ChatPlant:

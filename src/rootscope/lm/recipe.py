@@ -69,7 +69,7 @@ class AnalystRecipe:
     dropout: float = 0.05
     targets: tuple = ("q_proj", "k_proj", "v_proj", "o_proj")
     layers: int = 10
-    train_pairs: int | None = 1200
+    train_pairs: int | None = 1000
     epochs: float = 1.0
     batch_size: int = 4
     lr: float = 1e-3
@@ -173,10 +173,27 @@ def train_analyst(
         target_modules=list(recipe.targets),
         layers_to_transform=layers,
     )
-    sched = Schedule(batch_size=recipe.batch_size, warmup_steps=recipe.warmup_steps, max_length=recipe.max_length,
-                     seed=recipe.seed, finetune_lr=recipe.lr)
-    model, history, seconds = _sft(model, tokenizer, train, out, epochs=recipe.epochs, lr=recipe.lr, sched=sched,
-                                   completion_only=True, progress=progress, label="lora", peft_config=peft_config)
+    sched = Schedule(
+        batch_size=recipe.batch_size,
+        warmup_steps=recipe.warmup_steps,
+        max_length=recipe.max_length,
+        seed=recipe.seed,
+        finetune_lr=recipe.lr,
+    )
+    model, history, seconds = _sft(
+        model,
+        tokenizer,
+        train,
+        out,
+        epochs=recipe.epochs,
+        lr=recipe.lr,
+        sched=sched,
+        completion_only=True,
+        progress=progress,
+        label="lora",
+        peft_config=peft_config,
+        gradient_checkpointing=False,
+    )
     model.save_pretrained(out)
     merged = model.merge_and_unload()
     after = answer_loss(merged, tokenizer, val)

@@ -183,8 +183,13 @@ def _sft(
     label: str,
     peft_config=None,
     max_steps: int | None = None,
+    gradient_checkpointing: bool = True,
 ):
-    """Run TRL's SFTTrainer on ``rows`` and return (trained model, log history, seconds)."""
+    """Run TRL's SFTTrainer on ``rows`` and return (trained model, log history, seconds).
+
+    ``gradient_checkpointing`` (TRL's default) recomputes activations in the backward pass;
+    a LoRA adapter on the top layers needs neither that nor gradients below its layers.
+    """
     # the [lm] extra, imported on use (see the module notes)
     import torch
     from datasets import Dataset
@@ -221,6 +226,7 @@ def _sft(
         bf16=use_bf16(),
         fp16=False,
         dataloader_num_workers=0,
+        gradient_checkpointing=gradient_checkpointing,
         train_sampling_strategy="group_by_length",
         disable_tqdm=progress is not None,
         eos_token=tokenizer.eos_token,
