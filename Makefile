@@ -48,13 +48,15 @@ bench-peers: setup
 # no-evidence ablation trained from scratch, then every VQA ablation in one evaluation.
 vqa: setup
 	$(BIN)/rootscope simulate --preset benchmark --out data/benchmark --quiet
-	$(BIN)/rootscope qa build data/benchmark --out data/qa
+	$(BIN)/rootscope qa build data/benchmark --out data/qa --workers 2
 	$(BIN)/rootscope lm train-default --data data/qa --out out/lm/default
 	$(BIN)/rootscope lm train-default --data data/qa --out out/lm/no_evidence --no-evidence
-	$(BIN)/rootscope evaluate vqa data/qa --model out/lm/default/analyst \
-		--base-model out/lm/default/base --no-evidence-model out/lm/no_evidence/analyst \
+	$(BIN)/rootscope evaluate vqa data/qa --model out/lm/default/analyst --base-model pretrained \
+		--no-evidence-model out/lm/no_evidence/analyst --tiny-model src/rootscope/data/analyst_tiny \
 		--dataset data/benchmark --json out/vqa.json --markdown out/vqa.md
 	$(BIN)/python benchmarks/analyst_speed.py --model out/lm/default/analyst --json out/analyst_speed.json
+	$(BIN)/python benchmarks/analyst_freeform.py --model out/lm/default/analyst \
+		--json out/analyst_freeform.json --markdown out/analyst_freeform.md
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info

@@ -23,6 +23,7 @@ from .chat import run_chat
 from .default import DEFAULT_DIR, load_backend
 from .evaluate import MC_PROTOCOLS, evaluate_vqa, markdown_report
 from .openai_backend import openai_finetune
+from .pretrained import base_model_dir
 from .prompting import FORMATS
 from .recipe import AnalystRecipe, train_analyst
 from .train import Schedule, finetune, train_default
@@ -172,7 +173,12 @@ def register_evaluate(esub) -> None:
     _add_backend_options(e, "model directory (default: the shipped analyst) or OpenAI model name")
     e.add_argument("--json", required=True, metavar="OUT.json")
     e.add_argument("--markdown", metavar="OUT.md")
-    e.add_argument("--base-model", metavar="DIR", help="the model before fine-tuning (no_finetune)")
+    e.add_argument(
+        "--base-model",
+        metavar="DIR|pretrained",
+        help="the model before fine-tuning (no_finetune); 'pretrained': the default analyst's base",
+    )
+    e.add_argument("--tiny-model", metavar="DIR", help="the 3.6 M model trained from scratch (the tiny row)")
     e.add_argument(
         "--no-evidence-model", metavar="DIR", help="a model trained without the Evidence block (no_evidence)"
     )
@@ -312,7 +318,9 @@ def cmd_chat(args) -> int:
 
 def cmd_evaluate_vqa(args) -> int:
     backend = _backend(args)
-    base = LocalBackend(args.base_model, device=args.device) if args.base_model else None
+    base_dir = base_model_dir(print) if args.base_model == "pretrained" else args.base_model
+    base = LocalBackend(base_dir, device=args.device) if base_dir else None
+    tiny = LocalBackend(args.tiny_model, device=args.device) if args.tiny_model else None
     noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None
     name = args.model or (str(backend.model_dir) if hasattr(backend, "model_dir") else "default")
     report = evaluate_vqa(
@@ -320,6 +328,7 @@ def cmd_evaluate_vqa(args) -> int:
         backend,
         base_backend=base,
         no_evidence_backend=noev,
+        tiny_backend=tiny,
         dataset=args.dataset,
         limit_per_kind=args.limit_per_kind,
         split=args.split,
