@@ -41,6 +41,7 @@ species table, not from any plant of it).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -144,9 +145,11 @@ class Scaler:
 
     @classmethod
     def fit(cls, names: list, X: np.ndarray) -> Scaler:
-        centre = np.nanmedian(X, axis=0)
-        q75, q25 = np.nanpercentile(X, 75, axis=0), np.nanpercentile(X, 25, axis=0)
-        scale = np.where((q75 - q25) > 1e-9, (q75 - q25) / 1.349, np.nanstd(X, axis=0))
+        with warnings.catch_warnings():  # a feature no plant has: centre 0, scale 1 below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            centre = np.nanmedian(X, axis=0)
+            q75, q25 = np.nanpercentile(X, 75, axis=0), np.nanpercentile(X, 25, axis=0)
+            scale = np.where((q75 - q25) > 1e-9, (q75 - q25) / 1.349, np.nanstd(X, axis=0))
         scale = np.where(np.isfinite(scale) & (scale > 1e-9), scale, 1.0)
         return cls(list(names), np.where(np.isfinite(centre), centre, 0.0), scale)
 
