@@ -40,7 +40,8 @@ def _pairs(neighbors: np.ndarray):
     j = neighbors.ravel()
     # symmetric pattern: keep each unordered pair once
     a, b = np.minimum(i, j), np.maximum(i, j)
-    key = np.unique(a.astype(np.int64) * n + b)
+    other = a != b  # a point is never its own neighbour (the diagonal is added apart)
+    key = np.unique(a[other].astype(np.int64) * n + b[other])
     return (key // n).astype(np.int64), (key % n).astype(np.int64)
 
 

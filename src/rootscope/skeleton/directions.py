@@ -28,6 +28,18 @@ def knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Return (distances, indices) of the k nearest other points of every point."""
     k = min(k, len(points) - 1)
     d, i = cKDTree(points).query(points, k=k + 1, workers=-1)
+    # Column 0 is the point itself, unless duplicates tie with it at distance 0 and the
+    # tree lists one of them first: then swap the point itself into column 0, so it is
+    # never its own neighbour (a self-pair breaks the Laplacian's pattern). Without
+    # duplicates nothing moves.
+    own = np.arange(len(points))
+    rows = np.flatnonzero(i[:, 0] != own)
+    if len(rows):
+        hit = i[rows] == own[rows, None]
+        has = hit.any(axis=1)
+        r, c = rows[has], hit[has].argmax(axis=1)
+        i[r, c] = i[r, 0]
+        i[r, 0] = own[r]
     return d[:, 1:], i[:, 1:]
 
 
