@@ -402,7 +402,76 @@ def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
 # --------------------------------------------------------------------------- LAS / LAZ
 
 
+# the smallest point record of each LAS point format (a record may carry extra bytes)
+_LAS_POINT_SIZES = {0: 20, 1: 28, 2: 26, 3: 34, 4: 57, 5: 63, 6: 30, 7: 36, 8: 38, 9: 59, 10: 67}
+# the public header block's size by minor version (1.0-1.2, 1.3, 1.4)
+_LAS_HEADER_SIZES = {0: 227, 1: 227, 2: 227, 3: 235, 4: 375}
+_VLR_HEADER, _EVLR_HEADER = 54, 60
+# LAZ points are compressed: allow a generous ratio, so only an absurd count is refused
+_LAZ_MAX_RATIO = 4096
+
+
+def check_las_header(path: Path, size: int | None = None) -> None:
+    """Return None when the LAS/LAZ header agrees with the file, else raise RootscopeError.
+
+    laspy trusts the header: a corrupt one can make it read two billion VLRs (it never
+    returns) or allocate for points that are not there. So the version, header size,
+    VLR chain, point format, record length and point count are checked against the
+    file's size here, reading only the header and the VLR headers.
+    """
+    size = path.stat().st_size if size is None else size
+
+    def bad(problem: str) -> RootscopeError:
+        return RootscopeError(f"corrupt LAS/LAZ header: {problem}", path)
+
+    with open(path, "rb") as f:
+        head = f.read(375)
+        if len(head) < 227:
+            raise RootscopeError(f"truncated or corrupt LAS/LAZ file: {len(head)} bytes, a header needs 227", path)
+        if head[:4] != b"LASF":
+            raise RootscopeError("corrupt LAS/LAZ file: it does not start with 'LASF'", path)
+        major, minor = head[24], head[25]
+        if major != 1 or minor not in _LAS_HEADER_SIZES:
+            raise bad(f"version {major}.{minor} (LAS 1.0 to 1.4 are read)")
+        header_size, offset, n_vlrs, fmt_id, rec_len, count = struct.unpack_from("<HIIBHI", head, 94)
+        if header_size < _LAS_HEADER_SIZES[minor]:
+            raise bad(f"header size {header_size} is below the {_LAS_HEADER_SIZES[minor]} bytes of LAS 1.{minor}")
+        if not header_size <= offset <= size:
+            raise bad(f"point data offset {offset} is outside {header_size}..{size} (header size..file size)")
+        if n_vlrs * _VLR_HEADER > offset - header_size:
+            raise bad(f"{n_vlrs} VLRs cannot fit in the {offset - header_size} bytes before the points")
+        pos = header_size
+        for k in range(n_vlrs):
+            f.seek(pos)
+            vh = f.read(_VLR_HEADER)
+            if len(vh) < _VLR_HEADER:
+                raise bad(f"VLR {k + 1} of {n_vlrs} is cut off")
+            pos += _VLR_HEADER + struct.unpack_from("<H", vh, 20)[0]
+            if pos > offset:
+                raise bad(f"VLR {k + 1} of {n_vlrs} runs past the start of the point data")
+        compressed = bool(fmt_id & 0xC0)
+        fmt = fmt_id & 0x3F
+        if fmt not in _LAS_POINT_SIZES:
+            raise bad(f"unknown point format {fmt}")
+        if rec_len < _LAS_POINT_SIZES[fmt]:
+            raise bad(f"point record length {rec_len} is below the {_LAS_POINT_SIZES[fmt]} bytes of format {fmt}")
+        if minor >= 4:
+            start_evlr, n_evlrs, count64 = struct.unpack_from("<QIQ", head, 235)
+            count = count64 or count
+            if n_evlrs and not (offset <= start_evlr and start_evlr + n_evlrs * _EVLR_HEADER <= size):
+                raise bad(f"{n_evlrs} extended VLRs at byte {start_evlr} do not fit in the {size}-byte file")
+    data = size - offset
+    if compressed:
+        if count and (data == 0 or count * rec_len > _LAZ_MAX_RATIO * data):
+            raise bad(f"{count} points of {rec_len} bytes cannot be in {data} bytes of compressed data")
+    elif count * rec_len > data:
+        raise RootscopeError(
+            f"truncated or corrupt LAS file: header says {count} points ({count * rec_len} bytes), {data} bytes present", path
+        )
+
+
 def _read_las(path: Path):
+    check_las_header(path)
     import laspy  # half a second to import: only when a LAS/LAZ file is read
 
     try:
