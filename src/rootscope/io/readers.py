@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from plyfile import PlyData
 
-from ..errors import RootscopeError
+from ..errors import RootscopeError, warn
 from ..types import PointCloud
 from ..units import UNIT_COMMENT, Units, unit_word
 
@@ -56,6 +56,12 @@ def read_point_cloud(path, units: str | None = None) -> PointCloud:
         raise RootscopeError(f"cannot read file: {e.strerror or e}", path) from None
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     validate_points(points, path)
+    if units is not None and file_units is not None and Units.parse(file_units) != units:
+        warn(
+            f"--units {units} overrides the file's own 'units {file_units}'; every length is read as {units}, "
+            f"{Units.parse(file_units).factor(units):g} x what the file says",
+            path,
+        )
     return PointCloud(points=points, units=units or file_units or Units.UNKNOWN, source=str(path))
 
 
@@ -361,7 +367,15 @@ def _read_text(path: Path):
 
     first_no, offset, sample = first
     delim = "," if "," in sample else (";" if ";" in sample else None)
-    split = (lambda s: [t.strip() for t in s.split(delim)]) if delim else (lambda s: s.split())
+    decimal_comma = False
+    if delim == "," and sum(_is_number(t) for t in _splitter(",", False)(sample)) < 3:
+        # "0,126;-0,132;0,640" or "0,126 -0,132 0,640": decimal commas, the columns
+        # split by semicolons or blanks (a file the comma split reads is read as before)
+        for d in ((";",) if ";" in sample else ()) + (None,):
+            if sum(_is_number(t) for t in _splitter(d, True)(sample)) >= 3:
+                delim, decimal_comma = d, True
+                break
+    split = _splitter(delim, decimal_comma)
     data_tokens = split(sample)
     cols = None
     if header:  # a header naming x, y, z picks those columns
@@ -376,15 +390,28 @@ def _read_text(path: Path):
             units = units or (unit_word(unit_tag) if unit_tag else None)
     if cols is None:
         cols = [k for k, t in enumerate(data_tokens) if _is_number(t)][:3]
+    if len(cols) < 3:
+        shown = sample if len(sample) <= 60 else sample[:57] + "..."
+        raise RootscopeError(f"line {first_no} has no three numeric columns (x, y, z): {shown!r}", path)
+    body = text[offset:].replace(",", ".") if decimal_comma else text[offset:]
     try:
         pts = np.loadtxt(
-            io.StringIO(text[offset:]), delimiter=delim, usecols=cols, comments=("#", "//"), dtype=np.float64, ndmin=2
+            io.StringIO(body), delimiter=delim, usecols=cols, comments=("#", "//"), dtype=np.float64, ndmin=2
         )
     except ValueError as e:
         raise RootscopeError(
             _bad_text_line(text, offset, first_no, split, cols) or f"cannot parse numbers ({_one_line(e)})", path
         ) from None
     return pts, units
+
+
+def _splitter(delim: str | None, decimal_comma: bool):
+    """Return the function splitting a data line into its column tokens."""
+    if delim is None:
+        return (lambda s: s.replace(",", ".").split()) if decimal_comma else (lambda s: s.split())
+    if decimal_comma:
+        return lambda s: [t.strip().replace(",", ".") for t in s.split(delim)]
+    return lambda s: [t.strip() for t in s.split(delim)]
 
 
 def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
@@ -466,7 +493,9 @@ def check_las_header(path: Path, size: int | None = None) -> None:
             raise bad(f"{count} points of {rec_len} bytes cannot be in {data} bytes of compressed data")
     elif count * rec_len > data:
         raise RootscopeError(
-            f"truncated or corrupt LAS file: header says {count} points ({count * rec_len} bytes), {data} bytes present", path
+            f"truncated or corrupt LAS file: header says {count} points ({count * rec_len} bytes), "
+            f"{data} bytes present",
+            path,
         )
 
 
@@ -521,7 +550,23 @@ def _las_units(las) -> str | None:
 # --------------------------------------------------------------------------- NPY
 
 
+_NPY_MAGIC = b"\x93NUMPY"
+
+
 def _read_npy(path: Path):
+    with open(path, "rb") as f:
+        if f.read(len(_NPY_MAGIC)) != _NPY_MAGIC:
+            raise RootscopeError("not a .npy file (it does not start with the NumPy magic bytes)", path)
+        f.seek(0)
+        try:
+            version = np.lib.format.read_magic(f)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            header = read(f)  # (shape, fortran order, dtype)
+        except Exception as e:
+            raise RootscopeError(f"truncated or corrupt .npy header ({_one_line(e)})", path) from None
+    if header[2].hasobject:
+        # never unpickled: a pickle can run any code, and a point cloud is numbers
+        raise RootscopeError(".npy array holds Python objects, not numbers; save the points as a float array", path)
     try:
         arr = np.load(path, allow_pickle=False)
     except (OSError, MemoryError):
