@@ -114,15 +114,23 @@ def test_smartroot_2d_points_get_z_0_and_up_minus_y(tmp_path):
 
 def test_smartroot_text_samples_give_radius_half_the_diameter(tmp_path):
     tree = read_rsml(_rsml(tmp_path, SMARTROOT))
-    np.testing.assert_allclose(tree.roots[0].radii, [0.4, 0.3, 0.3, 0.2])
+    # the lateral's branching node (10, 11) is inserted between the 2nd and 3rd points,
+    # its radius interpolated between theirs
+    np.testing.assert_allclose(tree.roots[0].radii, [0.4, 0.3, 0.3, 0.3, 0.2])
+    np.testing.assert_array_equal(tree.roots[0].points[:, 1], [0, 10, 11, 20, 30])
 
 
-def test_smartroot_lateral_off_the_parent_starts_at_the_nearest_parent_point(tmp_path):
-    lat = read_rsml(_rsml(tmp_path, SMARTROOT)).roots[1]
-    assert (lat.parent, lat.parent_node, lat.order) == (0, 1, 2)
-    np.testing.assert_array_equal(lat.points[:2], [[10, 10, 0], [11, 11, 0]])
+def test_smartroot_lateral_off_the_parent_starts_at_the_nearest_point_of_its_polyline(tmp_path):
+    tree = read_rsml(_rsml(tmp_path, SMARTROOT))
+    lat = tree.roots[1]
+    # (11, 11) is nearest to (10, 11) on the parent's segment (10, 10)-(10, 20), not to
+    # its stored point (10, 10): that point becomes the parent's node 2
+    assert (lat.parent, lat.parent_node, lat.order) == (0, 2, 2)
+    np.testing.assert_array_equal(lat.points[:2], [[10, 11, 0], [11, 11, 0]])
+    np.testing.assert_array_equal(tree.roots[0].points[lat.parent_node], [10, 11, 0])
     np.testing.assert_allclose(lat.radii, [0.15, 0.15, 0.1, 0.1])
-    assert lat.length == pytest.approx(math.sqrt(2) + 5 + math.sqrt(29))
+    assert lat.length == pytest.approx(1 + 5 + math.sqrt(29))
+    assert tree.roots[0].length == pytest.approx(30.0)  # the inserted node changes nothing
 
 
 def test_smartroot_ids_are_kept_as_labels_and_numbered_from_0(tmp_path):

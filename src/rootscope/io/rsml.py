@@ -16,11 +16,17 @@ Conventions of the returned RootTree:
 
 - A lateral's ``points[0]`` is its branching node on the parent. The node is the
   ``parent-node`` index when the file gives a valid one (``parent-node``, ``parent_node``,
-  ``parentNode``, as property or attribute), else the parent polyline point nearest to
-  the lateral's first point. When the lateral's first point is farther than
+  ``parentNode``, as property or attribute), else the point of the parent's polyline
+  nearest to the lateral's first point: on a segment, not merely the nearest stored
+  point (a 30 cm primary drawn with 2 points would otherwise send a lateral from its
+  middle to one of its ends); when it falls between two stored points it is inserted
+  into the parent's polyline as a new node, radius interpolated, which changes neither
+  the parent's length nor its shape. When the lateral's first point is farther than
   ``ATTACH_TOLERANCE`` from that node (CPlantBox and SmartRoot store laterals without it),
   the node is prepended, with the lateral's first radius, so the lateral's length includes
   the segment from the parent's axis.
+- Every coordinate and radius must be a finite number, and parent ids must not form a
+  cycle (a root that is its own ancestor): either is an error naming the root.
 - ``order`` is the nesting depth, 1 for roots directly under the plant.
 - ids are 0..n-1 with parents first: the file's own ids when they are exactly such a
   numbering (as our writer produces), else document order. ``label`` keeps the RSML id.
@@ -36,6 +42,7 @@ Conventions of the returned RootTree:
 
 from __future__ import annotations
 
+import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -158,11 +165,14 @@ class _Raw:
     children: list = field(default_factory=list)
 
 
-def _float(text, what: str, path) -> float:
+def _float(text, what: str, path, finite: bool = True) -> float:
     try:
-        return float(text)
+        value = float(text)
     except (TypeError, ValueError):
         raise RootscopeError(f"{what}: {text!r} is not a number", path) from None
+    if finite and not math.isfinite(value):
+        raise RootscopeError(f"{what}: {str(text).strip()!r} is not a finite number", path)
+    return value
 
 
 def _resample(values: np.ndarray, m: int) -> np.ndarray:
@@ -215,7 +225,8 @@ def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dic
         samples = []
         for s in f:
             if _local(s.tag) == "sample":
-                samples.append(_float(s.attrib.get("value", s.text), f"{what}, function {name}", path))
+                # an unknown function may hold NaN; a radius or diameter is checked when used
+                samples.append(_float(s.attrib.get("value", s.text), f"{what}, function {name}", path, False))
         if samples:
             functions.setdefault(name, np.asarray(samples))
 
@@ -225,6 +236,8 @@ def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dic
         for names, scale in ((_RADIUS_NAMES, 1.0), (_DIAMETER_NAMES, 0.5)):
             for n in names:
                 if radius is None and n in functions:
+                    if not np.isfinite(functions[n]).all():
+                        raise RootscopeError(f"{what}, function {n}: a sample is not a finite number", path)
                     radius = scale * _resample(functions[n], m)
         for names, scale in ((_RADIUS_NAMES, 1.0), (_DIAMETER_NAMES, 0.5)):
             for n in names:
@@ -243,7 +256,7 @@ def _parse_root(el: ET.Element, parent: int | None, raws: list, path, flags: dic
         _parse_root(child, me, raws, path, flags)
 
 
-def _attach_by_reference(raws: list) -> None:
+def _attach_by_reference(raws: list, path) -> None:
     """Give top-level roots that name their parent's id (flat files) that parent."""
     by_id = {r.rsml_id: i for i, r in enumerate(raws) if r.rsml_id}
     for i, r in enumerate(raws):
@@ -251,14 +264,20 @@ def _attach_by_reference(raws: list) -> None:
             continue
         ref = next((r.props[n] for n in _PARENT_ID_NAMES if n in r.props), None)
         p = by_id.get(ref) if ref not in (None, "", "-1") else None
-        if p is None or p == i:
+        if p is None:
             continue
-        a = p  # refuse a reference that would close a loop
+        if p == i:
+            raise RootscopeError(f"root {r.rsml_id!r} names itself as its parent", path)
+        chain = [r.rsml_id]
+        a = p  # a reference that would close a loop is an error, not a guess
         while a is not None and a != i:
+            chain.append(raws[a].rsml_id)
             a = raws[a].parent
-        if a is None:
-            r.parent = p
-            raws[p].children.append(i)
+        if a is not None:
+            cycle = " -> ".join(repr(c) for c in chain + [r.rsml_id])
+            raise RootscopeError(f"the parent ids form a cycle ({cycle}): no root of it starts at the plant", path)
+        r.parent = p
+        raws[p].children.append(i)
     for r in raws:
         r.children.sort()
 
@@ -283,7 +302,7 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
     flags = {"has_z": False}
     for el in _kids(plant, "root"):
         _parse_root(el, None, raws, path, flags)
-    _attach_by_reference(raws)
+    _attach_by_reference(raws, path)
 
     order = []  # parents first, children in document order
     stack = [i for i, r in reversed(list(enumerate(raws))) if r.parent is None]
@@ -296,17 +315,19 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
     skipped = len(raws) - len(order)
     ids = _numbering(raws, order)
 
-    final: dict = {}
-    roots = []
+    # per raw root, mutable while its laterals attach: points, radii, the current index of
+    # each stored point (a node inserted for a lateral shifts the later ones), order
+    geo: dict = {}
+    attached: dict = {}  # raw index -> [(lateral raw index)], to shift their nodes on an insert
+    node_of: dict = {}
     for i in order:
         r = raws[i]
         pts = r.pts
         rad = r.per_point_radius if r.per_point_radius is not None else np.zeros(len(pts))
-        parent_id, node, depth = -1, -1, 1
+        node, depth, shift = -1, 1, 0
         if r.parent is not None:
-            ppts, pshift, pdepth = final[r.parent]
-            depth = pdepth + 1
-            parent_id = ids[r.parent]
+            pg = geo[r.parent]
+            depth = pg["depth"] + 1
             stated: int | None = None
             for n in _PARENT_NODE_NAMES:
                 if n in r.props:
@@ -314,22 +335,30 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
                         k = int(round(float(r.props[n])))
                     except ValueError:
                         continue
-                    # the file's index counts the parent's stored points, not a prepended node
+                    # the file's index counts the parent's stored points, not a node added since
                     if 0 <= k < len(raws[r.parent].pts):
-                        stated = k + pshift
-            node = stated if stated is not None else int(np.argmin(((ppts - pts[0]) ** 2).sum(axis=1)))
-            if float(np.linalg.norm(pts[0] - ppts[node])) > ATTACH_TOLERANCE:
-                pts = np.vstack([ppts[node], pts])
+                        stated = pg["index"][k]
+            node = stated if stated is not None else _attach_node(r.parent, pts[0], geo, attached, node_of)
+            anchor = geo[r.parent]["pts"][node]
+            if float(np.linalg.norm(pts[0] - anchor)) > ATTACH_TOLERANCE:
+                pts = np.vstack([anchor, pts])
                 rad = np.concatenate([rad[:1], rad])
                 shift = 1
-            else:
-                shift = 0
-        else:
-            shift = 0
-        final[i] = (pts, shift, depth)
-        roots.append(
-            Root(id=ids[i], points=pts, radii=rad, parent=parent_id, parent_node=node, order=depth, label=r.rsml_id)
+            attached.setdefault(r.parent, []).append(i)
+        node_of[i] = node
+        geo[i] = {"pts": pts, "rad": rad, "index": list(range(shift, shift + len(r.pts))), "depth": depth}
+    roots = [
+        Root(
+            id=ids[i],
+            points=geo[i]["pts"],
+            radii=geo[i]["rad"],
+            parent=-1 if raws[i].parent is None else ids[raws[i].parent],
+            parent_node=node_of[i],
+            order=geo[i]["depth"],
+            label=raws[i].rsml_id,
         )
+        for i in order
+    ]
     roots.sort(key=lambda root: root.id)
 
     unit_text = (meta.get("unit") or "").strip()
@@ -356,6 +385,37 @@ def _build_tree(plant: ET.Element, meta: dict, path, up) -> RootTree:
     if skipped:
         metadata["rsml_roots_without_points"] = skipped
     return RootTree(roots=roots, units=units, up=np.asarray(up, dtype=float), source=str(path), metadata=metadata)
+
+
+def _attach_node(parent: int, start: np.ndarray, geo: dict, attached: dict, node_of: dict) -> int:
+    """Return the index of the parent's polyline point where a lateral starting at ``start``
+    branches: the nearest point *on the polyline* (not merely the nearest vertex). When it
+    falls inside a segment it is inserted there as a new node (radius interpolated), and the
+    parent's later nodes, and the laterals already attached to them, shift by one."""
+    g = geo[parent]
+    ppts, prad = g["pts"], g["rad"]
+    if len(ppts) < 2:
+        return 0
+    a, b = ppts[:-1], ppts[1:]
+    ab = b - a
+    den = (ab * ab).sum(1)
+    t = np.clip(((start - a) * ab).sum(1) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    t[den == 0] = 0.0
+    q = a + t[:, None] * ab
+    s = int(np.argmin(((q - start) ** 2).sum(1)))
+    p = q[s]
+    if float(np.linalg.norm(p - ppts[s])) <= ATTACH_TOLERANCE:
+        return s
+    if float(np.linalg.norm(p - ppts[s + 1])) <= ATTACH_TOLERANCE:
+        return s + 1
+    k = s + 1  # the new node's index
+    g["pts"] = np.insert(ppts, k, p, axis=0)
+    g["rad"] = np.insert(prad, k, prad[s] + t[s] * (prad[s + 1] - prad[s]))
+    g["index"] = [j + 1 if j >= k else j for j in g["index"]]
+    for lat in attached.get(parent, []):
+        if node_of[lat] >= k:
+            node_of[lat] += 1
+    return k
 
 
 def _parse_up(text) -> tuple | None:
