@@ -7,11 +7,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import RootscopeError
+from ..errors import RootscopeError, warn
 from ..types import Contraction, PointCloud, RootTree, SkeletonGraph
 from .config import SkeletonConfig
 from .directions import get_provider
 from .graph import build_skeleton_graph
+from .plausibility import Plausibility, plausibility
 from .stages import Stages
 from .traits import Traits
 
@@ -35,6 +36,13 @@ class Skeleton:
     seconds: dict
     config: SkeletonConfig = field(default_factory=SkeletonConfig)
     debug: dict = field(default_factory=dict)
+    plausibility: Plausibility | None = None
+
+    @property
+    def resolution(self) -> float:
+        """The scanner resolution the visibility rule used: the setting, else the voxel size."""
+        res = self.config.graph.visibility.resolution
+        return float(self.voxel_size if res is None else res)
 
 
 def skeletonize(
@@ -51,6 +59,7 @@ def skeletonize(
     if up.shape != (3,) or not np.isfinite(up).all() or np.linalg.norm(up) == 0:
         raise RootscopeError(f"--up must be a non-zero 3-vector, got {cfg.up!r}")
     up = up / np.linalg.norm(up)
+    _check_settings(cfg, cloud)
     secs = {}
     t0 = time.perf_counter()
     cr = st.clean(cloud, cfg.clean)
@@ -70,6 +79,11 @@ def skeletonize(
     tree.source = cloud.source
     traits = st.traits(tree, cfg.traits)
     secs["traits"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    verdict = plausibility(tree, traits, con, pts, cr.voxel_size, _extent(cloud.points))
+    secs["plausibility"] = time.perf_counter() - t0
+    if verdict.reasons:
+        warn(f"{verdict.verdict}: " + "; ".join(verdict.reasons) + "; the traits are probably wrong", cloud.source)
     return Skeleton(
         cloud=cloud,
         points=pts,
@@ -82,4 +96,34 @@ def skeletonize(
         seconds=secs,
         config=cfg,
         debug=dbg or {},
+        plausibility=verdict,
     )
+
+
+def _extent(points: np.ndarray) -> float:
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if len(points) else 0.0
+
+
+def _check_settings(cfg: SkeletonConfig, cloud: PointCloud) -> None:
+    """Raise RootscopeError for a setting no cloud can use: a resolution that is not a
+    positive length, a base point farther outside the cloud's box than the box is big."""
+    res = cfg.graph.visibility.resolution
+    if res is not None and not (np.isfinite(res) and res > 0):
+        raise RootscopeError(f"--resolution must be a positive length, got {res!r}")
+    floor = cfg.graph.visibility.min_root_length
+    if not (np.isfinite(floor) and floor >= 0):
+        raise RootscopeError(f"--min-root-length must be a length >= 0, got {floor!r}")
+    if cfg.base_point is not None:
+        bp = np.asarray(cfg.base_point, dtype=np.float64)
+        if bp.shape != (3,) or not np.isfinite(bp).all():
+            raise RootscopeError(f"--base-point must be three finite numbers, got {cfg.base_point!r}")
+        lo, hi = cloud.points.min(axis=0), cloud.points.max(axis=0)
+        size = float(np.linalg.norm(hi - lo))
+        outside = float(np.linalg.norm(bp - np.clip(bp, lo, hi)))
+        if outside > size:
+            box = ", ".join(f"{a:g}..{b:g}" for a, b in zip(lo, hi, strict=True))
+            raise RootscopeError(
+                f"--base-point {tuple(float(v) for v in bp)} is {outside:.4g} {cloud.units} outside the cloud's "
+                f"bounding box (x, y, z: {box}), more than the box's size {size:.4g}",
+                cloud.source,
+            )
