@@ -1,14 +1,26 @@
-"""Writing everything one skeleton produced, each file atomically."""
+"""Writing everything one skeleton produced, as one unit: all five files or none.
+
+The files are written into a hidden temporary folder beside the outputs
+(``DIR/.<stem>.<random>.partial``) and moved into place together by
+``io.writers.publish``, with interrupts held back for those few renames; an error or a
+Ctrl-C before that removes the temporary folder, so a scan's outputs are complete or
+absent, never four of five.
+"""
 
 from __future__ import annotations
 
+import shutil
+import uuid
 from pathlib import Path
 
+from .errors import RootscopeError, shown
 from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
-from .io.writers import check_writable_dir
+from .io.writers import check_writable_dir, publish
 from .render import render_debug_png, render_tree_png
 from .skeleton.pipeline import Skeleton
 from .version import __version__
+
+PARTIAL_SUFFIX = ".partial"
 
 
 def output_paths(out_dir, stem: str) -> dict:
@@ -23,41 +35,69 @@ def output_paths(out_dir, stem: str) -> dict:
     }
 
 
-def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, debug: bool = False) -> dict:
-    """Write the five outputs of ``rootscope skeleton`` (plus a debug PNG); return their paths."""
+def plural(n: int, word: str) -> str:
+    """Return "1 root", "2 roots"."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def run_record(sk: Skeleton, extra: dict | None = None) -> dict:
+    """Return what traits.json records besides the traits: the input, the run's settings
+    (up, method, target points, resolution... as ``settings``), the resolution the
+    visibility rule used, timings, the plausibility verdict and the rootscope version."""
+    rec = {
+        "file": shown(sk.cloud.source or ""),
+        "n_points": len(sk.cloud),
+        "n_points_contracted": len(sk.points),
+        "n_outliers": sk.n_outliers,
+        "voxel_size": sk.voxel_size,
+        "resolution": sk.resolution,
+        "contraction_iterations": sk.contraction.iterations,
+        "seconds": {k: round(v, 4) for k, v in sk.seconds.items()},
+        "plausibility": sk.plausibility.to_dict() if sk.plausibility is not None else None,
+        "rootscope_version": __version__,
+        "settings": sk.config.to_dict(),
+    }
+    rec.update(extra or {})
+    return rec
+
+
+def write_skeleton_outputs(
+    sk: Skeleton, out_dir, stem: str | None = None, *, debug: bool = False, extra: dict | None = None
+) -> dict:
+    """Write the five outputs of ``rootscope skeleton`` (plus a debug PNG) as one unit;
+    return their paths. ``extra`` adds keys to traits.json (the CLI adds the read time)."""
     out = check_writable_dir(out_dir)
     if stem is None:
         stem = Path(sk.cloud.source).stem if sk.cloud.source else "scan"
     paths = output_paths(out, stem)
-    units = sk.tree.units
-    write_rsml(
-        sk.tree,
-        paths["rsml"],
-        plant_label=stem,
-        extra_metadata={"source": sk.cloud.source or "", "method": "rootscope W-LBC"},
-    )
-    write_skeleton_ply(sk.graph, paths["skeleton_ply"], units)
-    write_traits_json(
-        sk.traits,
-        paths["traits_json"],
-        extra={
-            "file": sk.cloud.source or "",
-            "n_points": len(sk.cloud),
-            "n_points_contracted": len(sk.points),
-            "n_outliers": sk.n_outliers,
-            "voxel_size": sk.voxel_size,
-            "contraction_iterations": sk.contraction.iterations,
-            "seconds": {k: round(v, 4) for k, v in sk.seconds.items()},
-            "rootscope_version": __version__,
-            "settings": sk.config.to_dict(),
-        },
-    )
-    write_roots_csv(sk.tree, paths["roots_csv"])
-    render_tree_png(
-        sk.tree, paths["png"], points=sk.points, title=f"{stem}: total length {sk.traits.total_length:.1f} {units}"
-    )
     if debug:
         paths["debug_png"] = out / f"{stem}.debug.png"
+    tmp = out / f".{stem}.{uuid.uuid4().hex[:12]}{PARTIAL_SUFFIX}"
+    try:
+        tmp.mkdir()
+    except OSError as e:
+        raise RootscopeError(f"cannot write: {e.strerror or e}", out) from None
+    try:
+        staged = {k: tmp / p.name for k, p in paths.items()}
+        _write_all(sk, staged, shown(stem), debug, extra)
+        publish([(staged[k], paths[k]) for k in paths])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return paths
+
+
+def _write_all(sk: Skeleton, paths: dict, label: str, debug: bool, extra: dict | None) -> None:
+    units = sk.tree.units
+    method = {"wlbc": "W-LBC", "lbc": "LBC"}.get(sk.config.method, sk.config.method)
+    meta = {"source": shown(sk.cloud.source or ""), "method": f"rootscope {method}"}
+    meta["scanner-resolution"] = repr(float(sk.resolution))
+    write_rsml(sk.tree, paths["rsml"], plant_label=label, extra_metadata=meta)
+    write_skeleton_ply(sk.graph, paths["skeleton_ply"], units)
+    write_traits_json(sk.traits, paths["traits_json"], extra=run_record(sk, extra))
+    write_roots_csv(sk.tree, paths["roots_csv"])
+    title = f"{label}: total length {sk.traits.total_length:.1f} {units}"
+    render_tree_png(sk.tree, paths["png"], points=sk.points, title=title)
+    if debug:
         render_debug_png(
             paths["debug_png"],
             original=sk.points,
@@ -67,4 +107,11 @@ def write_skeleton_outputs(sk: Skeleton, out_dir, stem: str | None = None, *, de
             up=sk.tree.up,
             units=units,
         )
-    return paths
+
+
+def stale_partials(out_dir) -> list:
+    """Return the temporary folders a killed run left in ``out_dir`` (``.*.partial``)."""
+    d = Path(out_dir)
+    if not d.is_dir():
+        return []
+    return [p for p in d.glob(f".*{PARTIAL_SUFFIX}") if p.is_dir()]

@@ -13,6 +13,7 @@ import os
 
 import numpy as np
 
+from .errors import shown
 from .io.writers import atomic_open
 from .types import Contraction, PointCloud, RootTree, SkeletonGraph
 
@@ -184,7 +185,8 @@ def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = No
         for ax in axes:
             ax.text(0.5, 0.5, "no roots", transform=ax.transAxes, ha="center", va="center")
     head = title if title is not None else (os.path.basename(tree.source) if tree.source else "root system")
-    fig.suptitle(f"{head} \u2014 {len(tree.roots)} roots", fontsize=12)
+    n = len(tree.roots)
+    fig.suptitle(f"{shown(head)} \u2014 {n} root{'' if n == 1 else 's'}", fontsize=12)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     _write_atomic(fig, path, dpi)
     return os.fspath(path)

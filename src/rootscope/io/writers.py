@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from plyfile import PlyData, PlyElement
 
-from ..errors import RootscopeError
+from ..errors import RootscopeError, shown
 from ..skeleton.traits import Traits, per_root_table
 from ..types import PointCloud, Root, RootTree, SkeletonGraph
 
@@ -192,6 +192,8 @@ def _cell(value):
         value = value.item()
     if isinstance(value, float):
         return "" if math.isnan(value) else repr(value)
+    if isinstance(value, str):
+        return shown(value)  # a file name that is not UTF-8 must not fail the whole CSV
     return value
 
 
@@ -242,11 +244,177 @@ def write_traits_csv(rows: list, path) -> Path:
 
 def check_writable_dir(path) -> Path:
     """Return the folder, created if needed; RootscopeError when it cannot be written."""
+    return make_output_dir(path)[0]
+
+
+def make_output_dir(path) -> tuple:
+    """Return (the folder, the folders this call created, outermost first).
+
+    RootscopeError when it cannot be created or written. A caller that ends up writing
+    nothing removes the created folders again (``remove_if_empty``), so a failed input
+    leaves no empty output folder behind.
+    """
     d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise RootscopeError("cannot write: exists and is not a folder", d)
+    missing = []
+    p = d
+    while not p.exists():
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise RootscopeError(f"cannot create output folder ({e.strerror})", d) from None
     if not os.access(d, os.W_OK):
         raise RootscopeError("output folder is not writable", d)
+    return d, list(reversed(missing))
+
+
+def remove_if_empty(folders) -> None:
+    """Remove the folders (innermost first) that are empty; leave the others."""
+    for f in reversed(list(folders)):
+        try:
+            Path(f).rmdir()
+        except OSError:
+            return
+
+
+def check_writable_file(path) -> Path:
+    """Return ``path`` when a file can be written there (its folder exists and is writable,
+    it is not a folder), else raise RootscopeError; checked before a long run, not after."""
+    p = Path(path)
+    if p.is_dir():
+        raise RootscopeError("cannot write: is a folder", p)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise RootscopeError("cannot write: folder does not exist", p)
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise RootscopeError("cannot write: permission denied", p)
+    return p
+
+
+def check_creatable_dir(path) -> Path:
+    """Return ``path`` when it is a writable folder or one can be created there (its nearest
+    existing ancestor is a writable folder); RootscopeError otherwise. Creates nothing."""
+    d = Path(path)
+    if d.exists():
+        if not d.is_dir():
+            raise RootscopeError("cannot write: exists and is not a folder", d)
+        if not os.access(d, os.W_OK):
+            raise RootscopeError("output folder is not writable", d)
+        return d
+    p = d.parent
+    while not p.exists() and p.parent != p:
+        p = p.parent
+    if not p.is_dir() or not os.access(p, os.W_OK):
+        raise RootscopeError(f"cannot create output folder ({shown(p)} is not a writable folder)", d)
     return d
+
+
+# --------------------------------------------------------------------------- locks and units
+
+
+LOCK_NAME = ".rootscope.lock"
+
+
+def lock_path(target) -> Path:
+    """Return the lock file of an output: ``DIR/.rootscope.lock`` for a folder, else
+    ``.NAME.lock`` beside the file."""
+    t = Path(target)
+    return t / LOCK_NAME if t.is_dir() else t.with_name(f".{t.name}.lock")
+
+
+@contextmanager
+def output_lock(target):
+    """Hold an exclusive lock on an output folder or file while the block runs.
+
+    A second rootscope process that writes the same output refuses with a RootscopeError
+    naming the holder's pid, instead of interleaving its files with the first one's. The
+    lock is ``fcntl.flock`` on ``lock_path(target)``: the system drops it when its holder
+    dies (even by SIGKILL), so a lock is never stale; the file is removed on exit.
+    """
+    try:
+        import fcntl
+    except ImportError:  # not on a POSIX system: no lock
+        yield
+        return
+    lock = lock_path(target)
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise RootscopeError(f"cannot create the lock file {lock.name} ({e.strerror or e})", target) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                holder = os.read(fd, 32).decode("ascii", "replace").strip()
+            finally:
+                os.close(fd)
+            who = f" (pid {holder})" if holder.isdigit() else ""
+            raise RootscopeError(
+                f"another rootscope process{who} is writing this output; wait for it to finish or choose another --out",
+                target,
+            ) from None
+        try:  # the holder may have removed the file between our open and our lock: retry
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode("ascii"))
+        yield
+    finally:
+        try:
+            os.unlink(lock)
+        except OSError:
+            pass
+        os.close(fd)
+
+
+@contextmanager
+def signals_deferred():
+    """Hold SIGINT and SIGTERM back while the block runs (the main thread, POSIX).
+
+    For the few renames that publish a scan's outputs: an interrupt that arrives then is
+    delivered right after, so the outputs are either all published or none.
+    """
+    import signal
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def publish(pairs) -> list:
+    """Move each (temporary file, final path) into place as one unit; return the paths.
+
+    The renames run with interrupts held back (``signals_deferred``); when one fails, the
+    files already moved are removed, so the final paths hold the whole set or none of it.
+    """
+    done: list = []
+    with signals_deferred():
+        try:
+            for src, dst in pairs:
+                os.replace(src, dst)
+                done.append(Path(dst))
+        except OSError as e:
+            for d in done:
+                try:
+                    d.unlink()
+                except OSError:
+                    pass
+            raise RootscopeError(f"cannot write: {e.strerror or e}", e.filename or "") from None
+    return done
