@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .errors import warn
 from .io import read_point_cloud, read_rsml
 from .outputs import write_skeleton_outputs
 from .skeleton import Skeleton, SkeletonConfig, Stages, Traits, compute_traits, with_settings
@@ -23,6 +24,9 @@ def load(path, units: str | None = None) -> PointCloud:
 def load_tree(path, units: str | None = None) -> RootTree:
     """Return the RootTree of an RSML file (SmartRoot, RootSystemTracker, CPlantBox...)."""
     tree = read_rsml(path)
+    n = tree.metadata.get("plant_count", 1)
+    if n > 1:
+        warn(f"the file has {n} plants; this is the first (rootscope.io.read_rsml_plants reads them all)", path)
     if units:
         tree.units = units
     return tree

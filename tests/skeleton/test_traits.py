@@ -127,6 +127,28 @@ def test_max_depth_is_extent_along_up():
     assert compute_traits(second_order()).max_depth == approx(12)  # root 3 ends at z = -12
 
 
+def test_depth_is_never_less_than_the_reach_below_the_base():
+    # the path to a point is at least its drop below the base
+    for tree in (straight(), l_shape(), comb(), second_order()):
+        t = compute_traits(tree)
+        h = tree.all_points() @ tree.up
+        assert t.depth >= float(tree.base @ tree.up) - h.min() - 1e-12
+        assert t.max_depth == approx(float(tree.base @ tree.up) - h.min())  # nothing above the base
+
+
+def test_max_depth_exceeds_depth_only_by_what_lies_above_the_base():
+    # a lateral from 2 below the base up to 5 above it, 7 sqrt2 long: the extent is 5 + 10,
+    # the longest path 2 + 7 sqrt2 = 11.9, so max_depth > depth, by no more than the 5 above
+    t = comb()
+    t.roots.append(root(3, [(0, 0, -2), (0, -7, 5)], 0.25, parent=0, parent_node=2, order=2))
+    tr = compute_traits(t)
+    assert tr.max_depth == approx(15)
+    assert tr.depth == approx(max(6 + 3 * S2, 2 + sqrt(49 + 49)))
+    assert tr.max_depth > tr.depth
+    above = float((t.all_points() @ t.up).max() - t.base @ t.up)
+    assert tr.max_depth - above <= tr.depth  # what is below the base is within the depth
+
+
 def test_mean_branching_angle_straight_parent_and_child_give_geometric_angles():
     assert np.isnan(compute_traits(straight()).mean_branching_angle_deg)  # no laterals
     assert compute_traits(comb()).mean_branching_angle_deg == approx((90 + 45) / 2)

@@ -10,8 +10,17 @@ Definitions (paper Sec. III-C, made precise where it is loose):
 - ``total_length``: sum of root polyline lengths; a lateral's length starts at its
   branching node on the parent's axis (as CPlantBox and RSML count it).
 - ``longest_root_length``: the longest single root of the decomposition.
-- ``depth``: the paper's hierarchical depth d_h, the longest base-to-tip path length.
-- ``max_depth``: extent of the root system along the up axis.
+- ``depth``: the paper's hierarchical depth d_h, the longest base-to-tip path length
+  along the skeleton (a lateral's path runs along its parents' polylines to its node).
+- ``max_depth``: extent of the root system along the up axis (highest minus lowest
+  point). The path to any point is at least its drop below the base, so ``depth`` is
+  never less than the reach below the base; ``max_depth`` exceeds ``depth`` only when
+  part of the system lies *above* the base: laterals that rise above it (403 of the 600
+  simulated truths of the benchmark preset have some, up to a few cm), or a skeleton
+  whose base is below the top of the scan (the base rule takes the top of the thickest
+  root; where that is not the top of the cloud, a first-order root runs upwards from it:
+  the 33.25 vs 31.40 cm of a pea). Tip extension cannot cause it: an extended tip is
+  part of its root's path. ``tests/skeleton/test_traits.py`` checks both statements.
 - ``mean_branching_angle_deg``: mean over laterals of the angle between the parent's
   direction at the branching node and the child's initial direction, each taken as a
   chord over a fixed arc of ``TraitsConfig.angle_arc_radii`` (8) x the parent's radius at
@@ -42,6 +51,36 @@ TRAIT_COLUMNS = [
     "root_density",
     "units",
 ]
+
+
+#: the power of length in each trait column (a row in cm times 10 ** power is the row in mm)
+TRAIT_LENGTH_POWERS = {
+    "total_length": 1,
+    "longest_root_length": 1,
+    "depth": 1,
+    "max_depth": 1,
+    "root_density": -2,
+    "width": 1,
+    "mean_radius": 1,
+    "convex_hull_volume": 3,
+}
+
+
+def row_in_units(row: dict, to: str) -> dict:
+    """Return a traits row (``Traits.row()``, plus any other keys) with its lengths converted
+    from ``row["units"]`` to ``to``; both must be known units."""
+    from ..units import Units
+
+    src, dst = Units.parse(row.get("units")), Units.parse(to)
+    if not (src.known and dst.known):
+        raise ValueError(f"cannot convert a row in {src} to {dst}")
+    out = dict(row)
+    for key, power in TRAIT_LENGTH_POWERS.items():
+        v = out.get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[key] = float(v) * src.factor(dst, power)
+    out["units"] = str(dst)
+    return out
 
 
 @dataclass
