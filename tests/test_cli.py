@@ -107,7 +107,7 @@ def test_bad_input_gives_one_line_error_and_exit_2(kind, tmp_path, capsys):
     assert len(lines) == 1 and lines[0].startswith("rootscope: error: ")
     assert path.name in lines[0]
     assert "Traceback" not in err
-    assert os.listdir(out_dir) == []  # nothing half-written
+    assert not out_dir.exists()  # nothing half-written, not even an empty folder
 
 
 def test_batch_goes_on_past_bad_files_and_lists_them(comb_scan, tmp_path, capsys):

@@ -7,27 +7,44 @@ import json
 import os
 import platform
 import shlex
+import shutil
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from tqdm import tqdm
 
 from .api import load
-from .batch import batch_traits
+from .batch import FileTimeout, batch_traits, time_limit
 from .corpus.cli import register as register_qa
 from .dataset import read_manifest
-from .errors import RootscopeError
+from .errors import RootscopeError, collected_warnings, shown
 from .evaluation.skeleton import evaluate_skeleton, failure_plots, markdown_report, speed_test
-from .io import atomic_open, write_traits_csv
-from .io.writers import check_writable_dir
+from .io import SUPPORTED_EXTENSIONS, atomic_open, write_traits_csv
+from .io.writers import (
+    check_creatable_dir,
+    check_writable_file,
+    make_output_dir,
+    output_lock,
+    remove_if_empty,
+)
 from .lm.cli import register as register_lm
 from .lm.cli import register_evaluate as register_evaluate_vqa
-from .outputs import write_skeleton_outputs
+from .outputs import plural, stale_partials, write_skeleton_outputs
 from .simulation.cli import register as register_simulate
 from .skeleton import skeletonize
 from .skeleton.config import MIN_POINTS, CleanConfig, SkeletonConfig, with_settings
+from .skeleton.traits import row_in_units
+from .units import Units
 from .version import __version__
+
+#: a scan this big gets a message before its (long) cleaning and downsampling
+LARGE_SCAN_POINTS = 1_000_000
+#: a file this big gets a message before it is read
+LARGE_FILE_BYTES = 64 * 1024 * 1024
+#: rootscope's own tables, never taken for point clouds when a folder is given
+_OWN_OUTPUTS = (".skeleton.ply", ".roots.csv")
 
 UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
 
@@ -40,6 +57,33 @@ def _vector(text: str):
     if len(v) != 3:
         raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}")
     return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with rootscope's one-line errors: ``rootscope: error: <problem>``, exit 2."""
+
+    def error(self, message):
+        self.exit(2, f"rootscope: error: {message} (see `{self.prog} --help`)\n")
 
 
 def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
@@ -78,11 +122,17 @@ def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--resolution",
-        type=float,
+        type=_positive_float,
         metavar="R",
-        help="scanner resolution in scan units (default: the downsampling voxel size)",
+        help="scanner resolution in scan units, > 0 (default: the downsampling voxel size)",
     )
     p.add_argument("--keep-largest", action="store_true", help="keep only the largest connected piece of the scan")
+    p.add_argument(
+        "--timeout",
+        type=_positive_float,
+        metavar="S",
+        help="give up on a file after S seconds and go on with the others (default: no limit)",
+    )
 
 
 def _config(args) -> SkeletonConfig:
@@ -112,45 +162,272 @@ def _report_failures(failures, n_files: int) -> None:
             print(f"  {msg}", file=sys.stderr)
 
 
+def _say(text: str, bar=None) -> None:
+    """Print a ``rootscope: ...`` line on stderr (through the bar, so it is not torn)."""
+    line = f"rootscope: {text}"
+    if bar is not None:
+        bar.write(line, file=sys.stderr)
+    else:
+        print(line, file=sys.stderr)
+
+
+def _is_own_table(path: Path) -> bool:
+    """True for a CSV/TXT that rootscope wrote as a table (traits or roots), not a cloud."""
+    if path.suffix.lower() not in (".csv", ".txt"):
+        return False
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            head = f.readline()
+    except OSError:
+        return False
+    return "root_count" in head or "root_id" in head
+
+
+def expand_inputs(items, rsml: bool = False) -> list:
+    """Return the files to process: each item as given, a folder replaced by its files.
+
+    A folder made by ``rootscope simulate`` gives the scans of its manifest; any other
+    folder the point clouds in it and below (``rsml``: .rsml files too), sorted, without
+    rootscope's own tables and hidden files. A folder with none is an error.
+    """
+    out: list = []
+    for item in items:
+        d = Path(item)
+        if not d.is_dir():
+            out.append(str(item))
+            continue
+        if (d / "manifest.csv").is_file():
+            try:
+                found = [d / r["scan"] for r in read_manifest(d)]
+            except (RootscopeError, KeyError, ValueError):
+                found = []
+            if found:
+                out += [str(f) for f in found]
+                continue
+        exts = set(SUPPORTED_EXTENSIONS) | ({".rsml"} if rsml else set())
+        found = sorted(
+            f
+            for f in d.rglob("*")
+            if f.suffix.lower() in exts
+            and f.is_file()
+            and not any(part.startswith(".") for part in f.relative_to(d).parts)
+            and not f.name.endswith(_OWN_OUTPUTS)
+            and not _is_own_table(f)
+        )
+        if not found:
+            what = "point cloud or RSML" if rsml else "point cloud"
+            raise RootscopeError(f"no {what} files in this folder (supported: {', '.join(sorted(exts))})", d)
+        out += [str(f) for f in found]
+    return out
+
+
+def output_stems(scans: list) -> tuple:
+    """Return (one output stem per scan, notes): the file's stem, and where stems collide
+    (``a/scan.ply b/scan.ply``) the stem prefixed with the folder names that tell them
+    apart (``a_scan``, ``b_scan``), so no scan's outputs overwrite another's."""
+    stems = [Path(p).stem for p in scans]
+    counts = Counter(stems)
+    names = list(stems)
+    notes = []
+    for stem, n in counts.items():
+        if n < 2:
+            continue
+        group = [i for i, s in enumerate(stems) if s == stem]
+        parents = [Path(os.path.abspath(scans[i])).parent.parts for i in group]
+        for depth in range(1, max(len(p) for p in parents) + 1):
+            cand = ["_".join([*p[-depth:], stem]) for p in parents]
+            if len(set(cand)) == len(cand):
+                break
+        for i, c in zip(group, cand, strict=True):
+            names[i] = c
+        shown_names = ", ".join(f"{shown(names[i])}.*" for i in group[:4]) + (", ..." if len(group) > 4 else "")
+        notes.append(
+            f"{n} scans are named {shown(stem)!r}: their outputs are named after their folders ({shown_names})"
+        )
+    taken: Counter = Counter()
+    for i, name in enumerate(names):  # the same file twice, or a prefix that meets a stem
+        taken[name] += 1
+        if taken[name] > 1:
+            names[i] = f"{name}_{taken[name]}"
+    return names, notes
+
+
+def _dedupe(files: list) -> tuple:
+    """Return (the files without repeats of the same file, notes)."""
+    seen: set = set()
+    out, notes = [], []
+    for f in files:
+        key = os.path.realpath(f) if os.path.exists(f) else f
+        if key in seen:
+            notes.append(f"{shown(f)} is given more than once; it is processed once")
+            continue
+        seen.add(key)
+        out.append(f)
+    return out, notes
+
+
+def _size_note(path: str) -> str | None:
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        return None
+    return f"reading {shown(path)} ({size / 2**20:,.0f} MB)..." if size >= LARGE_FILE_BYTES else None
+
+
+def _skeleton_one(scan: str, stem: str, out: Path, cfg: SkeletonConfig, args, bar) -> str:
+    """Skeletonize one scan and write its outputs; return the summary line."""
+    t0 = time.perf_counter()
+    note = _size_note(scan)
+    if note:
+        _say(note, bar)
+    cloud = load(scan, units=args.units)
+    t_read = time.perf_counter() - t0
+    if len(cloud) >= LARGE_SCAN_POINTS:
+        _say(
+            f"{shown(scan)}: {len(cloud):,} points; cleaning and downsampling them to about "
+            f"{cfg.clean.target_points:,} before the contraction (a large scan: this takes a while)...",
+            bar,
+        )
+    sk = skeletonize(cloud, cfg, debug=args.debug)
+    sk.seconds = {"read": t_read, **sk.seconds}
+    write_skeleton_outputs(sk, out, stem, debug=args.debug)
+    t = sk.traits
+    return (
+        f"{shown(scan)}: {plural(t.root_count, 'root')}, total length {t.total_length:.2f} {t.units}, "
+        f"longest {t.longest_root_length:.2f} {t.units} ({time.perf_counter() - t0:.2f} s, reading included) "
+        f"-> {shown(out)}/{shown(stem)}.*"
+    )
+
+
 def cmd_skeleton(args) -> int:
     cfg = _config(args)
-    out = check_writable_dir(args.out)
-    failures = []
-    bar = _bar(len(args.scans), "skeleton")
-    for scan in args.scans:
-        try:
-            sk = skeletonize(load(scan, units=args.units), cfg, debug=args.debug)
-            paths = write_skeleton_outputs(sk, out, Path(scan).stem, debug=args.debug)
-            t = sk.traits
-            bar.write(
-                f"{scan}: {t.root_count} roots, total length {t.total_length:.2f} {t.units}, "
-                f"longest {t.longest_root_length:.2f} {t.units} "
-                f"({sum(sk.seconds.values()):.2f} s) -> {paths['rsml'].parent}/{Path(scan).stem}.*",
-                file=sys.stdout,
-            )
-        except RootscopeError as e:
-            failures.append((scan, str(e)))
-        bar.update(1)
-    bar.close()
-    _report_failures(failures, len(args.scans))
+    scans, notes = _dedupe(expand_inputs(args.scans))
+    stems, more = output_stems(scans)
+    for n in notes + more:
+        _say(n)
+    out, created = make_output_dir(args.out)
+    failures: list = []
+    written = 0
+    try:
+        with output_lock(out):
+            for stale in stale_partials(out):  # left by a killed run; we hold the lock
+                shutil.rmtree(stale, ignore_errors=True)
+            bar = _bar(len(scans), "skeleton")
+            try:
+                for scan, stem in zip(scans, stems, strict=True):
+                    line, problem = None, None
+                    with collected_warnings() as found:
+                        try:
+                            with time_limit(args.timeout):
+                                line = _skeleton_one(scan, stem, out, cfg, args, bar)
+                            written += 1
+                        except RootscopeError as e:
+                            problem = str(e)
+                        except FileTimeout:
+                            problem = f"{shown(scan)}: gave up after {args.timeout:g} s (--timeout)"
+                        except MemoryError:
+                            problem = f"{shown(scan)}: out of memory"
+                        except Exception as e:  # noqa: BLE001 - a bug must not sink the batch; say so
+                            problem = f"{shown(scan)}: internal error ({type(e).__name__}: {e})"
+                    for w in found:
+                        _say(f"warning: {w}", bar)
+                    if problem:
+                        failures.append((scan, problem))
+                    if line:
+                        bar.write(line, file=sys.stdout)
+                    bar.update(1)
+            except KeyboardInterrupt:
+                bar.close()
+                _say(
+                    f"interrupted: {plural(written, 'scan')} of {len(scans)} written (each complete), "
+                    f"{len(scans) - written - len(failures)} not written"
+                )
+                _report_failures(failures, len(scans))
+                return 130
+            bar.close()
+    finally:
+        if written == 0:
+            remove_if_empty(created)
+    _report_failures(failures, len(scans))
     return 2 if failures else 0
+
+
+def one_unit(rows: list, units_out: str | None) -> tuple:
+    """Return (the rows in one length unit, failures, notes) for ``rootscope traits``.
+
+    Rows in different known units are converted to ``units_out``, by default the first
+    row's known unit; a row whose unit is unknown cannot be converted among known ones
+    and becomes a failure, so a column never mixes mm and cm.
+    """
+    units = [Units.parse(r.get("units")) for r in rows]
+    if units_out is None and len(set(units)) <= 1:
+        return rows, [], []
+    target = Units.parse(units_out) if units_out else next((u for u in units if u.known), None)
+    if target is None:
+        return rows, [], []
+    out, failures = [], []
+    converted: Counter = Counter()
+    for r, u in zip(rows, units, strict=True):
+        if u == target:
+            out.append(r)
+        elif u.known:
+            out.append(row_in_units(r, target))
+            converted[str(u)] += 1
+        else:
+            failures.append(
+                (
+                    r["file"],
+                    f"{shown(r['file'])}: its length unit is unknown and the table is in {target}: give --units "
+                    "to say what it is; left out of the table",
+                )
+            )
+    notes = []
+    if converted:
+        how = ", ".join(f"{plural(n, 'row')} from {u}" for u, n in sorted(converted.items()))
+        notes.append(f"the files are in different units: every length is in {target} ({how} converted; --units-out)")
+    return out, failures, notes
 
 
 def cmd_traits(args) -> int:
     cfg = _config(args)
-    bar = _bar(len(args.scans), "traits")
-    res = batch_traits(
-        args.scans, units=args.units, config=cfg, workers=args.workers, progress=lambda p, ok: bar.update(1)
-    )
-    bar.close()
-    if res.rows:
-        write_traits_csv(res.rows, args.out)
-        print(f"wrote {len(res.rows)} row(s) to {args.out}")
-    _report_failures(res.failures, len(args.scans))
-    return 2 if res.failures else 0
+    files = expand_inputs(args.scans, rsml=True)
+    out = check_writable_file(args.out)
+    with output_lock(out):
+        bar = _bar(len(files), "traits")
+        res = batch_traits(
+            files,
+            units=args.units,
+            config=cfg,
+            workers=args.workers,
+            progress=lambda p, ok: bar.update(1),
+            timeout=args.timeout,
+        )
+        bar.close()
+        for _, w in res.warnings:
+            _say(f"warning: {w}")
+        rows, unit_failures, notes = one_unit(res.rows, args.units_out)
+        for n in notes:
+            _say(n)
+        failures = res.failures + unit_failures
+        if rows:
+            write_traits_csv(rows, out)
+            print(f"wrote {plural(len(rows), 'row')} to {shown(out)}")
+        if res.interrupted:
+            kept = f"the finished rows are in {shown(out)}" if rows else "nothing was written"
+            _say(f"interrupted: {len(res.unfinished)} of {len(files)} files were not finished; {kept}")
+            _report_failures(failures, len(files))
+            return 130
+    _report_failures(failures, len(files))
+    return 2 if failures else 0
 
 
 def cmd_evaluate_skeleton(args) -> int:
+    # checked before the run, which can take hours, not after it
+    check_writable_file(args.json)
+    if args.markdown:
+        check_writable_file(args.markdown)
+    if args.plots:
+        check_creatable_dir(args.plots)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     manifest = read_manifest(args.dataset)
     n_rows = len([r for r in manifest if args.split == "all" or r["split"] == args.split])
@@ -197,7 +474,7 @@ def cmd_evaluate_skeleton(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rootscope",
         description="3D plant root phenotyping: point cloud -> skeleton, root tree, traits, RSML.",
     )
@@ -212,7 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/<stem>.rsml, <stem>.skeleton.ply, <stem>.traits.json, <stem>.roots.csv "
         "and <stem>.png (three orthographic views coloured by root order).",
     )
-    p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud file(s)")
+    p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud file(s) or folder(s) of them")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument(
         "--debug",
@@ -231,9 +508,17 @@ def build_parser() -> argparse.ArgumentParser:
         "columns. Files are processed in parallel; a bad file is reported at the end "
         "and does not stop the others.",
     )
-    p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud or RSML file(s)")
+    p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud or RSML file(s), or folder(s) of them")
     p.add_argument("--out", required=True, metavar="CSV", help="output CSV file")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: one per available core)")
+    p.add_argument(
+        "--workers", type=_positive_int, metavar="N", help="worker processes (default: one per available core)"
+    )
+    p.add_argument(
+        "--units-out",
+        choices=["mm", "cm", "m"],
+        help="length unit of the table; files in other units are converted "
+        "(default: the first file's unit, when the files differ)",
+    )
     _add_skeleton_options(p)
     p.set_defaults(func=cmd_traits)
 
@@ -267,10 +552,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--speed-sizes", default="10000,30000,100000,300000", metavar="N,N,...")
     e.add_argument(
-        "--workers", type=int, default=1, help="parallel scans (default 1, so per-scan times are not shared)"
+        "--workers", type=_positive_int, default=1, help="parallel scans (default 1, so per-scan times are not shared)"
     )
-    e.add_argument("--limit", type=int, help="only the first N scans of the split")
-    e.add_argument("--timeout", type=float, default=900.0, help="seconds before a peer run is abandoned")
+    e.add_argument("--limit", type=_positive_int, help="only the first N scans of the split")
+    e.add_argument("--timeout", type=_positive_float, default=900.0, help="seconds before a peer run is abandoned")
     e.set_defaults(func=cmd_evaluate_skeleton)
     register_evaluate_vqa(esub)
     register_simulate(sub)
@@ -279,11 +564,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _tolerant_streams() -> None:
+    # a file name that is not UTF-8 (or a terminal that is not) must not fail a print
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):
+                pass
+
+
+def _quiet_broken_pipe() -> int:
+    """``rootscope qa stats DIR | head``: the reader left; exit quietly, as Unix tools do."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the flush at exit does not fail again
+    except (OSError, ValueError, AttributeError):
+        pass
+    return 141  # 128 + SIGPIPE, what the shell reports for a tool the pipe ended
+
+
 def main(argv=None) -> int:
+    _tolerant_streams()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
     except RootscopeError as e:
         print(f"rootscope: error: {e}", file=sys.stderr)
         return 2
