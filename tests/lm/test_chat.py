@@ -160,7 +160,7 @@ def _bad_files(d):
     (d / "bad.csv").write_text("file,root_count,total_length,units\na.ply,3,12.5,cm\nb.ply,4,lots,cm\n")
     (d / "notes.foo").write_text("hello")
     (d / "garbage.ply").write_text("this is no ply\n")
-    (d / "mm.traits.json").write_text(json.dumps({"root_count": 1, "total_length": 5.0, "units": "mm"}))
+    (d / "nounit.traits.json").write_text(json.dumps({"root_count": 1, "total_length": 5.0, "units": "unknown"}))
     return [
         (d / "missing.ply", "file does not exist"),
         (d / "broken.traits.json", "not valid JSON"),
@@ -168,7 +168,7 @@ def _bad_files(d):
         (d / "bad.csv", "line 3: total_length is not a number"),
         (d / "notes.foo", "unknown file type .foo"),
         (d / "garbage.ply", "garbage.ply"),
-        (d / "mm.traits.json", "different length units"),
+        (d / "nounit.traits.json", "length unit of nounit is unknown"),
     ]
 
 
@@ -181,6 +181,19 @@ def test_a_bad_file_is_a_clear_error_and_changes_nothing(files, tmp_path):
             a.add(path)
         assert str(path) in str(e.value) and problem in str(e.value)
         assert [(p.name, p.values) for p in a.plants] == before
+
+
+def test_a_plant_in_mm_joins_plants_in_cm_converted(files, tmp_path):
+    # the README's promise: a scan in mm beside plants in cm is converted, not refused
+    a = analyst()
+    a.add(files["csv"])
+    p = tmp_path / "mm.traits.json"
+    p.write_text(json.dumps({"root_count": 1, "total_length": 50.0, "mean_radius": 0.5, "units": "mm"}))
+    (name,) = a.add(p)
+    plant = next(q for q in a.plants if q.name == name)
+    assert (plant.units, plant.converted_from) == ("cm", "mm")
+    assert plant.values["total_length"] == pytest.approx(5.0) and plant.values["mean_radius"] == pytest.approx(0.05)
+    assert plant.values["root_count"] == 1
 
 
 # --------------------------------------------------------------------------- items

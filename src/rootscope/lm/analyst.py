@@ -171,6 +171,25 @@ def model_label(model: ReadModel, what: str, key) -> str:
     return {"system": SYSTEM_NAMES, "condition": CONDITION_NAMES}[what].get(key, str(key))
 
 
+def _converted(plant: ChatPlant, to: str) -> ChatPlant:
+    """Return the plant with its values (and read features) in length unit ``to``."""
+    if length_unit(plant.units) == length_unit(to) or not (length_unit(plant.units).known and length_unit(to).known):
+        return plant
+    factor = Units.parse(length_unit(plant.units)).factor(length_unit(to))
+    extra = plant.read_extra
+    if extra:
+        extra = {k: v * factor if k in LENGTH_FEATURES and v is not None else v for k, v in extra.items()}
+    return ChatPlant(
+        plant.name,
+        plant.source,
+        str(length_unit(to)),
+        in_units(plant.values, plant.units, to),
+        plant.observation,
+        extra,
+        converted_from=str(plant.units),
+    )
+
+
 class Analyst:
     """A chat session: loaded plants, a backend and a reference population (see the module).
 
@@ -201,15 +220,29 @@ class Analyst:
         """The loaded plants (ChatPlant, with ``name``), in the order they were added."""
         return list(self._plants)
 
-    def add(self, path) -> list:
-        """Load the plants of a file; return their names. A bad file changes nothing."""
+    def add(self, path, name: str | None = None) -> list:
+        """Load the plants of a file; return their names. A bad file changes nothing.
+
+        ``name`` names the file's plant (``name_2``... for a file of several). A session's
+        plants share one length unit: a plant in another known unit is converted to the
+        first plant's (a scan in mm beside a traits file in cm); a plant whose unit is
+        unknown cannot be, and is refused beside plants in a known unit (and vice versa).
+        """
         new = read_plants(path, self.units)
-        units = {p.units for p in self._plants + new}
-        if len(units) > 1:
-            raise RootscopeError(
-                f"plants in different length units ({', '.join(sorted(units))}); a session's plants share one unit",
-                path,
-            )
+        if name:
+            for k, p in enumerate(new):
+                p.name = name if len(new) == 1 else f"{name}_{k + 1}"
+        target = self._plants[0].units if self._plants else new[0].units if new else None
+        if target is not None:
+            unknown = [p for p in self._plants + new if not length_unit(p.units).known]
+            if unknown and len(unknown) < len(self._plants) + len(new):
+                raise RootscopeError(
+                    f"the length unit of {', '.join(p.name for p in unknown[:3])} is unknown and the other plants' "
+                    "is not: they cannot be compared (give the unit: rootscope chat --units, or "
+                    "rootscope skeleton --units)",
+                    path,
+                )
+            new = [_converted(p, target) for p in new]
         taken = {p.name for p in self._plants}
         for p in new:
             p.name = _unique(p.name, taken)

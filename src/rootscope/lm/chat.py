@@ -14,8 +14,9 @@ import sys
 from collections.abc import Callable, Iterable
 from typing import TextIO
 
-from ..errors import RootscopeError
+from ..errors import RootscopeError, shown
 from .analyst import NO_PLANTS_HINT, Analyst
+from .plants import needs_skeleton
 
 COMMANDS = "/evidence, /add FILE, /plants, /remove NAME, /help, /quit"
 HELP = """Ask any question about the loaded plants, for example:
@@ -32,19 +33,31 @@ Commands:
   /quit         leave (Ctrl-D and Ctrl-C too)"""
 
 
-def _add(analyst: Analyst, path: str, say: Callable) -> None:
+def _add(analyst: Analyst, path: str, say: Callable, name: str | None = None) -> None:
+    if needs_skeleton(path):
+        say(f"skeletonizing {shown(path)}...")  # seconds for a typical scan, longer for a big one
     try:
-        names = analyst.add(path)
+        names = analyst.add(path, name=name)
     except RootscopeError as e:
         say(f"error: {e}")
         return
-    say(f"added {', '.join(names)} from {path}")
+    except KeyboardInterrupt:
+        say(f"(stopped: {shown(path)} was not added)")
+        return
+    say(f"added {', '.join(names)} from {shown(path)}")
+    for p in analyst.plants:
+        if p.name in names and p.converted_from:
+            say(f"  {p.name}: converted from {p.converted_from} to {p.units}, the unit of this session's plants")
 
 
 def _list_plants(analyst: Analyst) -> str:
     if not analyst.plants:
         return NO_PLANTS_HINT
-    return "\n".join(f"{p.name}  ({p.units}, from {p.source})" for p in analyst.plants)
+    return "\n".join(
+        f"{p.name}  ({p.units}{f', converted from {p.converted_from}' if p.converted_from else ''}, "
+        f"from {shown(p.source)})"
+        for p in analyst.plants
+    )
 
 
 def _command(analyst: Analyst, line: str, say: Callable) -> bool:
@@ -91,6 +104,10 @@ def _answer(analyst: Analyst, question: str, out: TextIO, say: Callable) -> None
     except RootscopeError as e:
         say(f"error: {e}")
         return
+    except KeyboardInterrupt:  # Ctrl-C stops the answer, not the session
+        say()
+        say("(answer stopped)")
+        return
     say()
     if reply.warning:
         say(f"warning: {reply.warning}")
@@ -104,12 +121,19 @@ def banner(analyst: Analyst) -> str:
 
 
 def run_chat(
-    analyst: Analyst, files: Iterable = (), *, input_fn: Callable[[str], str] = input, out: TextIO | None = None
+    analyst: Analyst,
+    files: Iterable = (),
+    *,
+    input_fn: Callable[[str], str] = input,
+    out: TextIO | None = None,
+    names: Iterable = (),
 ) -> int:
-    """Run the terminal chat: load ``files``, then answer lines until /quit, EOF or Ctrl-C.
+    """Run the terminal chat: load ``files``, then answer lines until /quit, EOF or Ctrl-C
+    at the prompt (Ctrl-C while an answer streams stops that answer only).
 
-    Each file that cannot be loaded is reported and skipped. ``out`` defaults to the
-    current ``sys.stdout``. Returns the exit status, 0.
+    ``names`` name the files' plants in order (``--name``). Each file that cannot be
+    loaded is reported and skipped. ``out`` defaults to the current ``sys.stdout``.
+    Returns the exit status, 0.
     """
     out = out or sys.stdout
 
@@ -117,8 +141,9 @@ def run_chat(
         print(text, file=out, flush=True)
 
     try:
-        for f in files:
-            _add(analyst, str(f), say)
+        given = list(names)
+        for k, f in enumerate(files):
+            _add(analyst, str(f), say, given[k] if k < len(given) else None)
         say(banner(analyst))
         while True:
             try:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..errors import RootscopeError
 from ..io import atomic_open
+from ..io.writers import check_writable_file
 from .analyst import Analyst
 from .backend import LocalBackend
 from .chat import run_chat
@@ -26,6 +27,16 @@ from .openai_backend import openai_finetune
 from .prompting import FORMATS
 from .recipe import AnalystRecipe, train_analyst
 from .train import Schedule, finetune, train_default
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
 
 
 def _command() -> str:
@@ -155,6 +166,15 @@ def register(sub) -> None:
     c.add_argument(
         "--reference", metavar="reference.json", help="reference populations for the levels (default: the model's own)"
     )
+    c.add_argument(
+        "--name",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="name of the plant in the FILE at the same position (repeat for each; default: the file's "
+        "stem, or its folder's name when the stem is generic such as scan or scan_2)",
+    )
+    c.add_argument("--units", choices=["mm", "cm", "m"], help="length unit of the scans and RSML files given")
     c.set_defaults(func=cmd_chat)
 
 
@@ -164,7 +184,7 @@ def register_evaluate(esub) -> None:
         "vqa",
         help="MC and DA accuracy of the analyst, few-shot, zero-shot, ablations",
         description="Evaluate a model on the corpus test split: MC by the log-likelihood of each "
-        "option, DA by generating and comparing with the truth (values within 10 %%), "
+        "option, DA by generating and comparing with the truth (values within 10 %), "
         "overall, few-shot, zero-shot and per kind, with the ablations whose inputs "
         "are given (classical always).",
     )
@@ -179,7 +199,7 @@ def register_evaluate(esub) -> None:
     e.add_argument(
         "--dataset", metavar="DATASET", help="the simulated data set of the corpus, for the truth_evidence ablation"
     )
-    e.add_argument("--limit-per-kind", type=int, metavar="N", help="at most N items per kind")
+    e.add_argument("--limit-per-kind", type=_positive_int, metavar="N", help="at most N items per kind")
     e.add_argument(
         "--split",
         choices=["test", "val", "train"],
@@ -306,11 +326,17 @@ def _backend(args):
 
 
 def cmd_chat(args) -> int:
-    analyst = Analyst(backend=_backend(args), reference=args.reference)
-    return run_chat(analyst, args.files)
+    if len(args.name) > len(args.files):
+        raise RootscopeError(f"{len(args.name)} --name given for {len(args.files)} file(s)")
+    analyst = Analyst(backend=_backend(args), reference=args.reference, units=args.units)
+    return run_chat(analyst, args.files, names=args.name)
 
 
 def cmd_evaluate_vqa(args) -> int:
+    # checked before the run, which can take an hour, not after it
+    check_writable_file(args.json)
+    if args.markdown:
+        check_writable_file(args.markdown)
     backend = _backend(args)
     base = LocalBackend(args.base_model, device=args.device) if args.base_model else None
     noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None

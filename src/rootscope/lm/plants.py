@@ -45,6 +45,36 @@ class ChatPlant:
     values: dict  # field -> value; None (or absent) when not measured
     observation: str
     read_extra: dict | None = None  # the tree's distribution features for the reads (its units)
+    converted_from: str | None = None  # the unit the file was in, when the session converted it
+
+
+#: file stems that say nothing about the plant: such a file is named after its folder
+GENERIC_STEMS = re.compile(
+    r"(scan|cloud|points?|point_?cloud|pc|roots?|plant|truth|extracted|data|sample|traits|tree|skeleton|out|output)"
+    r"([_\-. ]?\d+)?",
+    re.IGNORECASE,
+)
+
+
+def plant_name(path) -> str:
+    """Return the name of the plant in a file: its stem (``maize_12.ply`` -> ``maize_12``),
+    or its folder's name when the stem is generic (``plant_0007/scan.ply`` -> ``plant_0007``,
+    ``a/scan_2.ply`` -> ``a``), which is how simulated data sets and many scanners name files."""
+    p = Path(str(path))
+    stem = p.name[: -len(".traits.json")] if p.name.endswith(".traits.json") else p.stem
+    parent = p.parent.name if str(p.parent) not in ("", ".") else Path.cwd().name
+    if GENERIC_STEMS.fullmatch(stem) and parent:
+        return parent
+    return stem
+
+
+def needs_skeleton(path) -> bool:
+    """True when ``read_plants`` will skeletonize the file (a scan, not a traits file)."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext in (".json", ".rsml") or ext not in SUPPORTED_EXTENSIONS:
+        return False
+    return not (ext == ".csv" and p.is_file() and "root_count" in _csv_header(p))
 
 
 def skeleton_config() -> SkeletonConfig:
@@ -84,7 +114,7 @@ def _read_scan(path: Path, units: str | None) -> list:
         raise RootscopeError(str(e), path) from None
     except Exception as e:  # noqa: BLE001 - a bug must not end the session; report it as such
         raise RootscopeError(f"internal error while skeletonizing ({type(e).__name__}: {e})", path) from None
-    return [_tree_plant(path.stem, path, sk.tree)]
+    return [_tree_plant(plant_name(path), path, sk.tree)]
 
 
 def _read_rsml(path: Path, units: str | None) -> list:
@@ -93,7 +123,9 @@ def _read_rsml(path: Path, units: str | None) -> list:
     for k, tree in enumerate(trees):
         if units:
             tree.units = units
-        plants.append(_tree_plant(path.stem if len(trees) == 1 else f"{path.stem}_{k + 1}", path, tree))
+        base = plant_name(path)
+        label = tree.metadata.get("plant_label") or f"{base}_{k + 1}"
+        plants.append(_tree_plant(base if len(trees) == 1 else str(label), path, tree))
     return plants
 
 
@@ -106,8 +138,9 @@ def _read_traits_json(path: Path) -> list:
         raise RootscopeError(f"not valid JSON ({e})", path) from None
     if not isinstance(data, dict) or "root_count" not in data:
         raise RootscopeError("not a traits file written by `rootscope skeleton` (no root_count)", path)
-    name = path.name[: -len(".traits.json")] if path.name.endswith(".traits.json") else path.stem
-    rsml = path.with_name(f"{name}.rsml")
+    stem = path.name[: -len(".traits.json")] if path.name.endswith(".traits.json") else path.stem
+    name = plant_name(data["file"]) if data.get("file") and GENERIC_STEMS.fullmatch(stem) else plant_name(path)
+    rsml = path.with_name(f"{stem}.rsml")
     if path.name.endswith(".traits.json") and rsml.is_file():
         # `rootscope skeleton` wrote the tree beside it: the full evidence, shape included
         plants = _read_rsml(rsml, str(data.get("units")) if data.get("units") else None)
@@ -158,7 +191,9 @@ def _read_traits_csv(path: Path) -> list:
         raise RootscopeError("the traits CSV has no rows", path)
     plants = []
     for i, row in enumerate(rows):
-        name = Path(row.get("file") or f"{path.stem}_{i + 1}").stem
+        name = plant_name(row["file"]) if row.get("file") else f"{path.stem}_{i + 1}"
+        if row.get("plant"):  # a row of one plant of a multi-plant RSML file
+            name = f"{name}_{row['plant']}"
         plants.append(_traits_plant(name, path, _csv_traits(row, i + 2, path)))
     return plants
 
