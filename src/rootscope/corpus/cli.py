@@ -10,10 +10,25 @@ import json
 import os
 import sys
 
+from ..batch import default_workers
 from ..errors import RootscopeError
 from .build import build_corpus
 from .export import read_stats, stats_text
 from .observation import VisionObserver
+
+
+def _positive_int(text: str, least: int = 1) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < least:
+        raise argparse.ArgumentTypeError(f"must be at least {least}, got {v}")
+    return v
+
+
+def _nonnegative_int(text: str) -> int:
+    return _positive_int(text, 0)
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -39,10 +54,15 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     b.add_argument("dataset", metavar="DATASET", help="folder made by `rootscope simulate`")
     b.add_argument("--out", required=True, metavar="QA_DIR", help="output folder (created if missing)")
-    b.add_argument("--n-train", type=int, default=5000, metavar="N", help="training pairs (default: 5000)")
-    b.add_argument("--n-val", type=int, metavar="N", help="validation pairs (default: n-train / 5)")
+    b.add_argument("--n-train", type=_positive_int, default=5000, metavar="N", help="training pairs (default: 5000)")
+    b.add_argument("--n-val", type=_nonnegative_int, metavar="N", help="validation pairs (default: n-train / 5)")
     b.add_argument("--seed", type=int, default=0, help="seed of every choice (default: 0)")
-    b.add_argument("--workers", type=int, default=1, metavar="N", help="parallel skeleton extractions (default: 1)")
+    b.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="parallel skeleton extractions (default: one per available core)",
+    )
     b.add_argument(
         "--observer",
         choices=["rules", "vision"],
@@ -116,7 +136,7 @@ def cmd_build(args) -> int:
             n_train=args.n_train,
             n_val=args.n_val,
             seed=args.seed,
-            workers=args.workers,
+            workers=args.workers or default_workers(),
             observer=observer,
             progress=progress,
             reuse_stale=args.reuse_stale,
@@ -136,6 +156,18 @@ def cmd_build(args) -> int:
             f"rootscope qa: {len(stale)} plant(s) use extractions of another skeleton code version (--reuse-stale)",
             file=sys.stderr,
         )
+    counts = res.stats.get("counts", {})
+    n_val = args.n_train // 5 if args.n_val is None else args.n_val
+    for split, asked in (("train", args.n_train), ("val", n_val)):
+        made = counts.get(split, {}).get("total", 0)
+        if made < asked:
+            n_plants = (res.stats.get("n_plants") or {}).get(split)
+            plants = f"its {n_plants} {split} plants" if n_plants is not None else f"its {split} plants"
+            print(
+                f"rootscope qa: made {made} {split} pairs of the {asked} asked for: {plants} give no more distinct "
+                "pairs that pass the consistency filter (simulate more plants for more)",
+                file=sys.stderr,
+            )
     print(f"wrote {res.out_dir}")
     return 0
 
