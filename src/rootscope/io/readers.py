@@ -57,9 +57,10 @@ def read_point_cloud(path, units: str | None = None) -> PointCloud:
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     validate_points(points, path)
     if units is not None and file_units is not None and Units.parse(file_units) != units:
+        ratio = Units.parse(units).factor(file_units)
         warn(
-            f"--units {units} overrides the file's own 'units {file_units}'; every length is read as {units}, "
-            f"{Units.parse(file_units).factor(units):g} x what the file says",
+            f"--units {units} overrides the file's own 'units {file_units}': every length is read as {units}, "
+            f"{ratio:g} times what the file says",
             path,
         )
     return PointCloud(points=points, units=units or file_units or Units.UNKNOWN, source=str(path))
