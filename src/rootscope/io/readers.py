@@ -8,6 +8,7 @@ stage can assume a finite, non-degenerate 3D cloud.
 from __future__ import annotations
 
 import io
+import logging
 import re
 import struct
 from pathlib import Path
@@ -100,6 +101,8 @@ def _check_file(path: Path) -> None:
         raise RootscopeError("file does not exist", path)
     if path.is_dir():
         raise RootscopeError("is a directory, not a point cloud file", path)
+    if not path.is_file():  # a FIFO or a device: opening it could wait forever
+        raise RootscopeError("is not a regular file", path)
     try:
         with open(path, "rb") as f:
             f.read(1)
@@ -504,6 +507,11 @@ def _read_las(path: Path):
     check_las_header(path)
     import laspy  # half a second to import: only when a LAS/LAZ file is read
 
+    # laspy logs a corrupt file's error before raising it; without a handler Python would
+    # print that as a second line beside ours (a user who configures logging still sees it)
+    if not logging.getLogger("laspy").handlers:
+        logging.getLogger("laspy").addHandler(logging.NullHandler())
+
     try:
         las = laspy.read(str(path))
         pts = np.column_stack(
@@ -592,6 +600,8 @@ def _read_npy(path: Path):
 
 def _one_line(e: BaseException) -> str:
     text = str(e).strip() or type(e).__name__
+    # a library's own "IoError: ..." prefix says nothing to the user
+    text = re.sub(r"^[A-Za-z_][\w.]*(Error|Exception): ", "", text)
     return " ".join(text.split())
 
 

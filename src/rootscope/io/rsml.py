@@ -434,6 +434,8 @@ def _load(path):
         raise RootscopeError("file does not exist", path)
     if path.is_dir():
         raise RootscopeError("is a directory, not an RSML file", path)
+    if not path.is_file():  # a FIFO or a device: parsing it could wait forever
+        raise RootscopeError("is not a regular file", path)
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:
