@@ -150,7 +150,8 @@ def _config(args) -> SkeletonConfig:
 
 
 def _bar(total: int, desc: str):
-    return tqdm(total=total, desc=desc, unit="scan", file=sys.stderr, disable=total < 2)
+    # a scan takes seconds: show every one (tqdm's default skips updates that come fast)
+    return tqdm(total=total, desc=desc, unit="scan", file=sys.stderr, disable=total < 2, miniters=1, mininterval=0)
 
 
 def _report_failures(failures, n_files: int) -> None:
