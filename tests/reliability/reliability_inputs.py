@@ -171,3 +171,27 @@ def two_plants(path: Path) -> Path:
 def traits_tree_rsml(path: Path, units: str = "mm") -> Path:
     """A synthetic comb written by rootscope's own RSML writer, in ``units``."""
     return write_rsml(synthetic.comb(3, units=units), path)
+
+
+def slow_pcd(path: Path, n_points: int = 8_000_000) -> Path:
+    """A valid-looking PCD (binary_compressed) that takes many seconds to read: its LZF data
+    is one run of zero bytes, which the pure-Python decompressor copies byte by byte. A
+    1 MB file a test can interrupt at leisure (the reader is Python, so Ctrl-C is prompt)."""
+    usize = n_points * 12
+    ref = bytes([0xE0, 255, 0])  # a back-reference of 264 bytes at distance 1
+    body = bytearray(b"\x00\x00")  # a literal run of one zero byte
+    left = usize - 1
+    body += ref * (left // 264)
+    rest = left % 264
+    if rest >= 9:
+        body += bytes([0xE0, rest - 9, 0])
+    elif rest >= 3:
+        body += bytes([(rest - 2) << 5, 0])
+    else:
+        body += bytes([rest - 1]) + b"\x00" * rest if rest else b""
+    head = (
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        f"WIDTH {n_points}\nHEIGHT 1\nPOINTS {n_points}\nDATA binary_compressed\n"
+    )
+    path.write_bytes(head.encode() + struct.pack("<II", len(body), usize) + bytes(body))
+    return path
