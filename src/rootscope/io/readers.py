@@ -11,6 +11,7 @@ import io
 import logging
 import re
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,8 @@ from ..units import UNIT_COMMENT, Units, unit_word
 SUPPORTED_EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".las", ".laz", ".npy")
 
 MIN_POINTS = 10
+#: beyond this, squared distances overflow; a georeferenced LAS in metres is below 1e7
+MAX_COORDINATE = 1e15
 # Reject only truly degenerate clouds: a scan of one straight root is a thin tube, not a line.
 COLLINEAR_TOLERANCE = 1e-9
 
@@ -82,6 +85,11 @@ def validate_points(points: np.ndarray, path=None) -> None:
         )
     if n < MIN_POINTS:
         raise RootscopeError(f"only {n} points; at least {MIN_POINTS} are needed", path)
+    big = float(np.abs(points).max())
+    if big > MAX_COORDINATE:  # squared distances would overflow: no scan is that big
+        raise RootscopeError(
+            f"coordinates as large as {big:.3g} are not a scan (at most {MAX_COORDINATE:.0e} in any unit)", path
+        )
     lo, hi = points.min(axis=0), points.max(axis=0)
     extent = float(np.linalg.norm(hi - lo))
     if extent == 0.0:
@@ -123,8 +131,71 @@ def units_from_text(text: str) -> str | None:
 # --------------------------------------------------------------------------- PLY
 
 
-def _read_ply(path: Path):
+_PLY_SIZES = {
+    **dict.fromkeys(("char", "int8", "uchar", "uint8"), 1),
+    **dict.fromkeys(("short", "int16", "ushort", "uint16"), 2),
+    **dict.fromkeys(("int", "int32", "uint", "uint32", "float", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+_PLY_MAX_HEADER = 1 << 20
 
+
+def check_ply_header(path: Path, size: int | None = None) -> None:
+    """Return None when the PLY header can describe the file, else raise RootscopeError.
+
+    plyfile trusts the header: an element of 10^12 rows and no properties is a loop of
+    10^12 empty reads (it never returns), and a huge count allocates for points that are
+    not there. So each element's rows are checked against the bytes after the header (at
+    least the fixed-size properties per binary row, two characters per ascii value) before
+    plyfile reads anything. A header it cannot parse is left to plyfile's own message.
+    """
+    size = path.stat().st_size if size is None else size
+    with open(path, "rb") as f:
+        head = f.read(min(size, _PLY_MAX_HEADER))
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return
+    eol = head.find(b"\n", end)
+    data = size - (eol + 1 if eol >= 0 else len(head))
+    fmt = None
+    elements: list = []  # [name, count, [min bytes per value]]
+    for raw in head[:end].decode("ascii", "replace").splitlines():
+        w = raw.split()
+        if not w:
+            continue
+        if w[0] == "format" and len(w) > 1:
+            fmt = w[1]
+        elif w[0] == "element" and len(w) >= 3:
+            try:
+                elements.append([w[1], int(w[2]), []])
+            except ValueError:
+                return
+        elif w[0] == "property" and elements:
+            if len(w) >= 5 and w[1] == "list":
+                elements[-1][2].append(_PLY_SIZES.get(w[2]))  # the length, at least (the list may be empty)
+            elif len(w) >= 3:
+                elements[-1][2].append(_PLY_SIZES.get(w[1]))
+    if fmt is None or any(None in e[2] for e in elements) or any(e[1] < 0 for e in elements):
+        return  # plyfile says what is wrong with it
+    need = 0
+    for name, count, sizes in elements:
+        if count and not sizes:
+            raise RootscopeError(f"corrupt PLY header: element '{name}' has {count} rows but no properties", path)
+        per_row = sum(sizes) if fmt.startswith("binary") else 2 * len(sizes)
+        need += count * per_row
+    if fmt == "ascii":
+        need -= 1  # the last line may have no newline
+    if need > data:
+        counts = ", ".join(f"{count:,} rows of '{name}'" for name, count, _ in elements if count)
+        raise RootscopeError(
+            f"truncated or corrupt PLY file: the header's {counts} need at least {need:,} bytes, "
+            f"{data:,} follow the header",
+            path,
+        )
+
+
+def _read_ply(path: Path):
+    check_ply_header(path)
     try:
         with open(path, "rb") as f:
             # mmap=False: read everything now so a short file fails here, not later
@@ -219,7 +290,9 @@ def _read_pcd(path: Path):
         cols = [int(offsets[lower.index(c)]) for c in "xyz"]
         text = body.decode("ascii", errors="replace")
         try:
-            pts = np.loadtxt(io.StringIO(text), usecols=cols, dtype=np.float64, ndmin=2)
+            with warnings.catch_warnings():  # "input contained no data": the count check says it
+                warnings.simplefilter("ignore", UserWarning)
+                pts = np.loadtxt(io.StringIO(text), usecols=cols, dtype=np.float64, ndmin=2)
         except ValueError as e:
             raise RootscopeError(f"corrupt PCD data ({_one_line(e)})", path) from None
         if len(pts) != n:
@@ -571,11 +644,19 @@ def _read_npy(path: Path):
             version = np.lib.format.read_magic(f)
             read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
             header = read(f)  # (shape, fortran order, dtype)
+            data_start = f.tell()
         except Exception as e:
             raise RootscopeError(f"truncated or corrupt .npy header ({_one_line(e)})", path) from None
     if header[2].hasobject:
         # never unpickled: a pickle can run any code, and a point cloud is numbers
         raise RootscopeError(".npy array holds Python objects, not numbers; save the points as a float array", path)
+    need = int(np.prod(header[0], dtype=object)) * header[2].itemsize
+    have = path.stat().st_size - data_start
+    if need > have:  # checked before numpy allocates for it
+        raise RootscopeError(
+            f"truncated or corrupt .npy file: shape {header[0]} of {header[2]} needs {need:,} bytes, {have:,} present",
+            path,
+        )
     try:
         arr = np.load(path, allow_pickle=False)
     except (OSError, MemoryError):
