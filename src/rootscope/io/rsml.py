@@ -5,6 +5,10 @@ function per root (2 x radius at each polyline point) and a ``parent-node`` prop
 lateral (the index of its branching node in the parent's polyline), so ``read_rsml``
 restores the tree exactly. The tree's ``up`` vector is written as ``<up>x y z</up>`` in
 the metadata (RSML has no field for it, and traits such as max_depth depend on it).
+``<resolution>`` is 1: in RSML it is the number of coordinate units per ``<unit>`` (pixels
+per inch for a scanned image), and our coordinates are already in ``<unit>``; the
+scanner resolution a skeleton was made with goes into ``<scanner-resolution>`` instead
+(``rootscope skeleton`` writes it as extra metadata).
 
 Reader: accepts SmartRoot (2D ``<point x y>``, samples as text), RootSystemTracker
 (``<Point coord_x coord_y coord_t ...>`` with per-point ``diameter``), CPlantBox (3D,
