@@ -27,6 +27,7 @@ def root_points(seed: int = 0, density: float = 1.0, shape: str = "comb") -> np.
 def write_cloud(path: Path, pts: np.ndarray, units: str | None = "mm") -> Path:
     """Write ``pts`` in the format the extension names (a ``units`` comment where it has one)."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     ext = path.suffix.lower().lstrip(".")
     comment = f"units {units}" if units else "no units"
     if ext == "ply":

@@ -105,11 +105,12 @@ def _extent(points: np.ndarray) -> float:
 
 
 def _check_settings(cfg: SkeletonConfig, cloud: PointCloud) -> None:
-    """Raise RootscopeError for a setting no cloud can use: a resolution that is not a
-    positive length, a base point farther outside the cloud's box than the box is big."""
+    """Raise RootscopeError for a setting no cloud can use: a negative or non-finite
+    resolution or root-length floor, a base point farther outside the cloud's box than the
+    box is big."""
     res = cfg.graph.visibility.resolution
-    if res is not None and not (np.isfinite(res) and res > 0):
-        raise RootscopeError(f"--resolution must be a positive length, got {res!r}")
+    if res is not None and not (np.isfinite(res) and res >= 0):  # 0: no resolution term (a data set without one)
+        raise RootscopeError(f"the resolution must be a length >= 0 (--resolution: > 0), got {res!r}")
     floor = cfg.graph.visibility.min_root_length
     if not (np.isfinite(floor) and floor >= 0):
         raise RootscopeError(f"--min-root-length must be a length >= 0, got {floor!r}")
