@@ -256,10 +256,8 @@ case(
     outputs="complete",
     check=lambda t, o, e: _assert_stems(t, {os.fsdecode(b"scan\xff")}),
 )
-case(
-    "file-name-with-spaces", "works", lambda t: _sk(t, _cloud(t, "my scan 1.ply")), 0, ("4 roots",), outputs="complete"
-)
-case("upper-case-extension", "works", lambda t: _sk(t, _cloud(t, "SCAN.PLY")), 0, ("4 roots",), outputs="complete")
+case("file-name-with-spaces", "works", lambda t: _tr(t, _cloud(t, "my scan 1.ply")), 0, ("wrote 1 row",), outputs="csv")
+case("upper-case-extension", "works", lambda t: _tr(t, _cloud(t, "SCAN.PLY")), 0, ("wrote 1 row",), outputs="csv")
 
 
 def _assert_stems(t, stems):
@@ -320,10 +318,10 @@ case(
 case(
     "base-point-near-the-top-works",
     "works",
-    lambda t: _sk(t, _cloud(t), extra=["--base-point", "0,0,5"]),
+    lambda t: _tr(t, _cloud(t), extra=["--base-point", "0,0,5"]),
     0,
-    ("4 roots",),
-    outputs="complete",
+    ("wrote 1 row",),
+    outputs="csv",
 )
 
 # --------------------------------------------------------------------------- where the output goes
@@ -423,26 +421,27 @@ case("five-duplicate-points", "works", lambda t: _sk(t, _dups(t)), 0, ("dup.ply:
 case(
     "duplicates-with-lbc",
     "works",
-    lambda t: _sk(t, _dups(t), extra=["--method", "lbc"]),
+    lambda t: _tr(t, _dups(t), extra=["--method", "lbc"]),
     0,
-    ("dup.ply: ",),
-    outputs="complete",
+    ("wrote 1 row",),
+    outputs="csv",
 )
 case(
     "rounded-to-a-grid",
     "works",
-    lambda t: _sk(t, _cloud(t, "grid.ply", np.round(I.root_points(), 1))),
+    lambda t: _tr(t, _cloud(t, "grid.ply", np.round(I.root_points(), 1))),
     0,
-    ("grid.ply: 4 roots",),
-    outputs="complete",
+    ("wrote 1 row",),
+    outputs="csv",
+    check=lambda t, o, e: _assert_rows(t, root_count="4"),
 )
 case(
     "integer-npy",
     "works",
-    lambda t: _sk(t, _save(t / "int.npy", np.round(I.root_points() * 10).astype(np.int32))),
+    lambda t: _tr(t, _save(t / "int.npy", np.round(I.root_points() * 10).astype(np.int32))),
     0,
-    ("int.npy: ",),
-    outputs="complete",
+    ("wrote 1 row",),
+    outputs="csv",
 )
 
 
@@ -659,9 +658,9 @@ case(
 case(
     "traits-warnings-come-back-from-the-workers",
     "warning",
-    lambda t: _tr(t, _cloud(t), _cloud(t, "plane.ply", I.plane()), extra=["--workers", "2"]),
+    lambda t: _tr(t, _cloud(t), _cloud(t, "blob.ply", I.blob()), extra=["--workers", "2"]),
     0,
-    ("rootscope: warning: ", "plane.ply: not root-like", "wrote 2 rows"),
+    ("rootscope: warning: ", "blob.ply: not root-like", "wrote 2 rows"),
     outputs="csv",
 )
 case(
