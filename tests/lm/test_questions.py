@@ -746,10 +746,10 @@ FREE += FREE_BLIND
 
 #: free phrasings accepted to route wrong, with why (each asserted to still miss)
 MISSES = {
-    "Are the laterals longer than 5 cm on average?": "no field measures the laterals' mean length; 'laterals' routes to count_order_2, so "
-    "the threshold is read as a count of 5 (a read on the wrong field)",
-    "Is the root system of plant 1 larger than that of plant 2?": "'larger' names no measure (size is total_length only in 'larger root system'); the "
-    "kind and direction are right, the field is None",
+    "Are the laterals longer than 5 cm on average?": "no field measures the laterals' mean length; 'laterals' "
+    "routes to count_order_2, so the threshold is read as a count of 5 (a read on the wrong field)",
+    "Is the root system of plant 1 larger than that of plant 2?": "'larger' names no measure (size is total_length "
+    "only in 'larger root system'); the kind and direction are right, the field is None",
 }
 
 
