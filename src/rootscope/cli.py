@@ -276,20 +276,22 @@ def _size_note(path: str) -> str | None:
 
 
 def _skeleton_one(scan: str, stem: str, out: Path, cfg: SkeletonConfig, args, bar) -> str:
-    """Skeletonize one scan and write its outputs; return the summary line."""
+    """Skeletonize one scan and write its outputs; return the summary line. ``--timeout``
+    limits the reading and the skeleton, not the writing (a scan is written whole)."""
     t0 = time.perf_counter()
     note = _size_note(scan)
     if note:
         _say(note, bar)
-    cloud = load(scan, units=args.units)
-    t_read = time.perf_counter() - t0
-    if len(cloud) >= LARGE_SCAN_POINTS:
-        _say(
-            f"{shown(scan)}: {len(cloud):,} points; cleaning and downsampling them to about "
-            f"{cfg.clean.target_points:,} before the contraction (a large scan: this takes a while)...",
-            bar,
-        )
-    sk = skeletonize(cloud, cfg, debug=args.debug)
+    with time_limit(args.timeout):
+        cloud = load(scan, units=args.units)
+        t_read = time.perf_counter() - t0
+        if len(cloud) >= LARGE_SCAN_POINTS:
+            _say(
+                f"{shown(scan)}: {len(cloud):,} points; cleaning and downsampling them to about "
+                f"{cfg.clean.target_points:,} before the contraction (a large scan: this takes a while)...",
+                bar,
+            )
+        sk = skeletonize(cloud, cfg, debug=args.debug)
     sk.seconds = {"read": t_read, **sk.seconds}
     write_skeleton_outputs(sk, out, stem, debug=args.debug)
     t = sk.traits
@@ -319,8 +321,7 @@ def cmd_skeleton(args) -> int:
                     line, problem = None, None
                     with collected_warnings() as found:
                         try:
-                            with time_limit(args.timeout):
-                                line = _skeleton_one(scan, stem, out, cfg, args, bar)
+                            line = _skeleton_one(scan, stem, out, cfg, args, bar)
                             written += 1
                         except RootscopeError as e:
                             problem = str(e)

@@ -215,3 +215,12 @@ def test_a_file_that_takes_too_long_is_given_up(one_scan, tmp_path, capsys):
     out, err = capsys.readouterr()
     assert "slow.pcd: gave up after 1 s (--timeout)" in err and "wrote 1 row" in out
     _assert_no_leftovers(tmp_path)
+
+
+def test_skeleton_gives_up_on_a_slow_file_and_writes_the_others(one_scan, tmp_path, capsys):
+    slow = I.slow_pcd(tmp_path / "slow.pcd", 12_000_000)
+    assert main(["skeleton", str(slow), str(one_scan), "--out", str(tmp_path / "out"), "--timeout", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "slow.pcd: gave up after 1 s (--timeout)" in err and "Traceback" not in err
+    assert _assert_sets_complete(tmp_path / "out") == {"scan"}
+    _assert_no_leftovers(tmp_path)

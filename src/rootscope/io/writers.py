@@ -380,7 +380,8 @@ def output_lock(target):
 
 @contextmanager
 def signals_deferred():
-    """Hold SIGINT and SIGTERM back while the block runs (the main thread, POSIX).
+    """Hold SIGINT, SIGTERM and SIGALRM (a --timeout) back while the block runs (the main
+    thread, POSIX).
 
     For the few renames that publish a scan's outputs: an interrupt that arrives then is
     delivered right after, so the outputs are either all published or none.
@@ -391,7 +392,7 @@ def signals_deferred():
     if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGALRM})
     try:
         yield
     finally:
