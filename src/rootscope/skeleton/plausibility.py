@@ -23,6 +23,9 @@ scale, and says which fail:
   wrong (a scan in metres given as cm has a mean radius of micrometres).
 
 A heuristic: it warns, it never refuses, and its numbers are recorded so a user can judge.
+Its known blind spot is a sparse sheet: a plane of 1,000 to 2,000 points over 100 x 100 mm
+(a point every 2 to 3 mm) contracts to curves about as well as a root system and can pass;
+the 20,000-point plane of issue 14 and planes of 5,000 points are flagged.
 """
 
 from __future__ import annotations
