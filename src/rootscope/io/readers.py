@@ -8,20 +8,24 @@ stage can assume a finite, non-degenerate 3D cloud.
 from __future__ import annotations
 
 import io
+import logging
 import re
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
 from plyfile import PlyData
 
-from ..errors import RootscopeError
+from ..errors import RootscopeError, warn
 from ..types import PointCloud
 from ..units import UNIT_COMMENT, Units, unit_word
 
 SUPPORTED_EXTENSIONS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".pts", ".las", ".laz", ".npy")
 
 MIN_POINTS = 10
+#: beyond this, squared distances overflow; a georeferenced LAS in metres is below 1e7
+MAX_COORDINATE = 1e15
 # Reject only truly degenerate clouds: a scan of one straight root is a thin tube, not a line.
 COLLINEAR_TOLERANCE = 1e-9
 
@@ -56,6 +60,13 @@ def read_point_cloud(path, units: str | None = None) -> PointCloud:
         raise RootscopeError(f"cannot read file: {e.strerror or e}", path) from None
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     validate_points(points, path)
+    if units is not None and file_units is not None and Units.parse(file_units) != units:
+        ratio = Units.parse(units).factor(file_units)
+        warn(
+            f"--units {units} overrides the file's own 'units {file_units}': every length is read as {units}, "
+            f"{ratio:g} times what the file says",
+            path,
+        )
     return PointCloud(points=points, units=units or file_units or Units.UNKNOWN, source=str(path))
 
 
@@ -74,6 +85,11 @@ def validate_points(points: np.ndarray, path=None) -> None:
         )
     if n < MIN_POINTS:
         raise RootscopeError(f"only {n} points; at least {MIN_POINTS} are needed", path)
+    big = float(np.abs(points).max())
+    if big > MAX_COORDINATE:  # squared distances would overflow: no scan is that big
+        raise RootscopeError(
+            f"coordinates as large as {big:.3g} are not a scan (at most {MAX_COORDINATE:.0e} in any unit)", path
+        )
     lo, hi = points.min(axis=0), points.max(axis=0)
     extent = float(np.linalg.norm(hi - lo))
     if extent == 0.0:
@@ -93,6 +109,8 @@ def _check_file(path: Path) -> None:
         raise RootscopeError("file does not exist", path)
     if path.is_dir():
         raise RootscopeError("is a directory, not a point cloud file", path)
+    if not path.is_file():  # a FIFO or a device: opening it could wait forever
+        raise RootscopeError("is not a regular file", path)
     try:
         with open(path, "rb") as f:
             f.read(1)
@@ -113,8 +131,71 @@ def units_from_text(text: str) -> str | None:
 # --------------------------------------------------------------------------- PLY
 
 
-def _read_ply(path: Path):
+_PLY_SIZES = {
+    **dict.fromkeys(("char", "int8", "uchar", "uint8"), 1),
+    **dict.fromkeys(("short", "int16", "ushort", "uint16"), 2),
+    **dict.fromkeys(("int", "int32", "uint", "uint32", "float", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+_PLY_MAX_HEADER = 1 << 20
 
+
+def check_ply_header(path: Path, size: int | None = None) -> None:
+    """Return None when the PLY header can describe the file, else raise RootscopeError.
+
+    plyfile trusts the header: an element of 10^12 rows and no properties is a loop of
+    10^12 empty reads (it never returns), and a huge count allocates for points that are
+    not there. So each element's rows are checked against the bytes after the header (at
+    least the fixed-size properties per binary row, two characters per ascii value) before
+    plyfile reads anything. A header it cannot parse is left to plyfile's own message.
+    """
+    size = path.stat().st_size if size is None else size
+    with open(path, "rb") as f:
+        head = f.read(min(size, _PLY_MAX_HEADER))
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return
+    eol = head.find(b"\n", end)
+    data = size - (eol + 1 if eol >= 0 else len(head))
+    fmt = None
+    elements: list = []  # [name, count, [min bytes per value]]
+    for raw in head[:end].decode("ascii", "replace").splitlines():
+        w = raw.split()
+        if not w:
+            continue
+        if w[0] == "format" and len(w) > 1:
+            fmt = w[1]
+        elif w[0] == "element" and len(w) >= 3:
+            try:
+                elements.append([w[1], int(w[2]), []])
+            except ValueError:
+                return
+        elif w[0] == "property" and elements:
+            if len(w) >= 5 and w[1] == "list":
+                elements[-1][2].append(_PLY_SIZES.get(w[2]))  # the length, at least (the list may be empty)
+            elif len(w) >= 3:
+                elements[-1][2].append(_PLY_SIZES.get(w[1]))
+    if fmt is None or any(None in e[2] for e in elements) or any(e[1] < 0 for e in elements):
+        return  # plyfile says what is wrong with it
+    need = 0
+    for name, count, sizes in elements:
+        if count and not sizes:
+            raise RootscopeError(f"corrupt PLY header: element '{name}' has {count} rows but no properties", path)
+        per_row = sum(sizes) if fmt.startswith("binary") else 2 * len(sizes)
+        need += count * per_row
+    if fmt == "ascii":
+        need -= 1  # the last line may have no newline
+    if need > data:
+        counts = ", ".join(f"{count:,} rows of '{name}'" for name, count, _ in elements if count)
+        raise RootscopeError(
+            f"truncated or corrupt PLY file: the header's {counts} need at least {need:,} bytes, "
+            f"{data:,} follow the header",
+            path,
+        )
+
+
+def _read_ply(path: Path):
+    check_ply_header(path)
     try:
         with open(path, "rb") as f:
             # mmap=False: read everything now so a short file fails here, not later
@@ -209,7 +290,9 @@ def _read_pcd(path: Path):
         cols = [int(offsets[lower.index(c)]) for c in "xyz"]
         text = body.decode("ascii", errors="replace")
         try:
-            pts = np.loadtxt(io.StringIO(text), usecols=cols, dtype=np.float64, ndmin=2)
+            with warnings.catch_warnings():  # "input contained no data": the count check says it
+                warnings.simplefilter("ignore", UserWarning)
+                pts = np.loadtxt(io.StringIO(text), usecols=cols, dtype=np.float64, ndmin=2)
         except ValueError as e:
             raise RootscopeError(f"corrupt PCD data ({_one_line(e)})", path) from None
         if len(pts) != n:
@@ -361,7 +444,15 @@ def _read_text(path: Path):
 
     first_no, offset, sample = first
     delim = "," if "," in sample else (";" if ";" in sample else None)
-    split = (lambda s: [t.strip() for t in s.split(delim)]) if delim else (lambda s: s.split())
+    decimal_comma = False
+    if delim == "," and sum(_is_number(t) for t in _splitter(",", False)(sample)) < 3:
+        # "0,126;-0,132;0,640" or "0,126 -0,132 0,640": decimal commas, the columns
+        # split by semicolons or blanks (a file the comma split reads is read as before)
+        for d in ((";",) if ";" in sample else ()) + (None,):
+            if sum(_is_number(t) for t in _splitter(d, True)(sample)) >= 3:
+                delim, decimal_comma = d, True
+                break
+    split = _splitter(delim, decimal_comma)
     data_tokens = split(sample)
     cols = None
     if header:  # a header naming x, y, z picks those columns
@@ -376,15 +467,28 @@ def _read_text(path: Path):
             units = units or (unit_word(unit_tag) if unit_tag else None)
     if cols is None:
         cols = [k for k, t in enumerate(data_tokens) if _is_number(t)][:3]
+    if len(cols) < 3:
+        shown = sample if len(sample) <= 60 else sample[:57] + "..."
+        raise RootscopeError(f"line {first_no} has no three numeric columns (x, y, z): {shown!r}", path)
+    body = text[offset:].replace(",", ".") if decimal_comma else text[offset:]
     try:
         pts = np.loadtxt(
-            io.StringIO(text[offset:]), delimiter=delim, usecols=cols, comments=("#", "//"), dtype=np.float64, ndmin=2
+            io.StringIO(body), delimiter=delim, usecols=cols, comments=("#", "//"), dtype=np.float64, ndmin=2
         )
     except ValueError as e:
         raise RootscopeError(
             _bad_text_line(text, offset, first_no, split, cols) or f"cannot parse numbers ({_one_line(e)})", path
         ) from None
     return pts, units
+
+
+def _splitter(delim: str | None, decimal_comma: bool):
+    """Return the function splitting a data line into its column tokens."""
+    if delim is None:
+        return (lambda s: s.replace(",", ".").split()) if decimal_comma else (lambda s: s.split())
+    if decimal_comma:
+        return lambda s: [t.strip().replace(",", ".") for t in s.split(delim)]
+    return lambda s: [t.strip() for t in s.split(delim)]
 
 
 def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
@@ -402,8 +506,84 @@ def _bad_text_line(text, offset, first_no, split, cols) -> str | None:
 # --------------------------------------------------------------------------- LAS / LAZ
 
 
+# the smallest point record of each LAS point format (a record may carry extra bytes)
+_LAS_POINT_SIZES = {0: 20, 1: 28, 2: 26, 3: 34, 4: 57, 5: 63, 6: 30, 7: 36, 8: 38, 9: 59, 10: 67}
+# the public header block's size by minor version (1.0-1.2, 1.3, 1.4)
+_LAS_HEADER_SIZES = {0: 227, 1: 227, 2: 227, 3: 235, 4: 375}
+_VLR_HEADER, _EVLR_HEADER = 54, 60
+# LAZ points are compressed: allow a generous ratio, so only an absurd count is refused
+_LAZ_MAX_RATIO = 4096
+
+
+def check_las_header(path: Path, size: int | None = None) -> None:
+    """Return None when the LAS/LAZ header agrees with the file, else raise RootscopeError.
+
+    laspy trusts the header: a corrupt one can make it read two billion VLRs (it never
+    returns) or allocate for points that are not there. So the version, header size,
+    VLR chain, point format, record length and point count are checked against the
+    file's size here, reading only the header and the VLR headers.
+    """
+    size = path.stat().st_size if size is None else size
+
+    def bad(problem: str) -> RootscopeError:
+        return RootscopeError(f"corrupt LAS/LAZ header: {problem}", path)
+
+    with open(path, "rb") as f:
+        head = f.read(375)
+        if len(head) < 227:
+            raise RootscopeError(f"truncated or corrupt LAS/LAZ file: {len(head)} bytes, a header needs 227", path)
+        if head[:4] != b"LASF":
+            raise RootscopeError("corrupt LAS/LAZ file: it does not start with 'LASF'", path)
+        major, minor = head[24], head[25]
+        if major != 1 or minor not in _LAS_HEADER_SIZES:
+            raise bad(f"version {major}.{minor} (LAS 1.0 to 1.4 are read)")
+        header_size, offset, n_vlrs, fmt_id, rec_len, count = struct.unpack_from("<HIIBHI", head, 94)
+        if header_size < _LAS_HEADER_SIZES[minor]:
+            raise bad(f"header size {header_size} is below the {_LAS_HEADER_SIZES[minor]} bytes of LAS 1.{minor}")
+        if not header_size <= offset <= size:
+            raise bad(f"point data offset {offset} is outside {header_size}..{size} (header size..file size)")
+        if n_vlrs * _VLR_HEADER > offset - header_size:
+            raise bad(f"{n_vlrs} VLRs cannot fit in the {offset - header_size} bytes before the points")
+        pos = header_size
+        for k in range(n_vlrs):
+            f.seek(pos)
+            vh = f.read(_VLR_HEADER)
+            if len(vh) < _VLR_HEADER:
+                raise bad(f"VLR {k + 1} of {n_vlrs} is cut off")
+            pos += _VLR_HEADER + struct.unpack_from("<H", vh, 20)[0]
+            if pos > offset:
+                raise bad(f"VLR {k + 1} of {n_vlrs} runs past the start of the point data")
+        compressed = bool(fmt_id & 0xC0)
+        fmt = fmt_id & 0x3F
+        if fmt not in _LAS_POINT_SIZES:
+            raise bad(f"unknown point format {fmt}")
+        if rec_len < _LAS_POINT_SIZES[fmt]:
+            raise bad(f"point record length {rec_len} is below the {_LAS_POINT_SIZES[fmt]} bytes of format {fmt}")
+        if minor >= 4:
+            start_evlr, n_evlrs, count64 = struct.unpack_from("<QIQ", head, 235)
+            count = count64 or count
+            if n_evlrs and not (offset <= start_evlr and start_evlr + n_evlrs * _EVLR_HEADER <= size):
+                raise bad(f"{n_evlrs} extended VLRs at byte {start_evlr} do not fit in the {size}-byte file")
+    data = size - offset
+    if compressed:
+        if count and (data == 0 or count * rec_len > _LAZ_MAX_RATIO * data):
+            raise bad(f"{count} points of {rec_len} bytes cannot be in {data} bytes of compressed data")
+    elif count * rec_len > data:
+        raise RootscopeError(
+            f"truncated or corrupt LAS file: header says {count} points ({count * rec_len} bytes), "
+            f"{data} bytes present",
+            path,
+        )
+
+
 def _read_las(path: Path):
+    check_las_header(path)
     import laspy  # half a second to import: only when a LAS/LAZ file is read
+
+    # laspy logs a corrupt file's error before raising it; without a handler Python would
+    # print that as a second line beside ours (a user who configures logging still sees it)
+    if not logging.getLogger("laspy").handlers:
+        logging.getLogger("laspy").addHandler(logging.NullHandler())
 
     try:
         las = laspy.read(str(path))
@@ -452,7 +632,31 @@ def _las_units(las) -> str | None:
 # --------------------------------------------------------------------------- NPY
 
 
+_NPY_MAGIC = b"\x93NUMPY"
+
+
 def _read_npy(path: Path):
+    with open(path, "rb") as f:
+        if f.read(len(_NPY_MAGIC)) != _NPY_MAGIC:
+            raise RootscopeError("not a .npy file (it does not start with the NumPy magic bytes)", path)
+        f.seek(0)
+        try:
+            version = np.lib.format.read_magic(f)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            header = read(f)  # (shape, fortran order, dtype)
+            data_start = f.tell()
+        except Exception as e:
+            raise RootscopeError(f"truncated or corrupt .npy header ({_one_line(e)})", path) from None
+    if header[2].hasobject:
+        # never unpickled: a pickle can run any code, and a point cloud is numbers
+        raise RootscopeError(".npy array holds Python objects, not numbers; save the points as a float array", path)
+    need = int(np.prod(header[0], dtype=object)) * header[2].itemsize
+    have = path.stat().st_size - data_start
+    if need > have:  # checked before numpy allocates for it
+        raise RootscopeError(
+            f"truncated or corrupt .npy file: shape {header[0]} of {header[2]} needs {need:,} bytes, {have:,} present",
+            path,
+        )
     try:
         arr = np.load(path, allow_pickle=False)
     except (OSError, MemoryError):
@@ -477,6 +681,8 @@ def _read_npy(path: Path):
 
 def _one_line(e: BaseException) -> str:
     text = str(e).strip() or type(e).__name__
+    # a library's own "IoError: ..." prefix says nothing to the user
+    text = re.sub(r"^[A-Za-z_][\w.]*(Error|Exception): ", "", text)
     return " ".join(text.split())
 
 
