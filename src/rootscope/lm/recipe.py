@@ -28,6 +28,7 @@ import math
 import shutil
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -151,6 +152,8 @@ def train_analyst(
         raise RootscopeError(f"{qa_dir}: train.jsonl and hf_train.jsonl differ in length")
     n = None if device != "cpu" else recipe.train_pairs
     train = select_pairs(rows, kinds, n, recipe.seed)
+    kind_of = {id(r): k for r, k in zip(rows, kinds, strict=True)}
+    train_kinds = Counter(kind_of[id(r)] for r in train)
     val = read_pairs(qa_dir, "val", evidence=evidence, limit=val_limit, prompt_format="chat")
     tokenizer = AutoTokenizer.from_pretrained(base)
     fix_tokenizer(tokenizer)
@@ -195,7 +198,8 @@ def train_analyst(
         gradient_checkpointing=False,
     )
     model.save_pretrained(out)
-    merged = model.merge_and_unload()
+    trainable = sum(p.numel() for n_, p in model.named_parameters() if "lora_" in n_)
+    merged = model.merge_and_unload()  # in place: no lora_ parameters after this
     after = answer_loss(merged, tokenizer, val)
     info = {
         "name": "rootscope-analyst" + ("" if evidence else "-no-evidence"),
@@ -209,12 +213,13 @@ def train_analyst(
         "data": str(qa_dir),
         "train_pairs": len(train),
         "train_pairs_available": len(rows),
-        "train_kinds": {k: kinds.count(k) for k in sorted(set(kinds))},
+        "train_kinds": dict(sorted(train_kinds.items())),
+        "train_kinds_available": {k: kinds.count(k) for k in sorted(set(kinds))},
         "recipe": asdict(recipe),
         "device": device,
         "threads": threads,
         "command": command or " ".join(sys.argv),
-        "trainable_parameters": sum(p.numel() for n_, p in model.named_parameters() if "lora_" in n_),
+        "trainable_parameters": trainable,
         "metrics": {
             "val_answer_loss_before": round(before, 4),
             "val_answer_loss_after": round(after, 4),
