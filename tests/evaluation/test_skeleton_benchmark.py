@@ -106,3 +106,18 @@ def test_unknown_method_names_the_valid_ones(tiny_dataset):
 
     with pytest.raises(RootscopeError, match="valid: wlbc, lbc"):
         evaluate_skeleton(tiny_dataset, methods=("nope",))
+
+
+def test_parallel_report_is_in_job_order_and_equals_the_serial_one(tiny_dataset):
+    # workers finish in any order; the report lists scans (and sums their means) in job order
+    serial = evaluate_skeleton(tiny_dataset, split="test", methods=("wlbc", "lbc"))
+    parallel = evaluate_skeleton(tiny_dataset, split="test", methods=("wlbc", "lbc"), workers=2)
+    drop = {"seconds"}
+    rows = [[{k: v for k, v in r.items() if k not in drop} for r in rep["per_scan"]] for rep in (serial, parallel)]
+    assert rows[0] == rows[1]
+    assert [(r["method"], r["plant_id"]) for r in rows[1]] == [
+        (m, r["plant_id"]) for m in ("wlbc", "lbc") for r in rows[0][:2]
+    ]
+    for m in ("wlbc", "lbc"):
+        for metric in ("rca", "lra", "tla"):
+            assert serial["methods"][m][metric] == parallel["methods"][m][metric]

@@ -229,11 +229,17 @@ def evaluate_skeleton(
     results: list = []
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            futs = [ex.submit(score_scan, dataset, r, m, None, timeout, config, stages) for m, r in jobs]
+            futs = {
+                ex.submit(score_scan, dataset, r, m, None, timeout, config, stages): i for i, (m, r) in enumerate(jobs)
+            }
+            done: dict = {}
             for f in as_completed(futs):
-                results.append(f.result())
+                done[futs[f]] = f.result()
                 if progress:
-                    progress(results[-1])
+                    progress(done[futs[f]])
+        # job order, not finishing order: the report (and the float sums of its means) must
+        # not depend on which worker was faster
+        results = [done[i] for i in range(len(jobs))]
     else:
         for m, r in jobs:
             results.append(score_scan(dataset, r, m, None, timeout, config, stages))
