@@ -44,8 +44,10 @@ bench-peers: setup
 		--methods wlbc,lbc,pc-skeletor,pytlidar --speed \
 		--json out/benchmarks.json --markdown out/benchmarks.md --plots out/benchmark_plots
 
-# The analyst of docs/vqa.md: corpus from the benchmark preset, the default model and the
-# no-evidence ablation trained from scratch, then every VQA ablation in one evaluation.
+# The analyst of docs/vqa.md: corpus from the benchmark preset, the default analyst's LoRA
+# adapter and the no-evidence ablation trained (about 70 + 25 min on 2 cores), then every VQA
+# ablation in one evaluation (a sample per kind: VQA_LIMIT), the speed and free-form benchmarks.
+VQA_LIMIT ?= 30
 vqa: setup
 	$(BIN)/rootscope simulate --preset benchmark --out data/benchmark --quiet
 	$(BIN)/rootscope qa build data/benchmark --out data/qa --workers 2
@@ -53,7 +55,7 @@ vqa: setup
 	$(BIN)/rootscope lm train-default --data data/qa --out out/lm/no_evidence --no-evidence
 	$(BIN)/rootscope evaluate vqa data/qa --model out/lm/default/analyst --base-model pretrained \
 		--no-evidence-model out/lm/no_evidence/analyst --tiny-model src/rootscope/data/analyst_tiny \
-		--dataset data/benchmark --json out/vqa.json --markdown out/vqa.md
+		--dataset data/benchmark --limit-per-kind $(VQA_LIMIT) --json out/vqa.json --markdown out/vqa.md
 	$(BIN)/python benchmarks/analyst_speed.py --model out/lm/default/analyst --json out/analyst_speed.json
 	$(BIN)/python benchmarks/analyst_freeform.py --model out/lm/default/analyst \
 		--json out/analyst_freeform.json --markdown out/analyst_freeform.md

@@ -285,3 +285,18 @@ def test_a_classical_baseline_that_cannot_train_does_not_lose_the_models_results
     assert "fewer than two condition classes" in rep["ablations"]["classical"]["error"]
     assert any("classical baseline not run" in s for s in said)
     assert "The classical baseline was not run: classical baseline: the train items give fewer" in markdown_report(rep)
+
+
+def test_a_sample_per_kind_keeps_the_kinds_mix_of_parts():
+    from rootscope.lm.evaluate import select
+
+    # the corpus groups a kind's items by part; the sample must not be its first N
+    items = [
+        {"kind": "value", "part": p, "n": i} for i, p in enumerate(["regular"] * 6 + ["fewshot"] * 3 + ["zeroshot"] * 3)
+    ]
+    items += [{"kind": "compare", "part": "regular", "n": 100}]
+    got = select(items, 4)
+    assert [it["part"] for it in got if it["kind"] == "value"] == ["regular", "regular", "fewshot", "zeroshot"]
+    assert [it["n"] for it in got] == sorted(it["n"] for it in got)  # corpus order
+    assert sum(it["kind"] == "compare" for it in got) == 1
+    assert select(items, None) == items

@@ -72,16 +72,21 @@ def read_items(qa_dir, split: str = "test", limit: int | None = None) -> list:
 
 
 def select(items: list, limit_per_kind: int | None) -> list:
-    """Return at most ``limit_per_kind`` items of each kind, in corpus order."""
+    """Return at most ``limit_per_kind`` items of each kind, in corpus order: evenly spaced
+    through that kind's items, so a sample keeps the kind's mix of regular, few-shot and
+    zero-shot items (the corpus groups them, so the first N would not)."""
     if not limit_per_kind:
         return items
-    seen: dict = defaultdict(int)
-    out = []
-    for it in items:
-        if seen[it["kind"]] < limit_per_kind:
-            seen[it["kind"]] += 1
-            out.append(it)
-    return out
+    by_kind: dict = defaultdict(list)
+    for i, it in enumerate(items):
+        by_kind[it["kind"]].append(i)
+    keep: set = set()
+    for idx in by_kind.values():
+        if len(idx) <= limit_per_kind:
+            keep.update(idx)
+        else:
+            keep.update(idx[(j * len(idx)) // limit_per_kind] for j in range(limit_per_kind))
+    return [it for i, it in enumerate(items) if i in keep]
 
 
 # --------------------------------------------------------------------------- scoring
