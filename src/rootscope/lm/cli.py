@@ -205,7 +205,12 @@ def register_evaluate(esub) -> None:
     e.add_argument(
         "--dataset", metavar="DATASET", help="the simulated data set of the corpus, for the truth_evidence ablation"
     )
-    e.add_argument("--limit-per-kind", type=_positive_int, metavar="N", help="at most N items per kind, evenly spaced through its items (keeps the mix of regular, few-shot and zero-shot)")
+    e.add_argument(
+        "--limit-per-kind",
+        type=_positive_int,
+        metavar="N",
+        help="at most N items per kind, evenly spaced (keeps its mix of regular, few-shot and zero-shot)",
+    )
     e.add_argument(
         "--split",
         choices=["test", "val", "train"],
