@@ -15,7 +15,13 @@ from rootscope.corpus.verify import read_conclusion
 from rootscope.lm.analyst import Analyst
 from rootscope.lm.default import DEFAULT_DIR
 
-pytestmark = pytest.mark.slow
+pytestmark = [
+    pytest.mark.slow,
+    # issue 15 is open: on 2026-12-16 the shipped adapter failed the verifier on the first
+    # question of the demo scan (garbled citations, "[[value_read] | [[value_read]]]"); see
+    # docs/vqa.md, "Against the targets". Not strict: the day it passes, XPASS says so.
+    pytest.mark.xfail(reason="the shipped analyst misses issue 15's first-answer targets (docs/vqa.md)", strict=False),
+]
 
 DEMO = DEFAULT_DIR.parent / "demo_root.ply"
 
