@@ -16,6 +16,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from .api import load
+from .argtypes import positive_float, positive_int, vector
 from .batch import FileTimeout, batch_traits, time_limit
 from .corpus.cli import register as register_qa
 from .dataset import read_manifest
@@ -49,36 +50,6 @@ _OWN_OUTPUTS = (".skeleton.ply", ".roots.csv")
 UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
 
 
-def _vector(text: str):
-    try:
-        v = tuple(float(x) for x in text.replace(",", " ").split())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}") from None
-    if len(v) != 3:
-        raise argparse.ArgumentTypeError(f"expected three numbers like 0,0,1, got {text!r}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return v
-
-
 class _Parser(argparse.ArgumentParser):
     """argparse with rootscope's one-line errors: ``rootscope: error: <problem>``, exit 2."""
 
@@ -90,13 +61,13 @@ def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--units", choices=["mm", "cm", "m"], help=UNITS_HELP)
     p.add_argument(
         "--up",
-        type=_vector,
+        type=vector,
         default=(0.0, 0.0, 1.0),
         metavar="X,Y,Z",
         help="direction from the soil to the shoot; the base is the highest point along it (default: 0,0,1)",
     )
     p.add_argument(
-        "--base-point", type=_vector, metavar="X,Y,Z", help="use the skeleton node nearest to this point as the base"
+        "--base-point", type=vector, metavar="X,Y,Z", help="use the skeleton node nearest to this point as the base"
     )
     p.add_argument(
         "--method",
@@ -122,14 +93,14 @@ def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--resolution",
-        type=_positive_float,
+        type=positive_float,
         metavar="R",
         help="scanner resolution in scan units, > 0 (default: the downsampling voxel size)",
     )
     p.add_argument("--keep-largest", action="store_true", help="keep only the largest connected piece of the scan")
     p.add_argument(
         "--timeout",
-        type=_positive_float,
+        type=positive_float,
         metavar="S",
         help="give up on a file after S seconds and go on with the others (default: no limit)",
     )
@@ -513,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scans", nargs="+", metavar="SCAN", help="point cloud or RSML file(s), or folder(s) of them")
     p.add_argument("--out", required=True, metavar="CSV", help="output CSV file")
     p.add_argument(
-        "--workers", type=_positive_int, metavar="N", help="worker processes (default: one per available core)"
+        "--workers", type=positive_int, metavar="N", help="worker processes (default: one per available core)"
     )
     p.add_argument(
         "--units-out",
@@ -554,10 +525,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--speed-sizes", default="10000,30000,100000,300000", metavar="N,N,...")
     e.add_argument(
-        "--workers", type=_positive_int, default=1, help="parallel scans (default 1, so per-scan times are not shared)"
+        "--workers", type=positive_int, default=1, help="parallel scans (default 1, so per-scan times are not shared)"
     )
-    e.add_argument("--limit", type=_positive_int, help="only the first N scans of the split")
-    e.add_argument("--timeout", type=_positive_float, default=900.0, help="seconds before a peer run is abandoned")
+    e.add_argument("--limit", type=positive_int, help="only the first N scans of the split")
+    e.add_argument("--timeout", type=positive_float, default=900.0, help="seconds before a peer run is abandoned")
     e.set_defaults(func=cmd_evaluate_skeleton)
     register_evaluate_vqa(esub)
     register_simulate(sub)

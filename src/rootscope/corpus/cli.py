@@ -10,25 +10,12 @@ import json
 import os
 import sys
 
+from ..argtypes import nonnegative_int, positive_int
 from ..batch import default_workers
 from ..errors import RootscopeError
 from .build import build_corpus
 from .export import read_stats, stats_text
 from .observation import VisionObserver
-
-
-def _positive_int(text: str, least: int = 1) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < least:
-        raise argparse.ArgumentTypeError(f"must be at least {least}, got {v}")
-    return v
-
-
-def _nonnegative_int(text: str) -> int:
-    return _positive_int(text, 0)
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -54,12 +41,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     b.add_argument("dataset", metavar="DATASET", help="folder made by `rootscope simulate`")
     b.add_argument("--out", required=True, metavar="QA_DIR", help="output folder (created if missing)")
-    b.add_argument("--n-train", type=_positive_int, default=5000, metavar="N", help="training pairs (default: 5000)")
-    b.add_argument("--n-val", type=_nonnegative_int, metavar="N", help="validation pairs (default: n-train / 5)")
+    b.add_argument("--n-train", type=positive_int, default=5000, metavar="N", help="training pairs (default: 5000)")
+    b.add_argument("--n-val", type=nonnegative_int, metavar="N", help="validation pairs (default: n-train / 5)")
     b.add_argument("--seed", type=int, default=0, help="seed of every choice (default: 0)")
     b.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         metavar="N",
         help="parallel skeleton extractions (default: one per available core)",
     )

@@ -15,6 +15,7 @@ import sys
 from importlib.util import find_spec
 from pathlib import Path
 
+from ..argtypes import positive_int
 from ..errors import RootscopeError
 from ..io import atomic_open
 from ..io.writers import check_writable_file
@@ -28,16 +29,6 @@ from .pretrained import base_model_dir
 from .prompting import FORMATS
 from .recipe import AnalystRecipe, train_analyst
 from .train import Schedule, finetune, train_default
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
-    return v
 
 
 def _command() -> str:
@@ -207,7 +198,7 @@ def register_evaluate(esub) -> None:
     )
     e.add_argument(
         "--limit-per-kind",
-        type=_positive_int,
+        type=positive_int,
         metavar="N",
         help="at most N items per kind, evenly spaced (keeps its mix of regular, few-shot and zero-shot)",
     )
