@@ -198,8 +198,11 @@ def _read_ply(path: Path):
     check_ply_header(path)
     try:
         with open(path, "rb") as f:
-            # mmap=False: read everything now so a short file fails here, not later
-            ply = PlyData.read(f, mmap=False)
+            # mmap="c": plyfile maps a binary element without list properties in one piece
+            # (and checks the file is long enough: a short file fails here, not later); with
+            # mmap=False it reads each property of each vertex in Python, ~0.5 s per 100k points.
+            # x, y, z are copied out below, so nothing keeps the map once this returns.
+            ply = PlyData.read(f, mmap="c")
     except (OSError, MemoryError):
         raise
     except Exception as e:
