@@ -1,5 +1,13 @@
 """Many files at once: a process pool over files; one bad file never stops the batch.
 
+Two entry points. ``batch_traits`` (behind ``rootscope traits``) returns the rows of a
+list of files in memory. ``run`` (behind ``rootscope batch``) is what a facility leaves
+running over thousands of scans: each finished scan is committed to an append-only,
+fsync'd journal in the output folder, so a rerun skips what is done and a kill -9 loses
+only the scans in flight; the tables (traits.parquet/.csv, roots.parquet, failures.csv)
+are rebuilt from the journal at the end of every run. The scans run on a local process
+pool or on a Dask cluster, with the same results.
+
 Each file gives one row of traits (an RSML file one row per ``<plant>``). A file that
 fails becomes a (file, message) failure; its warnings (units, plausibility) come back
 with its rows. Ctrl-C stops the batch: the workers ignore SIGINT (no tracebacks), are
@@ -9,21 +17,28 @@ stopped, and the result keeps the rows that finished and lists the files that di
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, as_completed, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .api import traits
-from .errors import RootscopeError, collected_warnings, warn
-from .io import read_rsml_plants
+from .api import skeletonize, traits
+from .errors import RootscopeError, collected_warnings, shown, warn
+from .inputs import expand_inputs, output_stems
+from .io import atomic_open, read_rsml_plants
+from .io.writers import make_output_dir, output_lock, write_table_csv
+from .outputs import write_skeleton_outputs
 from .skeleton.config import SkeletonConfig
-from .skeleton.traits import compute_traits
+from .skeleton.traits import TRAIT_COLUMNS, compute_traits, per_root_table
+from .version import __version__
 
 
 @dataclass
@@ -191,3 +206,555 @@ def batch_traits(
         else:
             res.failures.append((p, err))
     return res
+
+
+# --------------------------------------------------------------------------- resumable batch (rootscope batch)
+
+#: the batch's own state inside the output folder: the journal and the settings it was made with
+STATE_DIR = ".rootscope-batch"
+JOURNAL_NAME = "journal.jsonl"
+SETTINGS_NAME = "settings.json"
+#: the tables every run (re)writes from the journal
+TABLES = {
+    "traits_parquet": "traits.parquet",
+    "traits_csv": "traits.csv",
+    "roots_parquet": "roots.parquet",
+    "failures_csv": "failures.csv",
+}
+#: folder of the per-scan outputs (``outputs=True``)
+SCANS_DIR = "scans"
+#: columns a manifest's metadata may not take (the batch's own)
+_RESERVED = {"scan_id", "file", *TRAIT_COLUMNS, "width", "mean_radius", "convex_hull_volume"}
+
+
+@dataclass(frozen=True)
+class ScanInput:
+    """One scan of a batch: its path and the metadata its manifest row gave (may be empty)."""
+
+    path: str
+    meta: dict = field(default_factory=dict)
+
+
+@dataclass
+class BatchSummary:
+    """What ``run`` did: counts, the tables it wrote, and the throughput of this run.
+
+    ``computed`` scans ran now (``ok`` of them gave rows, the rest failed), ``skipped``
+    were already in the journal; ``rows`` and ``failures`` count the whole table, earlier
+    runs included. ``unfinished`` lists the scans an interrupt left for the next run.
+    """
+
+    out: Path
+    total: int
+    computed: int = 0
+    ok: int = 0
+    skipped: int = 0
+    rows: int = 0
+    failures: int = 0
+    unfinished: list = field(default_factory=list)
+    interrupted: bool = False
+    seconds: float = 0.0
+    tables: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+
+    @property
+    def scans_per_hour(self) -> float:
+        """Scans computed per hour of this run's wall time (0 when none ran)."""
+        return 3600.0 * self.computed / self.seconds if self.computed and self.seconds > 0 else 0.0
+
+
+def _is_manifest(path: Path) -> bool:
+    """True for a CSV whose header names a ``path`` (or ``scan``, rootscope simulate's) column."""
+    if path.suffix.lower() != ".csv" or not path.is_file():
+        return False
+    try:
+        with open(path, encoding="utf-8-sig", errors="replace", newline="") as f:
+            header = next(csv.reader(f), [])
+    except OSError:
+        return False
+    names = [h.strip() for h in header]
+    return "path" in names or "scan" in names
+
+
+def read_scan_manifest(path) -> list:
+    """Return the ScanInputs of a manifest CSV: the ``path`` column (else ``scan``, as in a
+    ``rootscope simulate`` manifest), relative to the manifest's folder unless absolute;
+    every other column is metadata, carried into the batch's rows."""
+    path = Path(path)
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            reader = csv.DictReader(f)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            rows = [{(k or "").strip(): (v or "").strip() for k, v in r.items()} for r in reader]
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise RootscopeError(f"cannot read the manifest ({e})", path) from None
+    col = "path" if "path" in header else "scan"
+    clash = sorted((set(header) - {col}) & _RESERVED)
+    if clash:
+        raise RootscopeError(
+            f"manifest column(s) {', '.join(clash)} would clash with the result columns; rename them", path
+        )
+    out = []
+    for line, r in enumerate(rows, start=2):
+        p = r.get(col, "")
+        if not p:
+            raise RootscopeError(f"line {line}: empty {col!r} cell", path)
+        full = Path(p) if Path(p).is_absolute() else path.parent / p
+        out.append(ScanInput(str(full), {k: r.get(k, "") for k in header if k != col}))
+    if not out:
+        raise RootscopeError("the manifest lists no scans", path)
+    return out
+
+
+def collect_inputs(items) -> tuple:
+    """Return (the ScanInputs of files, folders and manifest CSVs, notes).
+
+    A folder gives its point clouds, recursively (as for ``rootscope skeleton``); a CSV with
+    a ``path`` column is a manifest. The same file given twice is run once.
+    """
+    scans: list = []
+    for item in items:
+        p = Path(item)
+        if _is_manifest(p):
+            scans += read_scan_manifest(p)
+        else:
+            scans += [ScanInput(f) for f in expand_inputs([item])]
+    seen: set = set()
+    out, notes = [], []
+    for s in scans:
+        key = _key(s.path)
+        if key in seen:
+            notes.append(f"{shown(s.path)} is given more than once; it is processed once")
+            continue
+        seen.add(key)
+        out.append(s)
+    return out, notes
+
+
+def _key(path: str) -> str:
+    return os.path.realpath(path)
+
+
+def _fingerprint(path: str) -> list:
+    """[size, mtime in ns] of a file ([None, None] when it cannot be read): a journal entry
+    counts only while its file is unchanged."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return [None, None]
+    return [st.st_size, st.st_mtime_ns]
+
+
+def _plain(value):
+    """A numpy scalar as the Python number it holds (JSON and Parquet take those)."""
+    item = getattr(value, "item", None)
+    return item() if item is not None and not isinstance(value, (str, bytes)) else value
+
+
+def scan_record(path: str, units, config, timeout=None, outputs: dict | None = None) -> dict:
+    """Return one scan's result as plain data: ``row`` (the traits row ``rootscope traits``
+    writes), ``roots`` (the per-root table, column-wise), ``warnings``, or ``error``.
+
+    ``outputs`` = {"dir", "stem", "png"} also writes the scan's ``rootscope skeleton`` files.
+    Never raises but for KeyboardInterrupt: this runs in pool and Dask workers.
+    """
+    t0 = time.perf_counter()
+    row, roots, err = None, None, None
+    with collected_warnings() as found:
+        try:
+            with time_limit(timeout):
+                sk = skeletonize(path, config, units=units)
+            row = {"file": str(path), **{k: _plain(v) for k, v in sk.traits.row().items()}}
+            table = per_root_table(sk.tree)
+            roots = {k: [_plain(r[k]) for r in table] for k in (table[0] if table else {})}
+            if outputs:
+                write_skeleton_outputs(sk, outputs["dir"], outputs["stem"], png=outputs.get("png", False))
+        except RootscopeError as e:
+            err = str(e)
+        except FileTimeout:
+            err = f"{shown(path)}: gave up after {timeout:g} s (--timeout)"
+        except MemoryError:
+            err = f"{shown(path)}: out of memory"
+        except KeyboardInterrupt:
+            raise
+        except Exception as e:  # noqa: BLE001 - a bug must not sink the batch; say so
+            err = f"{shown(path)}: internal error ({type(e).__name__}: {e})"
+    return {
+        "ok": err is None,
+        "row": row if err is None else None,
+        "roots": roots if err is None else None,
+        "error": err,
+        "warnings": list(found),
+        "seconds": round(time.perf_counter() - t0, 4),
+    }
+
+
+class Journal:
+    """The batch's append-only record: one JSON line per finished scan, fsync'd as it is
+    written, so what is in it survives a kill -9 or a power cut. A line torn by a kill is
+    cut off when the journal is next opened; a later line for the same file wins."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._fd: int | None = None
+
+    def read(self) -> dict:
+        """Return {file key: its last record}, after cutting off a torn last line."""
+        try:
+            data = self.path.read_bytes()
+        except FileNotFoundError:
+            return {}
+        end = data.rfind(b"\n") + 1
+        if end < len(data):  # killed mid-write: that scan was in flight, not committed
+            with open(self.path, "r+b") as f:
+                f.truncate(end)
+                os.fsync(f.fileno())
+        out: dict = {}
+        for line in data[:end].splitlines():
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(rec, dict) and "key" in rec:
+                out[rec["key"]] = rec
+        return out
+
+    def append(self, rec: dict) -> None:
+        """Write one record as one line and fsync it."""
+        if self._fd is None:
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        os.write(self._fd, (json.dumps(rec, separators=(",", ":")) + "\n").encode("utf-8"))
+        os.fsync(self._fd)
+
+    def reset(self) -> None:
+        """Forget every record (``force``)."""
+        self.close()
+        with open(self.path, "wb") as f:
+            os.fsync(f.fileno())
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _settings(units, config: SkeletonConfig) -> dict:
+    return {"units": units, "config": config.to_dict(), "rootscope_version": __version__}
+
+
+def _check_settings(state: Path, settings: dict, force: bool) -> bool:
+    """Return True when the journal must be reset: ``force``, or no settings recorded yet.
+    RootscopeError when the folder holds results made with other settings."""
+    path = state / SETTINGS_NAME
+    if path.is_file() and not force:
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = None
+        if old == json.loads(json.dumps(settings)):
+            return False
+        if old is not None:
+            diff = _settings_diff(old, json.loads(json.dumps(settings)))
+            raise RootscopeError(
+                f"holds results made with other settings ({diff}); give --force to recompute them all "
+                "with these, or another --out",
+                path.parent.parent,
+            )
+    with atomic_open(path) as f:
+        json.dump(settings, f, indent=1, sort_keys=True)
+    return True
+
+
+def _settings_diff(old, new, prefix: str = "") -> str:
+    if isinstance(old, dict) and isinstance(new, dict):
+        parts = [_settings_diff(old.get(k), new.get(k), f"{prefix}{k}.") for k in sorted(set(old) | set(new))]
+        return ", ".join(p for p in parts if p)
+    return "" if old == new else f"{prefix.rstrip('.')} {old!r} -> {new!r}"
+
+
+def _worker_count(executor, workers: int | None) -> int:
+    if workers is not None and workers < 1:
+        raise RootscopeError(f"--workers must be at least 1, got {workers}")
+    return workers or default_workers()
+
+
+def _dask_client(executor, workers: int):
+    """Return (a distributed.Client for ``executor``, the cluster this call started or None)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise RootscopeError("the Dask executor needs dask[distributed]: pip install 'rootscope[dask]'") from None
+    if not isinstance(executor, str):
+        return executor, None
+    if executor == "dask":
+        import logging
+
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+        return Client(cluster), cluster
+    try:
+        return Client(executor, timeout="30s"), None
+    except OSError as e:
+        raise RootscopeError(f"cannot reach the Dask scheduler at {executor} ({e})") from None
+
+
+def _is_dask(executor) -> bool:
+    if isinstance(executor, str):
+        return executor != "pool"
+    return type(executor).__module__.startswith("distributed")
+
+
+def _results(tasks: list, executor, workers: int):
+    """Yield (task, record) for each (path, args...) task as it finishes, with at most a few
+    tasks per worker in flight (so a batch of 100,000 holds a few records, not all).
+
+    ``executor``: "pool" (a local process pool of ``workers``), "dask" (a Dask LocalCluster
+    of ``workers`` processes), a Dask scheduler address, a distributed.Client, or any
+    concurrent.futures.Executor.
+    """
+    if not tasks:
+        return
+    if executor == "pool" and workers == 1:
+        for t in tasks:
+            yield t, scan_record(*t)
+        return
+    cluster = client = own_pool = None
+    if _is_dask(executor):
+        from distributed import wait as dask_wait
+
+        client, cluster = _dask_client(executor, workers)
+        slots = max(1, sum(client.nthreads().values()) or workers)
+
+        def submit(t):
+            return client.submit(scan_record, *t, pure=False)
+
+        def first_done(pending):
+            return dask_wait(pending, return_when="FIRST_COMPLETED").done
+    else:
+        if executor == "pool":
+            own_pool = _process_pool(min(workers, len(tasks)))
+        pool: Executor = own_pool or executor
+        slots = workers
+
+        def submit(t):
+            return pool.submit(scan_record, *t)
+
+        def first_done(pending):
+            return wait(pending, return_when=FIRST_COMPLETED).done
+
+    window = 2 * slots + 2
+    queue = list(reversed(tasks))
+    pending: dict = {}
+    try:
+        while queue or pending:
+            while queue and len(pending) < window:
+                t = queue.pop()
+                pending[submit(t)] = t
+            for fut in first_done(list(pending)):
+                t = pending.pop(fut)
+                try:
+                    rec = fut.result()
+                except BrokenProcessPool:
+                    rec = _died(t[0])
+                    if own_pool is not None:  # the pool is gone: a new one for the rest
+                        for f in list(pending):
+                            queue.append(pending.pop(f))
+                        own_pool.shutdown(wait=False, cancel_futures=True)
+                        own_pool = pool = _process_pool(min(workers, len(tasks)))
+                except Exception as e:  # noqa: BLE001 - Dask's KilledWorker, a lost connection
+                    rec = _died(t[0], f"{type(e).__name__}: {e}")
+                yield t, rec
+    except KeyboardInterrupt:
+        if own_pool is not None:
+            for f in pending:
+                f.cancel()
+            _stop(own_pool)
+        raise
+    finally:
+        if own_pool is not None:
+            own_pool.shutdown(wait=True, cancel_futures=True)
+        if client is not None and cluster is not None:
+            client.close()
+            cluster.close()
+        elif client is not None and isinstance(executor, str):
+            client.close()
+
+
+def _process_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool whose workers do not share the parent's open files: forked workers would hold
+    the output folder's lock (and the journal) after a kill -9 of the parent, and the rerun
+    would be refused until they finished their scans. A forkserver starts them clean."""
+    import multiprocessing as mp
+
+    try:
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])  # each worker starts with rootscope imported
+    except ValueError:  # no forkserver (not POSIX)
+        ctx = mp.get_context("spawn")
+    return ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, mp_context=ctx)
+
+
+def _died(path: str, why: str = "out of memory?") -> dict:
+    err = f"{shown(path)}: the worker process died ({why})"
+    return {"ok": False, "row": None, "roots": None, "error": err, "warnings": [], "seconds": None}
+
+
+def run(
+    inputs,
+    out,
+    *,
+    executor="pool",
+    workers: int | None = None,
+    units: str | None = None,
+    config: SkeletonConfig | None = None,
+    outputs: bool = False,
+    png: bool = False,
+    force: bool = False,
+    retry_failed: bool = False,
+    timeout: float | None = None,
+    progress: Callable[[int, int, dict | None], None] | None = None,
+) -> BatchSummary:
+    """Run a resumable batch; return its BatchSummary. The tables land in ``out``.
+
+    ``inputs``: scan files, folders of them, manifest CSVs (a ``path`` column plus
+    metadata columns, which come first in the rows). ``executor``: "pool" (default, a local
+    process pool of ``workers``, default one per core), "dask" (a Dask LocalCluster of
+    ``workers`` processes), a Dask scheduler address ("tcp://host:8786"), a
+    distributed.Client or a concurrent.futures.Executor. ``outputs`` also writes each scan's
+    ``rootscope skeleton`` files (without the PNG unless ``png``) into ``out/scans``.
+
+    A scan already in the journal with its file unchanged is skipped (a failed one too,
+    unless ``retry_failed``); ``force`` forgets the journal. Settings differing from those
+    the journal was made with are an error. ``progress(done, total, record)`` is called
+    once before the first scan (record None) and after each finished scan. On
+    KeyboardInterrupt the tables are still written, from what finished, and the summary
+    has ``interrupted`` set.
+    """
+    t_start = time.perf_counter()
+    config = config or SkeletonConfig()
+    workers = _worker_count(executor, workers)
+    scans, notes = collect_inputs(inputs)
+    out, _ = make_output_dir(out)
+    summary = BatchSummary(out=out, total=len(scans), notes=notes)
+    with output_lock(out):
+        state = out / STATE_DIR
+        state.mkdir(exist_ok=True)
+        journal = Journal(state / JOURNAL_NAME)
+        if _check_settings(state, _settings(units, config), force):
+            journal.reset()
+        done = journal.read()
+        stems, more = output_stems([s.path for s in scans])
+        if outputs:  # the stems name the scans' files; without them, scan_id tells scans apart
+            summary.notes += more
+        keys = [_key(s.path) for s in scans]
+        prints = [_fingerprint(s.path) for s in scans]
+        todo = []
+        for s, stem, key, fp in zip(scans, stems, keys, prints, strict=True):
+            rec = done.get(key)
+            if rec is not None and rec.get("fingerprint") == fp and (rec["ok"] or not retry_failed):
+                summary.skipped += 1
+                continue
+            opts = {"dir": str(out / SCANS_DIR), "stem": stem, "png": png} if outputs else None
+            todo.append((s.path, units, config, timeout, opts))
+        if outputs:
+            (out / SCANS_DIR).mkdir(exist_ok=True)
+        fp_of = dict(zip(keys, prints, strict=True))
+        n_done = summary.skipped
+        if progress:
+            progress(n_done, len(scans), None)
+        finished: set = set()
+        try:
+            for task, rec in _results(todo, executor, workers):
+                key = _key(task[0])
+                rec = {"key": key, "file": task[0], "fingerprint": fp_of[key], **rec}
+                journal.append(rec)
+                done[key] = rec
+                finished.add(task[0])
+                summary.computed += 1
+                summary.ok += bool(rec["ok"])
+                summary.warnings += [(task[0], w) for w in rec["warnings"]]
+                n_done += 1
+                if progress:
+                    progress(n_done, len(scans), rec)
+        except KeyboardInterrupt:
+            summary.interrupted = True
+            summary.unfinished = [t[0] for t in todo if t[0] not in finished]
+        finally:
+            journal.close()
+        summary.tables, summary.rows, summary.failures = consolidate(out, scans, stems, done)
+    summary.seconds = time.perf_counter() - t_start
+    return summary
+
+
+def _typed(values: list) -> list:
+    """A metadata column as ints, else floats, else the text it is (empty cells None)."""
+    cells = [v for v in values if v not in ("", None)]
+    for conv in (int, float):
+        try:
+            [conv(v) for v in cells]
+        except (TypeError, ValueError):
+            continue
+        return [None if v in ("", None) else conv(v) for v in values]
+    return [None if v == "" else v for v in values]
+
+
+def _union(rows) -> list:
+    header: list = []
+    seen: set = set()
+    for r in rows:
+        for k in r:
+            if k not in seen:
+                seen.add(k)
+                header.append(k)
+    return header
+
+
+def consolidate(out, scans: list, stems: list, records: dict) -> tuple:
+    """Write traits.parquet, traits.csv, roots.parquet and failures.csv (each atomically)
+    from the journal's records of ``scans`` (input order, files unchanged); return
+    ({name: path}, rows, failures)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = Path(out)
+    meta_cols = _union(s.meta for s in scans)
+    rows, failures, roots_cols, root_header = [], [], {}, None
+    for s, stem in zip(scans, stems, strict=True):
+        key = _key(s.path)
+        rec = records.get(key)
+        if rec is None or rec.get("fingerprint") != _fingerprint(s.path):
+            continue
+        if not rec["ok"]:
+            failures.append({"file": s.path, "error": rec["error"]})
+            continue
+        rows.append({**{k: s.meta.get(k, "") for k in meta_cols}, "scan_id": stem, **rec["row"], "file": s.path})
+        table = rec.get("roots") or {}
+        if table:
+            n = len(next(iter(table.values())))
+            root_header = root_header or ["scan_id", "file", *table]
+            for k in root_header:
+                col = table.get(k) if k not in ("scan_id", "file") else [stem if k == "scan_id" else s.path] * n
+                roots_cols.setdefault(k, []).extend(col if col is not None else [None] * n)
+    header = meta_cols + ["scan_id", "file"] + [k for k in _union(rows) if k not in meta_cols + ["scan_id", "file"]]
+    columns = {k: [r.get(k) for r in rows] for k in header}
+    for k in meta_cols:
+        columns[k] = _typed(columns[k])
+    paths = {name: out / fname for name, fname in TABLES.items()}
+    with atomic_open(paths["traits_parquet"], "wb") as f:
+        pq.write_table(pa.table({k: pa.array(v) for k, v in columns.items()}), f)
+    write_table_csv(rows, paths["traits_csv"], header)
+    if root_header is None:
+        from .io.writers import _root_columns
+
+        root_header = ["scan_id", "file", *_root_columns()]
+        roots_cols = {k: [] for k in root_header}
+    with atomic_open(paths["roots_parquet"], "wb") as f:
+        pq.write_table(pa.table({k: pa.array(roots_cols[k]) for k in root_header}), f)
+    write_table_csv(failures, paths["failures_csv"], ["file", "error"])
+    return paths, len(rows), len(failures)

@@ -22,7 +22,8 @@ from .corpus.cli import register as register_qa
 from .dataset import read_manifest
 from .errors import RootscopeError, collected_warnings, shown
 from .evaluation.skeleton import evaluate_skeleton, failure_plots, markdown_report, speed_test
-from .io import SUPPORTED_EXTENSIONS, atomic_open, write_traits_csv
+from .inputs import expand_inputs, output_stems
+from .io import atomic_open, write_traits_csv
 from .io.writers import (
     check_creatable_dir,
     check_writable_file,
@@ -44,8 +45,6 @@ from .version import __version__
 LARGE_SCAN_POINTS = 1_000_000
 #: a file this big gets a message before it is read
 LARGE_FILE_BYTES = 64 * 1024 * 1024
-#: rootscope's own tables, never taken for point clouds when a folder is given
-_OWN_OUTPUTS = (".skeleton.ply", ".roots.csv")
 
 UNITS_HELP = "length unit of the coordinates (default: as the file says, else 'unknown')"
 
@@ -141,87 +140,6 @@ def _say(text: str, bar=None) -> None:
         bar.write(line, file=sys.stderr)
     else:
         print(line, file=sys.stderr)
-
-
-def _is_own_table(path: Path) -> bool:
-    """True for a CSV/TXT that rootscope wrote as a table (traits or roots), not a cloud."""
-    if path.suffix.lower() not in (".csv", ".txt"):
-        return False
-    try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            head = f.readline()
-    except OSError:
-        return False
-    return "root_count" in head or "root_id" in head
-
-
-def expand_inputs(items, rsml: bool = False) -> list:
-    """Return the files to process: each item as given, a folder replaced by its files.
-
-    A folder made by ``rootscope simulate`` gives the scans of its manifest; any other
-    folder the point clouds in it and below (``rsml``: .rsml files too), sorted, without
-    rootscope's own tables and hidden files. A folder with none is an error.
-    """
-    out: list = []
-    for item in items:
-        d = Path(item)
-        if not d.is_dir():
-            out.append(str(item))
-            continue
-        if (d / "manifest.csv").is_file():
-            try:
-                found = [d / r["scan"] for r in read_manifest(d)]
-            except (RootscopeError, KeyError, ValueError):
-                found = []
-            if found:
-                out += [str(f) for f in found]
-                continue
-        exts = set(SUPPORTED_EXTENSIONS) | ({".rsml"} if rsml else set())
-        found = sorted(
-            f
-            for f in d.rglob("*")
-            if f.suffix.lower() in exts
-            and f.is_file()
-            and not any(part.startswith(".") for part in f.relative_to(d).parts)
-            and not f.name.endswith(_OWN_OUTPUTS)
-            and not _is_own_table(f)
-        )
-        if not found:
-            what = "point cloud or RSML" if rsml else "point cloud"
-            raise RootscopeError(f"no {what} files in this folder (supported: {', '.join(sorted(exts))})", d)
-        out += [str(f) for f in found]
-    return out
-
-
-def output_stems(scans: list) -> tuple:
-    """Return (one output stem per scan, notes): the file's stem, and where stems collide
-    (``a/scan.ply b/scan.ply``) the stem prefixed with the folder names that tell them
-    apart (``a_scan``, ``b_scan``), so no scan's outputs overwrite another's."""
-    stems = [Path(p).stem for p in scans]
-    counts = Counter(stems)
-    names = list(stems)
-    notes = []
-    for stem, n in counts.items():
-        if n < 2:
-            continue
-        group = [i for i, s in enumerate(stems) if s == stem]
-        parents = [Path(os.path.abspath(scans[i])).parent.parts for i in group]
-        for depth in range(1, max(len(p) for p in parents) + 1):
-            cand = ["_".join([*p[-depth:], stem]) for p in parents]
-            if len(set(cand)) == len(cand):
-                break
-        for i, c in zip(group, cand, strict=True):
-            names[i] = c
-        shown_names = ", ".join(f"{shown(names[i])}.*" for i in group[:4]) + (", ..." if len(group) > 4 else "")
-        notes.append(
-            f"{n} scans are named {shown(stem)!r}: their outputs are named after their folders ({shown_names})"
-        )
-    taken: Counter = Counter()
-    for i, name in enumerate(names):  # the same file twice, or a prefix that meets a stem
-        taken[name] += 1
-        if taken[name] > 1:
-            names[i] = f"{name}_{taken[name]}"
-    return names, notes
 
 
 def _dedupe(files: list) -> tuple:
@@ -446,6 +364,94 @@ def cmd_evaluate_skeleton(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- rootscope batch
+
+
+def cmd_batch(args) -> int:
+    from .batch import run as run_batch  # the Dask and Parquet parts import only when used
+
+    cfg = _config(args)
+    executor = "pool" if not args.dask else "dask" if args.dask == "local" else args.dask
+    bar = None
+
+    def progress(done: int, total: int, rec) -> None:
+        nonlocal bar
+        if rec is None:
+            if not args.quiet:
+                bar = tqdm(total=total, initial=done, desc="batch", unit="scan", file=sys.stderr, smoothing=0.05)
+            return
+        if rec["error"]:
+            _say(f"failed: {rec['error']}", bar)
+        elif not args.quiet:
+            for w in rec["warnings"]:
+                _say(f"warning: {w}", bar)
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        s = run_batch(
+            args.inputs,
+            args.out,
+            executor=executor,
+            workers=args.workers,
+            units=args.units,
+            config=cfg,
+            outputs=args.outputs or args.png,
+            png=args.png,
+            force=args.force,
+            retry_failed=args.retry_failed,
+            timeout=args.timeout,
+            progress=progress,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    for n in s.notes:
+        _say(n)
+    rate = f", {s.scans_per_hour:,.0f} scans/h" if s.computed else ""
+    print(
+        f"batch: {plural(s.total, 'scan')}: {plural(s.rows, 'row')}, {s.failures} failed, "
+        f"{s.skipped} already done; {s.computed} computed in {s.seconds:.1f} s{rate} "
+        f"-> {shown(s.out)}/traits.parquet, traits.csv, roots.parquet, failures.csv"
+    )
+    if s.interrupted:
+        _say(f"interrupted: {len(s.unfinished)} scans not finished; run the same command again to go on")
+        return 130
+    return 2 if s.failures else 0
+
+
+def _register_batch(sub) -> None:
+    p = sub.add_parser(
+        "batch",
+        help="resumable batch over thousands of scans: Parquet/CSV tables, process pool or Dask",
+        description="Skeletonize every scan of INPUT (files, folders searched recursively, or manifest "
+        "CSVs with a 'path' column whose other columns are carried into the rows) and write "
+        "DIR/traits.parquet and traits.csv (one row per scan, the manifest's columns first), "
+        "roots.parquet (one row per root, with its scan_id) and failures.csv (file, error). "
+        "Each finished scan is committed to DIR/.rootscope-batch/journal.jsonl: running the same "
+        "command again skips the scans already done (a kill loses only the scans in flight).",
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="scan files, folders of them, or manifest CSVs")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument(
+        "--workers", type=positive_int, metavar="N", help="worker processes (default: one per available core)"
+    )
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run on the Dask scheduler at ADDRESS (tcp://host:8786), or 'local' for a LocalCluster of --workers",
+    )
+    p.add_argument("--outputs", action="store_true", help="also write each scan's `rootscope skeleton` files (no PNG)")
+    p.add_argument("--png", action="store_true", help="with --outputs, the PNG too (slower: ~0.3 s a scan)")
+    p.add_argument("--force", action="store_true", help="forget the results in DIR and compute every scan again")
+    p.add_argument("--retry-failed", action="store_true", help="run the scans that failed before again")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar or warnings (for logs): failures and a summary"
+    )
+    _add_skeleton_options(p)
+    p.set_defaults(func=cmd_batch)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="rootscope",
@@ -494,6 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_skeleton_options(p)
     p.set_defaults(func=cmd_traits)
+    _register_batch(sub)
 
     p = sub.add_parser(
         "evaluate",

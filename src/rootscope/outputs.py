@@ -16,7 +16,6 @@ from pathlib import Path
 from .errors import RootscopeError, shown
 from .io import write_roots_csv, write_rsml, write_skeleton_ply, write_traits_json
 from .io.writers import check_writable_dir, publish
-from .render import render_debug_png, render_tree_png
 from .skeleton.pipeline import Skeleton
 from .version import __version__
 
@@ -62,14 +61,23 @@ def run_record(sk: Skeleton, extra: dict | None = None) -> dict:
 
 
 def write_skeleton_outputs(
-    sk: Skeleton, out_dir, stem: str | None = None, *, debug: bool = False, extra: dict | None = None
+    sk: Skeleton,
+    out_dir,
+    stem: str | None = None,
+    *,
+    debug: bool = False,
+    extra: dict | None = None,
+    png: bool = True,
 ) -> dict:
     """Write the five outputs of ``rootscope skeleton`` (plus a debug PNG) as one unit;
-    return their paths. ``extra`` adds keys to traits.json (the CLI adds the read time)."""
+    return their paths. ``extra`` adds keys to traits.json (the CLI adds the read time);
+    ``png=False`` leaves out the picture (``rootscope batch --outputs`` without ``--png``)."""
     out = check_writable_dir(out_dir)
     if stem is None:
         stem = Path(sk.cloud.source).stem if sk.cloud.source else "scan"
     paths = output_paths(out, stem)
+    if not png:
+        del paths["png"]
     if debug:
         paths["debug_png"] = out / f"{stem}.debug.png"
     tmp = out / f".{stem}.{uuid.uuid4().hex[:12]}{PARTIAL_SUFFIX}"
@@ -95,8 +103,14 @@ def _write_all(sk: Skeleton, paths: dict, label: str, debug: bool, extra: dict |
     write_skeleton_ply(sk.graph, paths["skeleton_ply"], units)
     write_traits_json(sk.traits, paths["traits_json"], extra=run_record(sk, extra))
     write_roots_csv(sk.tree, paths["roots_csv"])
-    title = f"{label}: total length {sk.traits.total_length:.1f} {units}"
-    render_tree_png(sk.tree, paths["png"], points=sk.points, title=title)
+    if "png" not in paths and not debug:
+        return
+    # matplotlib costs ~0.3 s to import: only a run that draws a picture pays it
+    from .render import render_debug_png, render_tree_png
+
+    if "png" in paths:
+        title = f"{label}: total length {sk.traits.total_length:.1f} {units}"
+        render_tree_png(sk.tree, paths["png"], points=sk.points, title=title)
     if debug:
         render_debug_png(
             paths["debug_png"],

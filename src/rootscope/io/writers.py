@@ -223,6 +223,12 @@ def write_roots_csv(tree: RootTree, path) -> Path:
     return _write_csv(path, header, rows)
 
 
+def write_table_csv(rows: list, path, header: list) -> Path:
+    """Return ``path`` after writing ``rows`` (dicts) under ``header``, atomically; a key a
+    row lacks, and NaN, are empty cells; floats as ``repr`` (every digit)."""
+    return _write_csv(path, header, rows)
+
+
 def write_traits_csv(rows: list, path) -> Path:
     """Return ``path`` after writing one CSV row per dict in ``rows`` (e.g. one per input file).
 
