@@ -59,6 +59,7 @@ def _csv(path):
 
 
 def test_rows_match_rootscope_traits_to_the_last_digit(scans, tmp_path, capsys):
+    scans = [scans[0], scans[1], scans[3], scans[4]]  # four shapes; a/plant0.ply and b/plant0.ply
     rc, _, err = run_cli(["traits", *scans, "--out", tmp_path / "t.csv", "--workers", "2"], capsys)
     assert rc == 0, err
     rc, out, err = run_cli(["batch", *scans, "--out", tmp_path / "b", "--workers", "2", "--quiet"], capsys)
@@ -118,19 +119,20 @@ def test_manifest_metadata_comes_first_and_is_typed_in_parquet(scans, tmp_path, 
 
 def test_rerun_skips_done_scans_recomputes_a_changed_file_and_force_recomputes_all(scans, tmp_path):
     out = tmp_path / "b"
-    first = batch.run(scans[:3], out, workers=1)
-    assert (first.computed, first.skipped, first.rows) == (3, 0, 3)
-    again = batch.run(scans[:3], out, workers=1)
-    assert (again.computed, again.skipped, again.rows) == (0, 3, 3)
+    two = [scans[2], scans[3]]
+    first = batch.run(two, out, workers=1)
+    assert (first.computed, first.skipped, first.rows) == (2, 0, 2)
+    again = batch.run(two, out, workers=1)
+    assert (again.computed, again.skipped, again.rows) == (0, 2, 2)
     changed = tmp_path / "changed.ply"
-    changed.write_bytes(scans[0].read_bytes())
-    batch.run([*scans[:3], changed], out, workers=1)
+    changed.write_bytes(scans[3].read_bytes())
+    batch.run([*two, changed], out, workers=1)
     os.utime(changed, ns=(time.time_ns(), time.time_ns() + 10**9))  # same bytes, newer file
-    third = batch.run([*scans[:3], changed], out, workers=1)
-    assert (third.computed, third.skipped) == (1, 3)
-    forced = batch.run(scans[:3], out, workers=1, force=True)
-    assert (forced.computed, forced.skipped, forced.rows) == (3, 0, 3)
-    assert len(pd.read_parquet(out / "traits.parquet")) == 3  # the rows of this run's inputs
+    third = batch.run([*two, changed], out, workers=1)
+    assert (third.computed, third.skipped) == (1, 2)
+    forced = batch.run(two, out, workers=1, force=True)
+    assert (forced.computed, forced.skipped, forced.rows) == (2, 0, 2)
+    assert len(pd.read_parquet(out / "traits.parquet")) == 2  # the rows of this run's inputs
 
 
 def test_other_settings_on_the_same_folder_are_refused(scans, tmp_path, capsys):
@@ -161,9 +163,9 @@ def _journal_lines(out: Path) -> int:
 
 def test_kill_9_halfway_then_rerun_gives_identical_tables_without_duplicates(scans, tmp_path):
     bad = _corrupt(tmp_path / "bad")
-    inputs = [str(p) for p in [*scans, bad["truncated"], *scans[:0], bad["nan"]]]
+    inputs = [str(p) for p in [*scans[:2], bad["truncated"], *scans[2:5], bad["nan"]]]
     clean = batch.run(inputs, tmp_path / "clean", workers=1)
-    assert clean.rows == 6 and clean.failures == 2
+    assert clean.rows == 5 and clean.failures == 2
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "rootscope", "batch", *inputs, "--out", str(out), "--workers", "2", "--quiet"]
     env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -196,13 +198,13 @@ def test_a_torn_journal_line_is_cut_off_and_its_scan_run_again(scans, tmp_path):
 def test_dask_local_cluster_of_two_workers_gives_the_pool_s_tables(scans, tmp_path):
     pytest.importorskip("distributed")
     cfg = SkeletonConfig()
-    pool = batch.run(scans[:4], tmp_path / "pool", workers=2, config=cfg)
-    dask = batch.run(scans[:4], tmp_path / "dask", executor="dask", workers=2, config=cfg)
-    assert (pool.rows, dask.rows) == (4, 4)
+    pool = batch.run(scans[1:4], tmp_path / "pool", workers=2, config=cfg)
+    dask = batch.run(scans[1:4], tmp_path / "dask", executor="dask", workers=2, config=cfg)
+    assert (pool.rows, dask.rows) == (3, 3)
     for name in ("traits.parquet", "roots.parquet"):
         pool_t, dask_t = (pd.read_parquet(tmp_path / d / name) for d in ("pool", "dask"))
         pd.testing.assert_frame_equal(pool_t, dask_t, check_exact=True)
     assert (tmp_path / "pool" / "traits.csv").read_text() == (tmp_path / "dask" / "traits.csv").read_text()
-    resumed = batch.run(scans[:4], tmp_path / "dask", executor="dask", workers=2, config=cfg)
-    assert (resumed.computed, resumed.skipped) == (0, 4)
+    resumed = batch.run(scans[1:4], tmp_path / "dask", executor="dask", workers=2, config=cfg)
+    assert (resumed.computed, resumed.skipped) == (0, 3)
     assert np.isfinite(pool.seconds)

@@ -591,7 +591,9 @@ def _process_pool(workers: int) -> ProcessPoolExecutor:
     the output folder's lock (and the journal) after a kill -9 of the parent, and the rerun
     would be refused until they finished their scans. A forkserver starts them clean."""
     import multiprocessing as mp
+    from multiprocessing.context import BaseContext
 
+    ctx: BaseContext
     try:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload([__name__])  # each worker starts with rootscope imported
@@ -724,7 +726,10 @@ def consolidate(out, scans: list, stems: list, records: dict) -> tuple:
 
     out = Path(out)
     meta_cols = _union(s.meta for s in scans)
-    rows, failures, roots_cols, root_header = [], [], {}, None
+    rows: list = []
+    failures: list = []
+    roots_cols: dict = {}
+    root_header: list | None = None
     for s, stem in zip(scans, stems, strict=True):
         key = _key(s.path)
         rec = records.get(key)
