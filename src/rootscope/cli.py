@@ -18,10 +18,8 @@ from tqdm import tqdm
 from .api import load
 from .argtypes import positive_float, positive_int, vector
 from .batch import FileTimeout, batch_traits, time_limit
-from .corpus.cli import register as register_qa
 from .dataset import read_manifest
 from .errors import RootscopeError, collected_warnings, shown
-from .evaluation.skeleton import evaluate_skeleton, failure_plots, markdown_report, speed_test
 from .inputs import expand_inputs, output_stems
 from .io import atomic_open, write_traits_csv
 from .io.writers import (
@@ -31,10 +29,7 @@ from .io.writers import (
     output_lock,
     remove_if_empty,
 )
-from .lm.cli import register as register_lm
-from .lm.cli import register_evaluate as register_evaluate_vqa
 from .outputs import plural, stale_partials, write_skeleton_outputs
-from .simulation.cli import register as register_simulate
 from .skeleton import skeletonize
 from .skeleton.config import MIN_POINTS, CleanConfig, SkeletonConfig, with_settings
 from .skeleton.traits import row_in_units
@@ -313,6 +308,8 @@ def cmd_traits(args) -> int:
 
 
 def cmd_evaluate_skeleton(args) -> int:
+    from .evaluation.skeleton import evaluate_skeleton, failure_plots, markdown_report, speed_test
+
     # checked before the run, which can take hours, not after it
     check_writable_file(args.json)
     if args.markdown:
@@ -452,7 +449,13 @@ def _register_batch(sub) -> None:
     p.set_defaults(func=cmd_batch)
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: the commands of the skeleton path: their parser is built without the other commands,
+#: whose modules import the corpus, the language model and the simulator (~0.3 s)
+_CORE_COMMANDS = ("skeleton", "traits", "batch")
+
+
+def build_parser(core_only: bool = False) -> argparse.ArgumentParser:
+    """Return the ``rootscope`` parser; ``core_only``: only skeleton, traits and batch."""
     parser = _Parser(
         prog="rootscope",
         description="3D plant root phenotyping: point cloud -> skeleton, root tree, traits, RSML.",
@@ -501,6 +504,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_skeleton_options(p)
     p.set_defaults(func=cmd_traits)
     _register_batch(sub)
+    if core_only:
+        return parser
+    from .corpus.cli import register as register_qa
+    from .lm.cli import register as register_lm
+    from .lm.cli import register_evaluate as register_evaluate_vqa
+    from .simulation.cli import register as register_simulate
 
     p = sub.add_parser(
         "evaluate",
@@ -567,7 +576,9 @@ def _quiet_broken_pipe() -> int:
 
 def main(argv=None) -> int:
     _tolerant_streams()
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(core_only=command in _CORE_COMMANDS)
     args = parser.parse_args(argv)
     try:
         status = int(args.func(args) or 0)
