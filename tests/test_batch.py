@@ -208,3 +208,17 @@ def test_dask_local_cluster_of_two_workers_gives_the_pool_s_tables(scans, tmp_pa
     resumed = batch.run(scans[1:4], tmp_path / "dask", executor="dask", workers=2, config=cfg)
     assert (resumed.computed, resumed.skipped) == (0, 3)
     assert np.isfinite(pool.seconds)
+
+
+def _dies_on_b(path, *rest):
+    if Path(path).name == "b":
+        os._exit(1)  # what the kernel's OOM killer does to a worker
+    return {"ok": True, "path": path}
+
+
+def test_a_scan_that_kills_its_worker_fails_alone_and_the_others_finish():
+    tasks = [(name,) for name in "abcdef"]
+    done = dict(batch._results(tasks, "pool", 2, fn=_dies_on_b))
+    assert sorted(t[0] for t in done) == list("abcdef")
+    assert [t[0] for t, rec in done.items() if not rec["ok"]] == ["b"]
+    assert "worker process died" in done[("b",)]["error"]

@@ -221,6 +221,8 @@ TABLES = {
     "roots_parquet": "roots.parquet",
     "failures_csv": "failures.csv",
 }
+#: scans a pool worker runs before it is replaced by a fresh process
+WORKER_SCANS = 100
 #: folder of the per-scan outputs (``outputs=True``)
 SCANS_DIR = "scans"
 #: columns a manifest's metadata may not take (the batch's own)
@@ -510,7 +512,7 @@ def _is_dask(executor) -> bool:
     return type(executor).__module__.startswith("distributed")
 
 
-def _results(tasks: list, executor, workers: int):
+def _results(tasks: list, executor, workers: int, fn: Callable = scan_record):
     """Yield (task, record) for each (path, args...) task as it finishes, with at most a few
     tasks per worker in flight (so a batch of 100,000 holds a few records, not all).
 
@@ -522,7 +524,7 @@ def _results(tasks: list, executor, workers: int):
         return
     if executor == "pool" and workers == 1:
         for t in tasks:
-            yield t, scan_record(*t)
+            yield t, fn(*t)
         return
     cluster = client = own_pool = None
     if _is_dask(executor):
@@ -532,7 +534,7 @@ def _results(tasks: list, executor, workers: int):
         slots = max(1, sum(client.nthreads().values()) or workers)
 
         def submit(t):
-            return client.submit(scan_record, *t, pure=False)
+            return client.submit(fn, *t, pure=False)
 
         def first_done(pending):
             return dask_wait(pending, return_when="FIRST_COMPLETED").done
@@ -543,7 +545,7 @@ def _results(tasks: list, executor, workers: int):
         slots = workers
 
         def submit(t):
-            return pool.submit(scan_record, *t)
+            return pool.submit(fn, *t)
 
         def first_done(pending):
             return wait(pending, return_when=FIRST_COMPLETED).done
@@ -551,22 +553,39 @@ def _results(tasks: list, executor, workers: int):
     window = 2 * slots + 2
     queue = list(reversed(tasks))
     pending: dict = {}
+    breaks: dict = {}  # path -> how many broken pools it was in flight in
+    gave_up: list = []
     try:
         while queue or pending:
             while queue and len(pending) < window:
                 t = queue.pop()
                 pending[submit(t)] = t
             for fut in first_done(list(pending)):
+                if fut not in pending:  # re-queued below when the pool broke
+                    continue
                 t = pending.pop(fut)
                 try:
                     rec = fut.result()
                 except BrokenProcessPool:
-                    rec = _died(t[0])
-                    if own_pool is not None:  # the pool is gone: a new one for the rest
-                        for f in list(pending):
-                            queue.append(pending.pop(f))
+                    if own_pool is None:
+                        rec = _died(t[0])
+                    else:
+                        # a worker died (out of memory, a crash in a C library): which scan
+                        # killed it is unknown, so every scan in flight goes again in a new
+                        # pool, and one that was in flight in two broken pools is given up
+                        for ft in [t, *pending.values()]:
+                            breaks[ft[0]] = breaks.get(ft[0], 0) + 1
+                            if breaks[ft[0]] < 2:
+                                queue.append(ft)
+                            else:
+                                gave_up.append(ft)
+                        pending.clear()
                         own_pool.shutdown(wait=False, cancel_futures=True)
                         own_pool = pool = _process_pool(min(workers, len(tasks)))
+                        while gave_up:
+                            ft = gave_up.pop()
+                            yield ft, _died(ft[0])
+                        break
                 except Exception as e:  # noqa: BLE001 - Dask's KilledWorker, a lost connection
                     rec = _died(t[0], f"{type(e).__name__}: {e}")
                 yield t, rec
@@ -599,7 +618,10 @@ def _process_pool(workers: int) -> ProcessPoolExecutor:
         ctx.set_forkserver_preload([__name__])  # each worker starts with rootscope imported
     except ValueError:  # no forkserver (not POSIX)
         ctx = mp.get_context("spawn")
-    return ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, mp_context=ctx)
+    # a fresh worker every 100 scans: what a long batch's heap grows by is returned (~0.3 s)
+    return ProcessPoolExecutor(
+        max_workers=workers, initializer=_worker_init, mp_context=ctx, max_tasks_per_child=WORKER_SCANS
+    )
 
 
 def _died(path: str, why: str = "out of memory?") -> dict:
