@@ -187,7 +187,9 @@ def render_tree_png(tree: RootTree, path, *, points=None, title: str | None = No
     head = title if title is not None else (os.path.basename(tree.source) if tree.source else "root system")
     n = len(tree.roots)
     fig.suptitle(f"{shown(head)} \u2014 {n} root{'' if n == 1 else 's'}", fontsize=12)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    # fixed margins, not tight_layout: that draws the whole figure once more to measure
+    # the labels (~0.15 s of every `rootscope skeleton`); these fit the three panels' labels
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.1, top=0.87, wspace=0.22)
     _write_atomic(fig, path, dpi)
     return os.fspath(path)
 
