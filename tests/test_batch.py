@@ -161,6 +161,14 @@ def _journal_lines(out: Path) -> int:
         return 0
 
 
+def _alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+        return True
+    except OSError:
+        return False
+
+
 def test_kill_9_halfway_then_rerun_gives_identical_tables_without_duplicates(scans, tmp_path):
     bad = _corrupt(tmp_path / "bad")
     inputs = [str(p) for p in [*scans[:2], bad["truncated"], *scans[2:5], bad["nan"]]]
@@ -173,11 +181,12 @@ def test_kill_9_halfway_then_rerun_gives_identical_tables_without_duplicates(sca
     deadline = time.monotonic() + 60
     while _journal_lines(out) < 3 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)  # the pool's workers too
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only: its workers may still be finishing a scan
     proc.wait()
     kept = _journal_lines(out)
     assert 3 <= kept < len(inputs), "the kill came too late to test a resume"
-    rerun = batch.run(inputs, out, workers=2)
+    rerun = batch.run(inputs, out, workers=2)  # the orphaned workers do not hold the folder's lock
+    os.killpg(proc.pid, signal.SIGKILL) if _alive(proc.pid) else None
     assert rerun.skipped >= 3 and rerun.skipped + rerun.computed == len(inputs)
     for name in ("traits.csv", "failures.csv"):
         assert (out / name).read_text() == (tmp_path / "clean" / name).read_text()

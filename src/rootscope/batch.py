@@ -34,7 +34,7 @@ from .api import skeletonize, traits
 from .errors import RootscopeError, collected_warnings, shown, warn
 from .inputs import expand_inputs, output_stems
 from .io import atomic_open, read_rsml_plants
-from .io.writers import make_output_dir, output_lock, write_table_csv
+from .io.writers import lock_path, make_output_dir, output_lock, write_table_csv
 from .outputs import write_skeleton_outputs
 from .skeleton.config import SkeletonConfig
 from .skeleton.traits import TRAIT_COLUMNS, compute_traits, per_root_table
@@ -221,8 +221,6 @@ TABLES = {
     "roots_parquet": "roots.parquet",
     "failures_csv": "failures.csv",
 }
-#: scans a pool worker runs before it is replaced by a fresh process
-WORKER_SCANS = 100
 #: folder of the per-scan outputs (``outputs=True``)
 SCANS_DIR = "scans"
 #: columns a manifest's metadata may not take (the batch's own)
@@ -512,7 +510,7 @@ def _is_dask(executor) -> bool:
     return type(executor).__module__.startswith("distributed")
 
 
-def _results(tasks: list, executor, workers: int, fn: Callable = scan_record):
+def _results(tasks: list, executor, workers: int, fn: Callable = scan_record, lock=None):
     """Yield (task, record) for each (path, args...) task as it finishes, with at most a few
     tasks per worker in flight (so a batch of 100,000 holds a few records, not all).
 
@@ -540,7 +538,7 @@ def _results(tasks: list, executor, workers: int, fn: Callable = scan_record):
             return dask_wait(pending, return_when="FIRST_COMPLETED").done
     else:
         if executor == "pool":
-            own_pool = _process_pool(min(workers, len(tasks)))
+            own_pool = _process_pool(min(workers, len(tasks)), lock)
         pool: Executor = own_pool or executor
         slots = workers
 
@@ -581,7 +579,7 @@ def _results(tasks: list, executor, workers: int, fn: Callable = scan_record):
                                 gave_up.append(ft)
                         pending.clear()
                         own_pool.shutdown(wait=False, cancel_futures=True)
-                        own_pool = pool = _process_pool(min(workers, len(tasks)))
+                        own_pool = pool = _process_pool(min(workers, len(tasks)), lock)
                         while gave_up:
                             ft = gave_up.pop()
                             yield ft, _died(ft[0])
@@ -605,23 +603,25 @@ def _results(tasks: list, executor, workers: int, fn: Callable = scan_record):
             client.close()
 
 
-def _process_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool whose workers do not share the parent's open files: forked workers would hold
-    the output folder's lock (and the journal) after a kill -9 of the parent, and the rerun
-    would be refused until they finished their scans. A forkserver starts them clean."""
-    import multiprocessing as mp
-    from multiprocessing.context import BaseContext
+def _process_pool(workers: int, lock=None) -> ProcessPoolExecutor:
+    """A pool of forked workers (they start in milliseconds and need no ``__main__`` guard
+    in a user's script) that close their copy of the output folder's ``lock`` file: a
+    worker still finishing its scan after a kill -9 of the parent would otherwise hold the
+    lock, and the rerun would be refused until it was done."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_batch_worker_init, initargs=(lock,))
 
-    ctx: BaseContext
-    try:
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload([__name__])  # each worker starts with rootscope imported
-    except ValueError:  # no forkserver (not POSIX)
-        ctx = mp.get_context("spawn")
-    # a fresh worker every 100 scans: what a long batch's heap grows by is returned (~0.3 s)
-    return ProcessPoolExecutor(
-        max_workers=workers, initializer=_worker_init, mp_context=ctx, max_tasks_per_child=WORKER_SCANS
-    )
+
+def _batch_worker_init(lock) -> None:
+    _worker_init()
+    if lock is None or not os.path.isdir("/proc/self/fd"):
+        return
+    target = os.path.realpath(lock)
+    for name in os.listdir("/proc/self/fd"):
+        try:
+            if os.readlink(f"/proc/self/fd/{name}") == target:
+                os.close(int(name))
+        except OSError:
+            pass
 
 
 def _died(path: str, why: str = "out of memory?") -> dict:
@@ -658,7 +658,9 @@ def run(
     the journal was made with are an error. ``progress(done, total, record)`` is called
     once before the first scan (record None) and after each finished scan. On
     KeyboardInterrupt the tables are still written, from what finished, and the summary
-    has ``interrupted`` set.
+    has ``interrupted`` set. A script that uses ``executor="dask"`` needs the
+    ``if __name__ == "__main__":`` guard, as for any Dask LocalCluster (its workers are
+    spawned and import the script).
     """
     t_start = time.perf_counter()
     config = config or SkeletonConfig()
@@ -694,7 +696,7 @@ def run(
             progress(n_done, len(scans), None)
         finished: set = set()
         try:
-            for task, rec in _results(todo, executor, workers):
+            for task, rec in _results(todo, executor, workers, lock=lock_path(out)):
                 key = _key(task[0])
                 rec = {"key": key, "file": task[0], "fingerprint": fp_of[key], **rec}
                 journal.append(rec)
