@@ -231,3 +231,13 @@ def test_a_scan_that_kills_its_worker_fails_alone_and_the_others_finish():
     assert sorted(t[0] for t in done) == list("abcdef")
     assert [t[0] for t, rec in done.items() if not rec["ok"]] == ["b"]
     assert "worker process died" in done[("b",)]["error"]
+
+
+def test_an_output_folder_inside_the_input_folder_is_not_read_as_scans(scans, tmp_path):
+    folder = tmp_path / "plants"
+    folder.mkdir()
+    for p in (scans[2], scans[3]):
+        (folder / p.name).write_bytes(p.read_bytes())
+    first = batch.run([folder], folder / "results", workers=1, outputs=True)
+    again = batch.run([folder], folder / "results", workers=1, outputs=True)
+    assert first.total == again.total == 2 and again.skipped == 2

@@ -667,6 +667,8 @@ def run(
     workers = _worker_count(executor, workers)
     scans, notes = collect_inputs(inputs)
     out, _ = make_output_dir(out)
+    inside = os.path.realpath(out) + os.sep
+    scans = [s for s in scans if not _key(s.path).startswith(inside)]  # our own tables, --outputs files
     summary = BatchSummary(out=out, total=len(scans), notes=notes)
     with output_lock(out):
         state = out / STATE_DIR
