@@ -18,10 +18,17 @@ import csv
 import json
 import os
 import platform
+import resource
 import time
 from pathlib import Path
 
 import numpy as np
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its reaped children (the pool's and Dask's workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def subset_manifest(dataset: Path, limit: int | None, path: Path) -> int:
@@ -62,18 +69,24 @@ def main() -> None:
         "runs": {},
     }
     for ex in args.executors.split(","):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         s = batch.run([manifest], args.out / ex, executor=ex, workers=args.workers, force=True)
-        wall = time.perf_counter() - t0
-        per_scan = [
-            r["seconds"] for r in batch.Journal(args.out / ex / batch.STATE_DIR / batch.JOURNAL_NAME).read().values()
-        ]
+        wall, cpu = time.perf_counter() - t0, _cpu() - c0
+        recs = list(batch.Journal(args.out / ex / batch.STATE_DIR / batch.JOURNAL_NAME).read().values())
+        scan_cpu = [r["cpu_seconds"] for r in recs if r.get("cpu_seconds") is not None]
+        per_scan = [r["seconds"] for r in recs]
         report["runs"][ex] = {
             "wall_s": round(wall, 1),
             "scans_per_hour": round(3600 * s.computed / wall),
             "rows": s.rows,
             "failures": s.failures,
             "median_scan_s": round(float(np.median([p for p in per_scan if p is not None])), 3),
+            # CPU of the whole run (parent + workers, reaped) and of the scans themselves: what
+            # the run would take on cores it had to itself, when other work shares the machine
+            "cpu_s": round(cpu, 1),
+            "scans_per_hour_at_full_cores": round(3600 * s.computed * len(os.sched_getaffinity(0)) / cpu),
+            "scan_cpu_s_mean": round(float(np.mean(scan_cpu)), 3) if scan_cpu else None,
+            "load_average_1min_after": os.getloadavg()[0],
         }
         print(ex, report["runs"][ex], flush=True)
     names = list(report["runs"])

@@ -359,7 +359,7 @@ def scan_record(path: str, units, config, timeout=None, outputs: dict | None = N
     ``outputs`` = {"dir", "stem", "png"} also writes the scan's ``rootscope skeleton`` files.
     Never raises but for KeyboardInterrupt: this runs in pool and Dask workers.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     row, roots, err = None, None, None
     with collected_warnings() as found:
         try:
@@ -387,6 +387,7 @@ def scan_record(path: str, units, config, timeout=None, outputs: dict | None = N
         "error": err,
         "warnings": list(found),
         "seconds": round(time.perf_counter() - t0, 4),
+        "cpu_seconds": round(time.process_time() - c0, 4),  # all the worker's threads
     }
 
 
@@ -592,6 +593,8 @@ def _results(tasks: list, executor, workers: int, fn: Callable = scan_record, lo
             for f in pending:
                 f.cancel()
             _stop(own_pool)
+        elif client is not None:
+            client.cancel(list(pending))
         raise
     finally:
         if own_pool is not None:
@@ -626,7 +629,7 @@ def _batch_worker_init(lock) -> None:
 
 def _died(path: str, why: str = "out of memory?") -> dict:
     err = f"{shown(path)}: the worker process died ({why})"
-    return {"ok": False, "row": None, "roots": None, "error": err, "warnings": [], "seconds": None}
+    return {"ok": False, "row": None, "roots": None, "error": err, "warnings": [], "seconds": None, "cpu_seconds": None}
 
 
 def run(
