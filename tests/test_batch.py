@@ -219,17 +219,18 @@ def test_dask_local_cluster_of_two_workers_gives_the_pool_s_tables(scans, tmp_pa
     assert np.isfinite(pool.seconds)
 
 
-def _dies_on_b(path, *rest):
-    if Path(path).name == "b":
+def _dies_on_b_and_g(path, *rest):
+    if path in ("b", "g"):
         os._exit(1)  # what the kernel's OOM killer does to a worker
+    time.sleep(0.05)
     return {"ok": True, "path": path}
 
 
-def test_a_scan_that_kills_its_worker_fails_alone_and_the_others_finish():
-    tasks = [(name,) for name in "abcdef"]
-    done = dict(batch._results(tasks, "pool", 2, fn=_dies_on_b))
-    assert sorted(t[0] for t in done) == list("abcdef")
-    assert [t[0] for t, rec in done.items() if not rec["ok"]] == ["b"]
+def test_scans_that_kill_their_worker_fail_alone_and_the_others_finish():
+    tasks = [(name,) for name in "abcdefghij"]
+    done = dict(batch._results(tasks, "pool", 2, fn=_dies_on_b_and_g))
+    assert sorted(t[0] for t in done) == list("abcdefghij")
+    assert sorted(t[0] for t, rec in done.items() if not rec["ok"]) == ["b", "g"]
     assert "worker process died" in done[("b",)]["error"]
 
 

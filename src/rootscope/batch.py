@@ -495,7 +495,7 @@ def _dask_client(executor, workers: int):
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: no clash with another cluster on 8787
             silence_logs=logging.ERROR,
         )
         return Client(cluster), cluster
@@ -551,40 +551,45 @@ def _results(tasks: list, executor, workers: int, fn: Callable = scan_record, lo
 
     window = 2 * slots + 2
     queue = list(reversed(tasks))
-    pending: dict = {}
-    breaks: dict = {}  # path -> how many broken pools it was in flight in
-    gave_up: list = []
+    # after a worker died (out of memory, a crash in a C library) the scans that were in
+    # flight are suspects: each runs again alone, so the one that kills a worker while
+    # alone fails by itself and the others finish
+    suspects: list = []
+    pending: dict = {}  # future -> (task, ran alone)
     try:
-        while queue or pending:
-            while queue and len(pending) < window:
-                t = queue.pop()
-                pending[submit(t)] = t
+        while queue or pending or suspects:
+            if suspects:
+                if not pending:
+                    t = suspects.pop()
+                    pending[submit(t)] = (t, True)
+            else:
+                while queue and len(pending) < window:
+                    t = queue.pop()
+                    pending[submit(t)] = (t, False)
             for fut in first_done(list(pending)):
-                if fut not in pending:  # re-queued below when the pool broke
+                if fut not in pending:  # taken below when the pool broke
                     continue
-                t = pending.pop(fut)
+                t, alone = pending.pop(fut)
                 try:
                     rec = fut.result()
                 except BrokenProcessPool:
-                    if own_pool is None:
+                    if own_pool is None or alone:
                         rec = _died(t[0])
                     else:
-                        # a worker died (out of memory, a crash in a C library): which scan
-                        # killed it is unknown, so every scan in flight goes again in a new
-                        # pool, and one that was in flight in two broken pools is given up
-                        for ft in [t, *pending.values()]:
-                            breaks[ft[0]] = breaks.get(ft[0], 0) + 1
-                            if breaks[ft[0]] < 2:
-                                queue.append(ft)
+                        suspects.append(t)
+                        for f, (ft, _) in list(pending.items()):
+                            del pending[f]
+                            if f.done() and f.exception() is None:
+                                yield ft, f.result()
                             else:
-                                gave_up.append(ft)
-                        pending.clear()
+                                suspects.append(ft)
+                        suspects.reverse()  # in input order
                         own_pool.shutdown(wait=False, cancel_futures=True)
                         own_pool = pool = _process_pool(min(workers, len(tasks)), lock)
-                        while gave_up:
-                            ft = gave_up.pop()
-                            yield ft, _died(ft[0])
                         break
+                    if own_pool is not None:
+                        own_pool.shutdown(wait=False, cancel_futures=True)
+                        own_pool = pool = _process_pool(min(workers, len(tasks)), lock)
                 except Exception as e:  # noqa: BLE001 - Dask's KilledWorker, a lost connection
                     rec = _died(t[0], f"{type(e).__name__}: {e}")
                 yield t, rec
