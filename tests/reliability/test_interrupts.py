@@ -172,12 +172,13 @@ def one_scan(tmp_path):
 
 
 def test_ctrl_c_while_writing_leaves_no_file_of_the_scan(one_scan, tmp_path, capsys, monkeypatch):
-    import rootscope.outputs as outputs
+    import rootscope.render as render
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(outputs, "render_tree_png", interrupted)  # the last of the five
+    # the last of the five; outputs.py imports it from render when it draws
+    monkeypatch.setattr(render, "render_tree_png", interrupted)
     assert main(["skeleton", str(one_scan), "--out", str(tmp_path / "out")]) == 130
     err = capsys.readouterr().err
     assert "interrupted: 0 scans of 1 written" in err and "Traceback" not in err
