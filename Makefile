@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml requirements/analyst-base.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test,dev,web]"
 	$(BIN)/python -m pip install --quiet --no-deps --require-hashes -r requirements/analyst-base.txt
 	touch $(STAMP)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from .api import load
-from .argtypes import positive_float, positive_int, vector
+from .argtypes import nonnegative_int, positive_float, positive_int, vector
 from .batch import FileTimeout, batch_traits, time_limit
 from .corpus.cli import register as register_qa
 from .dataset import read_manifest
@@ -534,7 +534,53 @@ def build_parser() -> argparse.ArgumentParser:
     register_simulate(sub)
     register_qa(sub)
     register_lm(sub)
+    _register_serve(sub)
     return parser
+
+
+# ---------------------------------------------------------------------------- serve (rootscope.web)
+def _register_serve(sub) -> None:
+    p = sub.add_parser(
+        "serve",
+        help="the web app (upload, 3D view, traits, chat) and an OpenAI-compatible endpoint",
+        description="Serve the web app and /v1/chat/completions from one process. Jobs, plants and "
+        "traits are kept in DIR/rootscope.sqlite, the outputs beside it; a restart re-queues "
+        "unfinished jobs. The analyst loads on the first question.",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1, loopback only)")
+    p.add_argument("--port", type=positive_int, default=8000, help="port (default: 8000)")
+    p.add_argument("--data", default="rootscope-data", metavar="DIR", help="data folder (default: ./rootscope-data)")
+    p.add_argument("--token", help="bearer token every route needs (default: $ROOTSCOPE_TOKEN; none: open)")
+    p.add_argument("--model", metavar="DIR", help="the analyst's model directory (default: the shipped analyst)")
+    p.add_argument("--max-upload-mb", type=positive_float, default=500.0, help="largest upload (default: 500)")
+    p.add_argument("--workers", type=positive_int, default=1, help="pipeline worker threads (default: 1)")
+    p.add_argument("--max-queue", type=positive_int, default=64, help="jobs waiting before 503 (default: 64)")
+    p.add_argument("--max-generations", type=positive_int, default=2, help="answers at once (default: 2)")
+    p.add_argument("--max-waiting", type=nonnegative_int, default=8, help="chats waiting before 503 (default: 8)")
+    p.set_defaults(func=cmd_serve)
+
+
+def cmd_serve(args) -> int:
+    try:
+        import uvicorn
+
+        from .web.app import create_app
+        from .web.config import ServeConfig
+    except ImportError as e:
+        raise RootscopeError(f"rootscope serve needs the [web] extra: pip install 'rootscope[web]' ({e})") from None
+    cfg = ServeConfig(
+        data_dir=Path(args.data),
+        token=args.token or os.environ.get("ROOTSCOPE_TOKEN") or None,
+        model=args.model,
+        max_upload=int(args.max_upload_mb * 2**20),
+        workers=args.workers,
+        max_queue=args.max_queue,
+        max_generations=args.max_generations,
+        max_waiting=args.max_waiting,
+    )
+    _say(f"serving {shown(cfg.data_dir)} on http://{args.host}:{args.port}/ (OpenAI API at /v1)")
+    uvicorn.run(create_app(cfg), host=args.host, port=args.port, log_level="warning")
+    return 0
 
 
 def _tolerant_streams() -> None:
