@@ -193,7 +193,8 @@ class JobRunner:
         for _ in self._threads:
             self._queue.put(None)
         for t in self._threads:
-            t.join(timeout)
+            if t.ident is not None:
+                t.join(timeout)
 
     @property
     def waiting(self) -> int:

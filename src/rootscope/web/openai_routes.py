@@ -66,7 +66,8 @@ def named_plants(body: dict, question: str) -> tuple:
     for i in ids:
         if i not in seen:
             seen.append(i)
-    return seen, " ".join(MENTION.sub("", question).split())
+    # only the mentions go: a whole corpus prompt (rootscope chat --backend openai) keeps its lines
+    return seen, re.sub(r"[ \t]{2,}", " ", MENTION.sub("", question)).strip() if MENTION.search(question) else question
 
 
 def add_openai_routes(app: FastAPI, store: Store, analysts: AnalystService, config: ServeConfig) -> None:
