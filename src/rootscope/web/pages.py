@@ -38,11 +38,17 @@ def _chat_panel(plant_ids: list) -> str:
 </section>"""
 
 
+def _plant_links(job: dict) -> str:
+    return " ".join(
+        f'<a class="plant-link" href="/plants/{escape(p)}">{escape(p)}</a>' for p in job.get("plants") or []
+    )
+
+
 def index(jobs: list, plants: list, columns: list) -> str:
     job_rows = "".join(
         f'<tr data-job="{escape(j["id"])}" data-status="{escape(j["status"])}"><td>{escape(j["id"])}</td>'
         f"<td>{escape(j['filename'])}</td><td class='status'>{escape(j['status'])}</td>"
-        f"<td class='stage'>{escape(j['stage'])}</td>"
+        f"<td class='stage'>{_plant_links(j) or escape(j['stage'])}</td>"
         f"<td><progress max='1' value='{j['progress']:.2f}'></progress></td>"
         f"<td class='error'>{escape(j['error'] or '')}</td></tr>"
         for j in jobs[:50]

@@ -159,8 +159,19 @@ class Store:
             return out
 
     def jobs(self, limit: int = 200) -> list:
+        """Return the newest jobs first, each with its plant ids."""
+        q = (
+            "SELECT jobs.*, GROUP_CONCAT(plants.id) AS plant_numbers FROM jobs LEFT JOIN plants "
+            "ON plants.job_id = jobs.id GROUP BY jobs.id ORDER BY jobs.id DESC LIMIT ?"
+        )
+        out = []
         with self.connect() as db:
-            return [_job(r) for r in db.execute("SELECT * FROM jobs ORDER BY id DESC LIMIT ?", (limit,))]
+            for r in db.execute(q, (limit,)):
+                j = _job(r)
+                numbers = j.pop("plant_numbers")
+                j["plants"] = [plant_id(int(n)) for n in numbers.split(",")] if numbers else []
+                out.append(j)
+        return out
 
     def start_job(self, jid: str) -> None:
         with self.connect() as db:

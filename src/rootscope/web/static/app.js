@@ -159,6 +159,7 @@ if (chat) {
     verdict.className = "verdict";
     cites.innerHTML = "";
     chat.dataset.state = "asking";
+    chat.dataset.pieces = "0";
     document.querySelectorAll("tr.cited").forEach((tr) => tr.classList.remove("cited"));
     const r = await fetch("/api/chat", {
       method: "POST", headers: { "Content-Type": "application/json" },
@@ -180,6 +181,7 @@ if (chat) {
         if (answer.textContent.startsWith("(loading")) answer.textContent = "";
         answer.textContent += d.text;
         chat.dataset.state = "streaming";
+        chat.dataset.pieces = String(Number(chat.dataset.pieces || 0) + 1);
       }
       if (event === "error") {
         verdict.textContent = `error: ${d.message}`;
