@@ -561,6 +561,8 @@ def _register_serve(sub) -> None:
 
 
 def cmd_serve(args) -> int:
+    from contextlib import ExitStack
+
     try:
         import uvicorn
 
@@ -578,8 +580,16 @@ def cmd_serve(args) -> int:
         max_generations=args.max_generations,
         max_waiting=args.max_waiting,
     )
-    _say(f"serving {shown(cfg.data_dir)} on http://{args.host}:{args.port}/ (OpenAI API at /v1)")
-    uvicorn.run(create_app(cfg), host=args.host, port=args.port, log_level="warning")
+    app = create_app(cfg)  # creates the data folder; its jobs are re-queued when the server starts
+    with ExitStack() as held:
+        try:
+            held.enter_context(output_lock(cfg.data_dir))
+        except RootscopeError:  # two servers on one folder would both run its queued jobs
+            raise RootscopeError(
+                "another rootscope serve uses this data folder; stop it or give another --data", cfg.data_dir
+            ) from None
+        _say(f"serving {shown(cfg.data_dir)} on http://{args.host}:{args.port}/ (OpenAI API at /v1)")
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
     return 0
 
 
