@@ -147,7 +147,9 @@ def create_app(config: ServeConfig | None = None, *, start_workers: bool = True)
     config = config or ServeConfig()
     store = Store(config.data_dir)
     runner = JobRunner(store, workers=config.workers, max_queue=config.max_queue)
-    analysts = AnalystService(config.model, config.max_generations, config.max_waiting, config.wait_seconds)
+    analysts = AnalystService(
+        config.model, config.max_generations, config.max_waiting, config.wait_seconds, config.torch_threads
+    )
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -277,7 +279,7 @@ def create_app(config: ServeConfig | None = None, *, start_workers: bool = True)
                 j = store.job(jid)
                 if j is None:
                     return
-                now = {k: j[k] for k in ("status", "stage", "progress", "error", "plants")}
+                now = {k: j[k] for k in ("status", "stage", "progress", "error", "warnings", "plants")}
                 if now != last:
                     yield sse("progress", {"job": jid, **now})
                     last = now

@@ -15,6 +15,7 @@ openai`` builds its own evidence prompt and checks the answer itself).
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -46,8 +47,16 @@ class Slot:
 class AnalystService:
     """See the module notes. ``model`` is a model directory (None: the shipped analyst)."""
 
-    def __init__(self, model: str | None, max_generations: int = 2, max_waiting: int = 8, wait_seconds: float = 60):
+    def __init__(
+        self,
+        model: str | None,
+        max_generations: int = 2,
+        max_waiting: int = 8,
+        wait_seconds: float = 60,
+        torch_threads: int | None = None,
+    ):
         self.model = model
+        self.torch_threads = torch_threads or max(1, (os.cpu_count() or 1) // max_generations)
         self.max_generations = max_generations
         self.max_waiting = max_waiting
         self.wait_seconds = wait_seconds
@@ -108,7 +117,11 @@ class AnalystService:
                     from ..lm.default import load_backend  # torch: imported when a question comes
 
                     try:
-                        self._backend = load_backend(self.model)
+                        backend = load_backend(self.model)
+                        torch = getattr(backend, "torch", None)
+                        if torch is not None:
+                            torch.set_num_threads(self.torch_threads)
+                        self._backend = backend
                     except ImportError as e:
                         raise RootscopeError(
                             f"the analyst needs the [lm] extra: pip install 'rootscope[lm]' ({e})"

@@ -40,6 +40,9 @@ class ServeConfig:
         The Retry-After seconds of a 503 (default 5).
     max_new_tokens : int
         The most tokens of an OpenAI-route answer (the request's max_tokens, capped; default 512).
+    torch_threads : int or None
+        torch threads of a generation; None: the cores shared among ``max_generations``
+        (at least 1), so that concurrent answers do not spin against each other.
     """
 
     data_dir: Path = Path("rootscope-data")
@@ -53,6 +56,7 @@ class ServeConfig:
     wait_seconds: float = 60.0
     retry_after: int = 5
     max_new_tokens: int = 512
+    torch_threads: int | None = None
 
     def __post_init__(self):
         self.data_dir = Path(self.data_dir)

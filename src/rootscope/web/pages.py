@@ -50,7 +50,8 @@ def index(jobs: list, plants: list, columns: list) -> str:
         f"<td>{escape(j['filename'])}</td><td class='status'>{escape(j['status'])}</td>"
         f"<td class='stage'>{_plant_links(j) or escape(j['stage'])}</td>"
         f"<td><progress max='1' value='{j['progress']:.2f}'></progress></td>"
-        f"<td class='error'>{escape(j['error'] or '')}</td></tr>"
+        f"<td class='error'>{escape(j['error'] or '')}</td>"
+        f"<td class='warning'>{escape(j.get('warnings') or '')}</td></tr>"
         for j in jobs[:50]
     )
     head = "".join(f'<th data-sort="{i + 3}">{escape(c)}</th>' for i, c in enumerate(columns))
@@ -67,7 +68,7 @@ def index(jobs: list, plants: list, columns: list) -> str:
 <button id="upload" type="submit">Upload</button></form>
 <p class="hint">PLY, PCD, XYZ/TXT/CSV, PTS, LAS/LAZ, NPY or RSML; one job per file.</p></section>
 <section><h2>Jobs</h2><table id="jobs"><thead><tr><th>job</th><th>file</th><th>status</th><th>stage</th>
-<th>progress</th><th>message</th></tr></thead><tbody>{job_rows}</tbody></table></section>
+<th>progress</th><th>error</th><th>warnings</th></tr></thead><tbody>{job_rows}</tbody></table></section>
 <section><h2>Plants</h2>
 <p><a href="/api/plants.csv" id="csv">CSV export</a> &middot;
 <button id="compare" type="button">Compare selected</button></p>

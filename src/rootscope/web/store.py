@@ -29,6 +29,7 @@ CREATE TABLE IF NOT EXISTS jobs (
     stage TEXT NOT NULL DEFAULT '',
     progress REAL NOT NULL DEFAULT 0,
     error TEXT,
+    warnings TEXT NOT NULL DEFAULT '',
     attempts INTEGER NOT NULL DEFAULT 0,
     created REAL NOT NULL,
     started REAL,
@@ -195,7 +196,7 @@ class Store:
                 (message, time.time(), parse_id(jid, "j")),
             )
 
-    def finish_job(self, jid: str, plants: list) -> list:
+    def finish_job(self, jid: str, plants: list, warnings: list | None = None) -> list:
         """Record a job's plants (dicts: name, kind, units, out_dir, stem, traits, record,
         trait_rows [(name, value, unit)], roots [row dicts]) and mark it done, in one
         transaction; a plant the job recorded before (an earlier, interrupted run) is
@@ -235,8 +236,9 @@ class Store:
                     [(pid, int(r["root_id"]), json.dumps(r, default=float)) for r in p["roots"]],
                 )
             db.execute(
-                "UPDATE jobs SET status = 'done', stage = 'done', progress = 1, finished = ? WHERE id = ?",
-                (time.time(), n),
+                "UPDATE jobs SET status = 'done', stage = 'done', progress = 1, finished = ?, warnings = ? "
+                "WHERE id = ?",
+                (time.time(), "\n".join(warnings or []), n),
             )
         return ids
 

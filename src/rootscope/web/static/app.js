@@ -41,6 +41,7 @@ function followJob(row) {
     row.querySelector(".stage").textContent = j.stage;
     row.querySelector("progress").value = j.progress;
     row.querySelector(".error").textContent = j.error || "";
+    row.querySelector(".warning").textContent = j.warnings || "";
   };
   es.addEventListener("progress", (e) => show(JSON.parse(e.data)));
   es.addEventListener("end", (e) => {
@@ -86,7 +87,7 @@ if (uploadForm) {
       tr.dataset.job = j.job;
       tr.dataset.status = "queued";
       tr.innerHTML = `<td>${esc(j.job)}</td><td>${esc(j.filename)}</td><td class="status">queued</td><td class="stage"></td>` +
-        `<td><progress max="1" value="0"></progress></td><td class="error"></td>`;
+        `<td><progress max="1" value="0"></progress></td><td class="error"></td><td class="warning"></td>`;
       body.prepend(tr);
       followJob(tr);
     }
