@@ -8,8 +8,8 @@ import json
 import threading
 import time
 
-from conftest import DEMO, Scripted, wait_job
 from fastapi.testclient import TestClient
+from web_helpers import DEMO, Scripted, wait_job
 
 from rootscope.lm.default import TINY_DIR
 from rootscope.web.app import create_app

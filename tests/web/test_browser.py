@@ -14,7 +14,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import DEMO
+from web_helpers import DEMO
 
 webdriver = pytest.importorskip("selenium.webdriver")
 

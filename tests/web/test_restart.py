@@ -9,7 +9,11 @@ import sys
 import time
 
 import pytest
-from conftest import DEMO, free_port
+from fastapi.testclient import TestClient
+from web_helpers import DEMO, free_port, wait_job
+
+from rootscope.web.app import create_app
+from rootscope.web.config import ServeConfig
 
 httpx = pytest.importorskip("httpx")
 
@@ -54,17 +58,13 @@ def test_a_job_interrupted_by_a_kill_finishes_after_the_restart(tmp_path):
         server.wait(10)
     finally:
         server.kill()
-    server = start(tmp_path / "data", port)
-    try:
-        end = time.monotonic() + 120
-        while (job := httpx.get(f"{url}/api/jobs/{jid}").json())["status"] not in ("done", "failed"):
-            assert time.monotonic() < end
-            time.sleep(0.1)
+    # the restart: a new server on the same data folder (in this process: the same code as
+    # `rootscope serve`, a second start less to wait for)
+    app = create_app(ServeConfig(data_dir=tmp_path / "data"))
+    with TestClient(app) as client:
+        job = wait_job(client, jid)
         assert job["status"] == "done" and job["attempts"] == 2, job
-        plants = httpx.get(f"{url}/api/plants").json()
+        plants = client.get("/api/plants").json()
         assert len(plants) == 1 and plants[0]["traits"]["root_count"]["value"] > 10
         assert set(plants[0]["downloads"]) == {"rsml", "csv", "ply", "json", "png", "cloud"}
         assert not list((tmp_path / "data" / "outputs").rglob("*.partial"))
-    finally:
-        server.terminate()
-        server.wait(10)
