@@ -263,6 +263,7 @@ def test_v1_mentions_put_the_plants_evidence_in_the_prompt(served):
     r = client.post("/v1/chat/completions", json=body).json()
     assert r["object"] == "chat.completion" and "Answer: 70" in r["choices"][0]["message"]["content"]
     assert r["rootscope"]["plants"] == [pid] and r["rootscope"]["verdict"] == "passed"
+    assert r["usage"]["prompt_tokens"] > 100  # counted on the evidence prompt the model saw, not the question
     prompt = app.state.analysts._backend.prompts[-1]
     assert "root_count = 70" in prompt and "@" not in prompt
     stream = client.post("/v1/chat/completions", json={**body, "stream": True}).text

@@ -142,7 +142,8 @@ class AnalystService:
 
     def ask(self, plants: list, question: str, on_text: Callable[[str], None]) -> dict:
         """Answer ``question`` about ``plants``, streaming rendered text; return the result dict:
-        text, raw, verdict ("passed"/"failed"), reasons, retried, warning, citations."""
+        text, raw, verdict ("passed"/"failed"), reasons, retried, warning, citations, units and
+        the prompt the model saw."""
         a = self.analyst(plants)
         item = a.item(question)
         reply = a.ask(question, on_text=on_text)
@@ -155,6 +156,7 @@ class AnalystService:
             "warning": reply.warning,
             "citations": citations(reply.raw, item, [p["id"] for p in plants]),
             "units": item["units"],
+            "prompt": item["prompt"],
         }
 
     def generate(self, prompt: str, *, max_new_tokens: int, temperature: float, stop: list | None) -> Iterator[str]:

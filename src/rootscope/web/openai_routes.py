@@ -133,10 +133,13 @@ def add_openai_routes(app: FastAPI, store: Store, analysts: AnalystService, conf
         created = int(time.time())
         model_id = analysts.model_id
 
+        prompt = {"text": question}  # what the model saw, for the usage counts
+
         def produce(on_text) -> dict:
             """Generate, pushing text to on_text; return the rootscope extras ({} without plants)."""
             if plants:
                 result = analysts.ask(plants, question, on_text=on_text)
+                prompt["text"] = result["prompt"]
                 return {
                     "plants": [p["id"] for p in plants],
                     **{k: result[k] for k in ("raw", "verdict", "reasons", "retried", "warning", "citations", "units")},
@@ -167,7 +170,7 @@ def add_openai_routes(app: FastAPI, store: Store, analysts: AnalystService, conf
                         "finish_reason": "stop",
                     }
                 ],
-                "usage": usage(analysts, question, text),
+                "usage": usage(analysts, prompt["text"], text),
             }
             if extra:
                 reply["rootscope"] = extra
@@ -215,7 +218,7 @@ def add_openai_routes(app: FastAPI, store: Store, analysts: AnalystService, conf
                     extra = {"rootscope": data} if data else {}
                     yield chunk({}, "stop", **extra)
                     if (body.get("stream_options") or {}).get("include_usage"):
-                        u = usage(analysts, question, "".join(text))
+                        u = usage(analysts, prompt["text"], "".join(text))
                         c = {
                             "id": cid,
                             "object": "chat.completion.chunk",
