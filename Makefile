@@ -33,6 +33,7 @@ lint: setup
 
 bench: setup
 	$(BIN)/python benchmarks/skeleton_speed.py
+	$(BIN)/python benchmarks/web_load.py --json out/web_load.json
 	$(BIN)/python -m pytest -q -m slow
 
 # The skeleton benchmark of docs/benchmarks.md: peers installed under ~/.cache/rootscope-peers,
