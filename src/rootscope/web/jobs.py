@@ -25,7 +25,7 @@ import numpy as np
 
 from ..api import load
 from ..errors import RootscopeError, collected_warnings, shown
-from ..io import read_rsml_plants, write_roots_csv, write_traits_json
+from ..io import read_rsml_plants, write_roots_csv, write_rsml, write_traits_json
 from ..io.writers import atomic_write
 from ..outputs import stale_partials, write_skeleton_outputs
 from ..render import render_tree_png
@@ -130,8 +130,6 @@ def _rsml_plants(path: Path, stem: str, out: Path, stage: Callable) -> list:
         if len(trees) == 1:
             shutil.copyfile(path, out / f"{pstem}.rsml")
         else:
-            from ..io import write_rsml
-
             write_rsml(tree, out / f"{pstem}.rsml", plant_label=name)
         write_traits_json(traits, out / f"{pstem}.traits.json", extra={"file": shown(path.name)})
         write_roots_csv(tree, out / f"{pstem}.roots.csv")
