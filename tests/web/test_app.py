@@ -104,6 +104,37 @@ def test_an_rsml_upload_gives_its_plant_with_the_same_traits(served):
     assert set(p["downloads"]) == {"rsml", "csv", "json", "png"}
 
 
+def _poly(points) -> str:
+    return (
+        "<geometry><polyline>"
+        + "".join(f'<point x="{x}" y="{y}" z="{z}"/>' for x, y, z in points)
+        + ("</polyline></geometry>")
+    )
+
+
+def test_an_rsml_file_of_two_plants_gives_two_plants(served):
+    client, _, _ = served
+    primary = [(0, 0, 0), (0, 0, -1), (0, 0, -2), (0, 0, -3)]
+    body = (
+        f'<plant id="A" label="left"><root id="a">{_poly(primary)}</root></plant>'
+        f'<plant id="B" label="right"><root id="b">{_poly(primary[:2])}</root><root id="c">{_poly(primary)}</root>'
+        "</plant>"
+    )
+    rsml = (
+        "<?xml version='1.0' encoding='UTF-8'?>\n<rsml><metadata><version>1</version><unit>cm</unit>"
+        f"<resolution>1</resolution></metadata><scene>{body}</scene></rsml>"
+    )
+    r = client.post("/api/upload", files=[("files", ("pair.rsml", rsml.encode()))])
+    job = wait_job(client, r.json()["jobs"][0]["job"])
+    assert job["status"] == "done" and len(job["plants"]) == 2, job
+    plants = [client.get(f"/api/plants/{p}").json() for p in job["plants"]]
+    # 3 cm of root, and 1 + 3 cm: the known lengths of the two plants (units kept)
+    assert [p["traits"]["root_count"]["value"] for p in plants] == [1, 2]
+    assert [round(p["traits"]["total_length"]["value"], 6) for p in plants] == [3.0, 4.0]
+    assert all(p["units"] == "cm" for p in plants)
+    assert client.get(f"/api/plants/{job['plants'][1]}/files/rsml").content.count(b"<plant") == 1
+
+
 def test_upload_that_is_not_multipart_is_400(served):
     client, _, _ = served
     assert client.post("/api/upload", content=b"abc", headers={"Content-Type": "text/plain"}).status_code == 400
