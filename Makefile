@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml requirements/analyst-base.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test,dev,dask]"
+	$(BIN)/python -m pip install --quiet -e ".[sim,qa,lm,test,dev,dask,web]"
 	$(BIN)/python -m pip install --quiet --no-deps --require-hashes -r requirements/analyst-base.txt
 	touch $(STAMP)
 
@@ -33,6 +33,7 @@ lint: setup
 
 bench: setup
 	$(BIN)/python benchmarks/skeleton_speed.py
+	$(BIN)/python benchmarks/web_load.py --json out/web_load.json
 	$(BIN)/python -m pytest -q -m slow
 
 # The skeleton benchmark of docs/benchmarks.md: peers installed under ~/.cache/rootscope-peers,
