@@ -117,11 +117,22 @@ class GeometricProvider:
         return t, rho / rho.mean()
 
 
-PROVIDERS = {"geometric": GeometricProvider}
+def learned_provider() -> DirectionDensityProvider:
+    """Return the learned provider with the package's shipped weights (needs torch)."""
+    try:
+        from .learned.provider import shipped  # torch is optional: imported only here
+    except ImportError as e:
+        raise RootscopeError(
+            f"the learned direction provider needs torch ({e}); install it with pip install 'rootscope[lm]'"
+        ) from e
+    return shipped()
+
+
+PROVIDERS = {"geometric": GeometricProvider, "learned": learned_provider}
 
 
 def get_provider(name_or_obj) -> DirectionDensityProvider:
-    """Return a provider by name ("geometric") or pass an object through."""
+    """Return a provider by name ("geometric", "learned") or pass an object through."""
     if isinstance(name_or_obj, str):
         if name_or_obj not in PROVIDERS:
             raise RootscopeError(f"unknown direction provider {name_or_obj!r}; valid: {', '.join(PROVIDERS)}")
