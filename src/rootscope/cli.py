@@ -36,6 +36,7 @@ from .outputs import plural, stale_partials, write_skeleton_outputs
 from .simulation.cli import register as register_simulate
 from .skeleton import skeletonize
 from .skeleton.config import MIN_POINTS, CleanConfig, SkeletonConfig, with_settings
+from .skeleton.learned.cli import register as register_train_directions
 from .skeleton.traits import row_in_units
 from .units import Units
 from .version import __version__
@@ -534,6 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_simulate(sub)
     register_qa(sub)
     register_lm(sub)
+    register_train_directions(sub)
     return parser
 
 
