@@ -46,7 +46,10 @@ def skeletonize(
     Keyword ``settings`` are fields of SkeletonConfig or of a config nested in it
     (``up=(0, 1, 0)``, ``target_points=30000``, ``resolution=0.05``; see
     ``rootscope.skeleton.config.with_settings``). ``stages`` swaps stage functions.
+    ``directions="learned"`` (the CLI's ``--directions``) is ``provider="learned"``.
     """
+    if "directions" in settings:
+        settings["provider"] = settings.pop("directions")
     if not isinstance(cloud, PointCloud):
         cloud = load(cloud, units=units)
     elif units:

@@ -78,6 +78,14 @@ def _add_skeleton_options(p: argparse.ArgumentParser) -> None:
         "lbc: plain Laplacian contraction (Cao et al. 2010), for comparison",
     )
     p.add_argument(
+        "--directions",
+        default="geometric",
+        metavar="{geometric,learned,learned:MODEL_DIR}",
+        help="source of the per-point direction and density of W-LBC: geometric (local PCA, kNN density; "
+        "default), learned (the network shipped with rootscope, needs torch) or learned:DIR (a "
+        "`rootscope train-directions` run folder)",
+    )
+    p.add_argument(
         "--target-points",
         type=int,
         default=CleanConfig.target_points,
@@ -112,8 +120,10 @@ def _config(args) -> SkeletonConfig:
         raise RootscopeError(f"--target-points must be at least {MIN_POINTS}, got {args.target_points}")
     if args.min_root_length < 0:
         raise RootscopeError("--min-root-length must not be negative")
+    if args.directions not in ("geometric", "learned") and not args.directions.startswith("learned:"):
+        raise RootscopeError(f"--directions must be geometric, learned or learned:MODEL_DIR, got {args.directions!r}")
     return with_settings(
-        SkeletonConfig(up=args.up, base_point=args.base_point, method=args.method),
+        SkeletonConfig(up=args.up, base_point=args.base_point, method=args.method, provider=args.directions),
         target_points=args.target_points,
         keep_largest=args.keep_largest,
         min_root_length=args.min_root_length,
@@ -447,6 +457,39 @@ def cmd_evaluate_skeleton(args) -> int:
     return 0
 
 
+def cmd_evaluate_ablation(args) -> int:
+    from .evaluation.ablation import ablation_markdown, evaluate_ablation
+    from .skeleton.learned.config import TrainConfig
+
+    check_writable_file(args.json)
+    if args.markdown:
+        check_writable_file(args.markdown)
+    train = TrainConfig(
+        budget_minutes=args.budget_minutes,
+        max_scans=args.max_scans,
+        patch_points=args.patch_points,
+    )
+    report = evaluate_ablation(
+        args.dataset,
+        args.runs,
+        split=args.split,
+        train=train,
+        workers=args.workers,
+        limit=args.limit,
+        train_progress=lambda row: print(f"train epoch {row['epoch']}: {row['seconds']:.0f} s", file=sys.stderr),
+    )
+    report["command"] = shlex.join(["rootscope"] + sys.argv[1:])
+    report["date"] = time.strftime("%Y-%m-%d")
+    with atomic_open(args.json) as f:
+        json.dump(report, f, indent=2, default=float)
+    md = ablation_markdown(report, command=report["command"])
+    if args.markdown:
+        with atomic_open(args.markdown) as f:
+            f.write(md)
+    print(md)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="rootscope",
@@ -514,7 +557,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("dataset", metavar="DATASET", help="folder made by `rootscope simulate`")
     e.add_argument("--split", default="test", help="train, val, test or all (default: test)")
     e.add_argument(
-        "--methods", default="wlbc,lbc", help="comma-separated: wlbc, lbc, pc-skeletor, pytlidar (default: wlbc,lbc)"
+        "--methods",
+        default="wlbc,lbc",
+        help="comma-separated: wlbc, lbc, wlbc-learned (W-LBC with the learned directions), "
+        "pc-skeletor, pytlidar (default: wlbc,lbc)",
     )
     e.add_argument("--json", required=True, metavar="OUT.json", help="write the full report here")
     e.add_argument("--markdown", metavar="OUT.md", help="also write the tables as markdown")
@@ -531,6 +577,25 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--limit", type=positive_int, help="only the first N scans of the split")
     e.add_argument("--timeout", type=positive_float, default=900.0, help="seconds before a peer run is abandoned")
     e.set_defaults(func=cmd_evaluate_skeleton)
+    a = esub.add_parser(
+        "ablation",
+        help="Table IV: the learned directions trained without each loss term in turn",
+        description="Train the learned direction network four times with the same settings and budget "
+        "(full L_total; plain LBC instead of L_W-LBC; without L_smooth; without L_conn) into RUNS/<variant>, "
+        "then score W-LBC with each on a split, as `evaluate skeleton --methods wlbc-learned`. "
+        "Finished runs in RUNS are reused; interrupted ones resume.",
+    )
+    a.add_argument("dataset", metavar="DATASET", help="folder made by `rootscope simulate`")
+    a.add_argument("--split", default="test", help="train, val, test or all (default: test)")
+    a.add_argument("--runs", required=True, metavar="DIR", help="one training run folder per variant")
+    a.add_argument("--json", required=True, metavar="OUT.json", help="write the full report here")
+    a.add_argument("--markdown", metavar="OUT.md", help="also write Table IV as markdown")
+    a.add_argument("--budget-minutes", type=positive_float, default=5.0, help="training budget per variant")
+    a.add_argument("--max-scans", type=positive_int, default=60, help="training scans per variant (default 60)")
+    a.add_argument("--patch-points", type=positive_int, default=512, help="points per training patch")
+    a.add_argument("--workers", type=positive_int, default=1, help="parallel scans of the evaluation")
+    a.add_argument("--limit", type=positive_int, help="only the first N scans of the split")
+    a.set_defaults(func=cmd_evaluate_ablation)
     register_evaluate_vqa(esub)
     register_simulate(sub)
     register_qa(sub)

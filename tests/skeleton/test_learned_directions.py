@@ -107,3 +107,33 @@ def test_chunked_pairs_give_the_same_result():
         net.cfg.chunk = 100
         t1, s1 = net(x, nb)
     assert torch.allclose(t0.abs(), t1.abs(), atol=1e-5) and torch.allclose(s0, s1, atol=1e-5)
+
+
+def test_a_model_folder_without_weights_is_a_clear_error(tmp_path):
+    from rootscope.errors import RootscopeError
+    from rootscope.skeleton.directions import get_provider
+
+    with pytest.raises(RootscopeError, match="no model.safetensors"):
+        get_provider(f"learned:{tmp_path}")
+
+
+def test_saved_weights_load_and_give_the_same_directions(tmp_path):
+    from rootscope.skeleton.directions import get_provider
+    from rootscope.skeleton.learned.provider import save_model
+
+    net = _random_weights(3)
+    save_model(net, tmp_path, {"what": "test"})
+    pts = _cloud(1200)
+    _, nb = knn(pts, 12)
+    t0, r0 = LearnedDirectionProvider(net).estimate(pts, nb)
+    t1, r1 = get_provider(f"learned:{tmp_path}").estimate(pts, nb)
+    np.testing.assert_allclose(np.abs((t0 * t1).sum(1)), 1.0, atol=1e-6)
+    np.testing.assert_allclose(r1, r0, rtol=1e-6)
+
+
+def test_wlbc_learned_is_wlbc_with_the_learned_provider():
+    from rootscope.evaluation.skeleton import own_config
+
+    cfg = own_config("wlbc-learned", 0.1)
+    assert (cfg.method, cfg.provider) == ("wlbc", "learned")
+    assert own_config("wlbc", 0.1).provider == "geometric"

@@ -37,7 +37,7 @@ from .peers import PEERS
 
 BUCKETS = ("lt100", "100to500", "all")
 METRICS = ("rca", "lra", "tla", "angle_mae_deg", "precision", "recall", "seconds")
-OWN_METHODS = ("wlbc", "lbc")
+OWN_METHODS = ("wlbc", "lbc", "wlbc-learned")  # wlbc-learned: W-LBC with the learned t_i, rho_i
 DEFINITIONS = [
     "RCA = mean_i max(0, 1 - |n_pred_i - n_true_i| / n_true_i), n = visible root count",
     "LRA = mean_i max(0, 1 - |l_pred_i - l_true_i| / l_true_i), l = longest root length",
@@ -135,6 +135,8 @@ def own_config(method: str, resolution: float | None, config: SkeletonConfig | N
     """Return the settings rootscope's ``method`` runs with on a scan of that resolution:
     ``config`` (default ``SkeletonConfig()``) with the method and the scanner resolution."""
     cfg = config or SkeletonConfig()
+    if method == "wlbc-learned":
+        cfg, method = dataclasses.replace(cfg, provider="learned"), "wlbc"
     graph = dataclasses.replace(cfg.graph, visibility=dataclasses.replace(cfg.graph.visibility, resolution=resolution))
     contraction = cfg.contraction if method == cfg.method else None
     return dataclasses.replace(cfg, method=method, contraction=contraction, graph=graph)

@@ -362,7 +362,8 @@ class SkeletonConfig:
     method : {"wlbc", "lbc"}, default "wlbc"
         W-LBC, or plain Laplacian contraction (Cao et al. 2010) for the ablation.
     provider : str, default "geometric"
-        Source of t_i and rho_i.
+        Source of t_i and rho_i: "geometric" (local PCA, kNN density), "learned" (the
+        network shipped in the package, needs torch) or "learned:MODEL_DIR".
     clean, contraction, graph, roots, traits
         The stages' settings; ``contraction`` None takes ``WLBCConfig()`` for "wlbc" and
         ``WLBCConfig.lbc()`` for "lbc" (``resolved`` fills it in).

@@ -117,22 +117,28 @@ class GeometricProvider:
         return t, rho / rho.mean()
 
 
-def learned_provider() -> DirectionDensityProvider:
-    """Return the learned provider with the package's shipped weights (needs torch)."""
+def learned_provider(folder=None) -> DirectionDensityProvider:
+    """Return the learned provider with the weights in ``folder`` (default: shipped; needs torch)."""
     try:
         from .learned.provider import shipped  # torch is optional: imported only here
     except ImportError as e:
         raise RootscopeError(
             f"the learned direction provider needs torch ({e}); install it with pip install 'rootscope[lm]'"
         ) from e
-    return shipped()
+    return shipped(folder=folder)
 
 
 PROVIDERS = {"geometric": GeometricProvider, "learned": learned_provider}
 
 
 def get_provider(name_or_obj) -> DirectionDensityProvider:
-    """Return a provider by name ("geometric", "learned") or pass an object through."""
+    """Return a provider by name ("geometric", "learned", "learned:MODEL_DIR") or pass an object through.
+
+    "learned" loads the weights shipped in the package; "learned:MODEL_DIR" the weights of a
+    ``rootscope train-directions`` run folder.
+    """
+    if isinstance(name_or_obj, str) and name_or_obj.startswith("learned:"):
+        return learned_provider(name_or_obj[len("learned:") :])
     if isinstance(name_or_obj, str):
         if name_or_obj not in PROVIDERS:
             raise RootscopeError(f"unknown direction provider {name_or_obj!r}; valid: {', '.join(PROVIDERS)}")

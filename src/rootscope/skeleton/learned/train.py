@@ -239,6 +239,10 @@ def train_directions(
     if command:
         history.setdefault("commands", []).append(command)
     (out / "config.json").write_text(json.dumps(settings, indent=2) + "\n")
+    spent = cfg.budget_minutes is not None and history["seconds"] >= 60.0 * cfg.budget_minutes
+    if start >= cfg.epochs or spent:  # a finished run: nothing to resume
+        history["stopped"] = "budget" if spent else "epochs"
+        return history
     t_run = time.perf_counter()
     spent0 = history["seconds"]
     if scans is None:
