@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -137,3 +139,34 @@ def test_wlbc_learned_is_wlbc_with_the_learned_provider():
     cfg = own_config("wlbc-learned", 0.1)
     assert (cfg.method, cfg.provider) == ("wlbc", "learned")
     assert own_config("wlbc", 0.1).provider == "geometric"
+
+
+# The shipped weights on the demo scan, recorded 2026-12-16 (geometric gives 70 roots,
+# 1634.7 mm); the truth has 73 roots.
+DEMO_LEARNED_ROOTS = 71
+DEMO_LEARNED_TOTAL_LENGTH = 1629.81
+
+
+def test_shipped_weights_reproduce_the_recorded_demo_result():
+    import rootscope
+    from rootscope.skeleton.learned.provider import SHIPPED
+
+    assert (SHIPPED / "model.safetensors").stat().st_size < 10 * 2**20
+    sk = rootscope.skeletonize(SHIPPED.parent / "demo_root.ply", directions="learned")
+    assert sk.config.provider == "learned" and sk.contraction.tangents.shape == (len(sk.points), 3)
+    assert sk.traits.root_count == DEMO_LEARNED_ROOTS
+    assert sk.traits.total_length == pytest.approx(DEMO_LEARNED_TOTAL_LENGTH, rel=2e-3)
+
+
+def test_cli_directions_learned_and_a_bad_name(tmp_path, capsys):
+    from rootscope.cli import main
+    from rootscope.io import write_point_cloud_ply
+
+    scan = tmp_path / "comb.ply"
+    write_point_cloud_ply(synthetic.sample_tube_surface(synthetic.comb(3), density=2.0, noise=0.03, rng=0), scan)
+    assert main(["skeleton", str(scan), "--out", str(tmp_path / "o"), "--directions", "learned"]) == 0
+    traits = json.loads((tmp_path / "o" / "comb.traits.json").read_text())
+    assert traits["root_count"] == 4
+    assert json.dumps(traits).count('"provider": "learned"') == 1
+    assert main(["skeleton", str(scan), "--out", str(tmp_path / "p"), "--directions", "neural"]) == 2
+    assert "--directions must be geometric, learned or learned:MODEL_DIR" in capsys.readouterr().err

@@ -7,6 +7,7 @@ network with two MLP heads) plugs in without touching the solver.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -128,7 +129,10 @@ def learned_provider(folder=None) -> DirectionDensityProvider:
     return shipped(folder=folder)
 
 
-PROVIDERS = {"geometric": GeometricProvider, "learned": learned_provider}
+PROVIDERS: dict[str, Callable[[], DirectionDensityProvider]] = {
+    "geometric": GeometricProvider,
+    "learned": learned_provider,
+}
 
 
 def get_provider(name_or_obj) -> DirectionDensityProvider:

@@ -155,12 +155,13 @@ class DirectionNet(nn.Module):
             AttentionBlock(c, self.cfg.groups, self.cfg.ffn, PAIR_HIDDEN) for _ in range(self.cfg.blocks)
         )
         self.norm = nn.LayerNorm(c)
-        self.rho_head = nn.Sequential(nn.Linear(c, 32), nn.GELU(), nn.Linear(32, 1))
+        rho_last = nn.Linear(32, 1)
+        self.rho_head = nn.Sequential(nn.Linear(c, 32), nn.GELU(), rho_last)
         self.dir_i = nn.Linear(c, 32)
         self.dir_j = nn.Linear(c, 32, bias=False)
         self.dir_pe = nn.Linear(PAIR_HIDDEN, 32, bias=False)
         self.dir_out = nn.Linear(32, 2)
-        for last in (self.rho_head[-1], self.dir_out):
+        for last in (rho_last, self.dir_out):
             nn.init.zeros_(last.weight)
             nn.init.zeros_(last.bias)
         self.dir_bias = -4.0  # softplus(-4) ~ 0.02: the attention terms start small beside C_i

@@ -37,6 +37,7 @@ from scipy.spatial import cKDTree
 from ...dataset import read_manifest
 from ...errors import RootscopeError
 from ...io import read_point_cloud
+from ...types import PointCloud
 from ..clean import clean
 from ..config import CleanConfig, WLBCConfig
 from ..contract import _pairs
@@ -150,7 +151,7 @@ class ScanPatches:
     """The network's input cloud of one scan (cleaned, downsampled, subsampled) and its patches."""
 
     def __init__(self, points: np.ndarray, net: NetConfig, target_points: int):
-        pts = clean(points, CleanConfig(target_points=target_points)).points
+        pts = clean(PointCloud(points), CleanConfig(target_points=target_points)).points
         self.points = pts[subsample(len(pts), net)]
         dist, _ = knn(self.points, 1)
         self.h = float(np.median(dist[:, 0])) or 1.0
