@@ -81,3 +81,10 @@ def test_resume_with_other_settings_is_refused(tmp_path):
 def test_budget_stops_after_the_current_step(tmp_path):
     h = train_directions(None, tmp_path, TrainConfig(epochs=5, budget_minutes=0.0, **QUICK), SMALL, scans=[_scan()])
     assert h["stopped"] == "budget" and h["steps"] == 1 and h["epochs"][-1]["partial"]
+
+
+def test_a_finished_run_is_not_trained_again(tmp_path):
+    scans = [_scan()]
+    h1 = train_directions(None, tmp_path, TrainConfig(epochs=1, budget_minutes=0.0, **QUICK), SMALL, scans=scans)
+    h2 = train_directions(None, tmp_path, TrainConfig(epochs=1, budget_minutes=0.0, **QUICK), SMALL, scans=scans)
+    assert h2["steps"] == h1["steps"] == 1 and h2["stopped"] == "budget"
