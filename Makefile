@@ -32,7 +32,7 @@ lint: setup
 	$(BIN)/mypy
 
 bench: setup
-	$(BIN)/python benchmarks/skeleton_speed.py
+	$(BIN)/python benchmarks/skeleton_speed.py --directions geometric,learned
 	$(BIN)/python -m pytest -q -m slow
 
 # The skeleton benchmark of docs/benchmarks.md: peers installed under ~/.cache/rootscope-peers,
