@@ -53,10 +53,16 @@ class LearnedDirectionProvider:
         The network (``load_model``; ``shipped()`` gives the weights in the package).
     device : str, default "cpu"
         "cuda" runs it on the GPU; the result comes back as float64 numpy.
+    threads : int or None, default 1
+        CPU threads torch uses for the network (restored afterwards); None leaves torch's
+        setting. The network is small: on the project's 2 busy cores one thread took 0.5 s
+        on the demo scan and two threads 3.7 s (waiting for each other), and ``evaluate
+        --workers 2`` runs two processes anyway.
     """
 
     model: DirectionNet
     device: str = "cpu"
+    threads: int | None = 1
     card: dict = field(default_factory=dict)
     name: str = "learned"
 
@@ -66,8 +72,14 @@ class LearnedDirectionProvider:
         rows = subsample(len(points), cfg)
         x, nb, _ = network_input(points[rows], cfg.k, self.device)
         self.model.eval()
-        with torch.no_grad():
-            t, s = self.model(x, nb)
+        before = torch.get_num_threads()
+        try:
+            if self.threads:
+                torch.set_num_threads(self.threads)
+            with torch.no_grad():
+                t, s = self.model(x, nb)
+        finally:
+            torch.set_num_threads(before)
         return rows, t.double().cpu().numpy(), s.double().cpu().numpy()
 
     def estimate(self, points: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -118,4 +130,4 @@ def _cached(folder: str, device: str) -> tuple[DirectionNet, dict]:
 def shipped(device: str = "cpu", folder=None) -> LearnedDirectionProvider:
     """Return the provider with the weights shipped in the package (loaded once per process)."""
     model, card = _cached(str(folder or SHIPPED), device)
-    return LearnedDirectionProvider(model, device, card)
+    return LearnedDirectionProvider(model, device=device, card=card)
