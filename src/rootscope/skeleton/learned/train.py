@@ -240,8 +240,8 @@ def train_directions(
     if command:
         history.setdefault("commands", []).append(command)
     (out / "config.json").write_text(json.dumps(settings, indent=2) + "\n")
-    spent = bool(history["epochs"]) and cfg.budget_minutes is not None
-    spent = spent and history["seconds"] >= 60.0 * cfg.budget_minutes
+    budget = cfg.budget_minutes
+    spent = bool(history["epochs"]) and budget is not None and history["seconds"] >= 60.0 * budget
     if start >= cfg.epochs or spent:  # a finished run: nothing to resume
         history["stopped"] = "budget" if spent else "epochs"
         return history
