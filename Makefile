@@ -32,7 +32,7 @@ lint: setup
 	$(BIN)/mypy
 
 bench: setup
-	$(BIN)/python benchmarks/skeleton_speed.py
+	$(BIN)/python benchmarks/skeleton_speed.py --directions geometric,learned
 	$(BIN)/python benchmarks/web_load.py --json out/web_load.json
 	$(BIN)/python -m pytest -q -m slow
 

@@ -7,6 +7,7 @@ network with two MLP heads) plugs in without touching the solver.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -117,11 +118,31 @@ class GeometricProvider:
         return t, rho / rho.mean()
 
 
-PROVIDERS = {"geometric": GeometricProvider}
+def learned_provider(folder=None) -> DirectionDensityProvider:
+    """Return the learned provider with the weights in ``folder`` (default: shipped; needs torch)."""
+    try:
+        from .learned.provider import shipped  # torch is optional: imported only here
+    except ImportError as e:
+        raise RootscopeError(
+            f"the learned direction provider needs torch ({e}); install it with pip install 'rootscope[lm]'"
+        ) from e
+    return shipped(folder=folder)
+
+
+PROVIDERS: dict[str, Callable[[], DirectionDensityProvider]] = {
+    "geometric": GeometricProvider,
+    "learned": learned_provider,
+}
 
 
 def get_provider(name_or_obj) -> DirectionDensityProvider:
-    """Return a provider by name ("geometric") or pass an object through."""
+    """Return a provider by name ("geometric", "learned", "learned:MODEL_DIR") or pass an object through.
+
+    "learned" loads the weights shipped in the package; "learned:MODEL_DIR" the weights of a
+    ``rootscope train-directions`` run folder.
+    """
+    if isinstance(name_or_obj, str) and name_or_obj.startswith("learned:"):
+        return learned_provider(name_or_obj[len("learned:") :])
     if isinstance(name_or_obj, str):
         if name_or_obj not in PROVIDERS:
             raise RootscopeError(f"unknown direction provider {name_or_obj!r}; valid: {', '.join(PROVIDERS)}")
