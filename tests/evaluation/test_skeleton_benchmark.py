@@ -11,10 +11,13 @@ from rootscope.dataset import MANIFEST_COLUMNS, bucket
 from rootscope.evaluation.skeleton import (
     BUCKETS,
     METRICS,
+    TRAIT_TOLERANCES,
     accuracy,
     evaluate_skeleton,
     markdown_report,
     precision_recall,
+    within_shares,
+    within_tolerance,
 )
 from rootscope.io import write_point_cloud_ply, write_rsml
 from rootscope.skeleton.traits import compute_traits, visible_tree
@@ -99,6 +102,52 @@ def test_report_has_every_metric_per_bucket_for_every_method(tiny_dataset):
     md = markdown_report(rep)
     assert "| Model | RCA (<100) | LRA (<100) | RCA (100-500) | LRA (100-500) |" in md
     assert "RCA = mean_i max(0, 1 - |n_pred_i - n_true_i| / n_true_i)" in md
+
+
+def test_within_tolerance_is_ten_percent_relative_and_five_degrees_for_angles():
+    assert within_tolerance("total_length", 109.9, 100.0) == 1.0
+    assert within_tolerance("total_length", 110.0, 100.0) == 1.0  # the edge counts
+    assert within_tolerance("total_length", 110.5, 100.0) == 0.0
+    assert within_tolerance("root_count", 89, 100) == 0.0
+    assert within_tolerance("mean_branching_angle_deg", 64.9, 60.0) == 1.0
+    assert within_tolerance("mean_branching_angle_deg", 65.5, 60.0) == 0.0
+    assert within_tolerance("depth", None, 10.0) == 0.0  # a missing measurement is a miss
+    assert within_tolerance("depth", float("nan"), 10.0) == 0.0
+    assert np.isnan(within_tolerance("mean_branching_angle_deg", 50.0, float("nan")))  # no true lateral
+    assert np.isnan(within_tolerance("width", 1.0, 0.0))
+
+
+def test_within_shares_per_bucket_count_failures_as_misses():
+    def row(b, pred, true, error=None):
+        return {"bucket": b, "pred": {"depth": pred}, "true": {"depth": true}, "error": error}
+
+    rows = [
+        row("lt100", 10.5, 10.0),
+        row("lt100", 12.0, 10.0),
+        row("100to500", 9.5, 10.0),
+        row("100to500", 10.0, 10.0, "boom"),
+    ]
+    w = within_shares(rows)
+    assert w["depth"] == {"lt100": 0.5, "100to500": 0.5, "all": 0.5}
+    assert w["n"]["depth"] == {"lt100": 2, "100to500": 2, "all": 4}
+    assert w["root_count"] == {"lt100": None, "100to500": None, "all": None}
+
+
+def test_report_has_the_per_trait_shares(tiny_dataset):
+    rep = evaluate_skeleton(tiny_dataset, split="test", methods=("wlbc",))
+    w = rep["methods"]["wlbc"]["within"]
+    assert set(TRAIT_TOLERANCES) <= set(w)
+    for trait in TRAIT_TOLERANCES:
+        assert set(w[trait]) == set(BUCKETS)
+    # recomputed from the per-scan rows, which carry both trait dicts
+    ps = rep["per_scan"]
+    expect = np.mean(
+        [abs(r["pred"]["total_length"] - r["true"]["total_length"]) <= 0.1 * r["true"]["total_length"] for r in ps]
+    )
+    assert w["total_length"]["all"] == pytest.approx(expect)
+    md = markdown_report(rep)
+    assert "Share of plants within 10 % of the truth" in md
+    assert "| wlbc | all (n = 2) |" in md and "| wlbc | 100-500" not in md  # empty bucket left out
 
 
 def test_unknown_method_names_the_valid_ones(tiny_dataset):

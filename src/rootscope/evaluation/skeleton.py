@@ -9,6 +9,9 @@ Metric definitions (printed in every report, so that a table is read the way it 
 - precision = fraction of skeleton length within 2x the local true radius of a true centre line
 - recall = fraction of true centre-line length within 2x its local radius of the skeleton
 - seconds = wall time per scan of the whole method (read, skeletonize, traits)
+- within = per trait of the traits table, the share of plants whose measured value is within
+  10 % of the truth (within 5 degrees for the branching angle); a failed scan is a miss
+
 
 Buckets follow the true visible root count: ``lt100`` (< 100), ``100to500`` and ``all``.
 Every method is scored by the same trait code on the RootTree it produced.
@@ -47,7 +50,22 @@ DEFINITIONS = [
     "recall = fraction of true centre-line length within 2x its local radius of the skeleton",
     "a root is visible when its length >= 3x its parent's radius at the branching node and "
     ">= 2x the scanner resolution",
+    "within 10 % = share of plants whose trait is within 10 % of the truth (branching angle: "
+    "within 5 degrees); a failed scan is a miss, a plant whose true value is 0 or undefined is left out",
 ]
+#: trait -> ("rel", fraction) or ("abs", amount): the tolerance of the per-trait shares
+TRAIT_TOLERANCES: dict[str, tuple[str, float]] = {
+    "root_count": ("rel", 0.10),
+    "total_length": ("rel", 0.10),
+    "longest_root_length": ("rel", 0.10),
+    "depth": ("rel", 0.10),
+    "max_depth": ("rel", 0.10),
+    "width": ("rel", 0.10),
+    "mean_branching_angle_deg": ("abs", 5.0),
+    "root_density": ("rel", 0.10),
+    "mean_radius": ("rel", 0.10),
+    "convex_hull_volume": ("rel", 0.10),
+}
 
 
 def accuracy(pred: float, true: float) -> float:
@@ -55,6 +73,45 @@ def accuracy(pred: float, true: float) -> float:
     if not np.isfinite(pred) or true == 0:
         return float("nan") if true == 0 else 0.0
     return max(0.0, 1.0 - abs(pred - true) / true)
+
+
+def within_tolerance(trait: str, pred, true) -> float:
+    """Return 1.0 when ``pred`` is within the trait's tolerance of ``true`` (``TRAIT_TOLERANCES``),
+    0.0 when not or when ``pred`` is missing, nan when the truth is missing, 0 or not finite."""
+    kind, tol = TRAIT_TOLERANCES[trait]
+    if true is None or not np.isfinite(true) or (kind == "rel" and true == 0):
+        return float("nan")
+    if pred is None or not np.isfinite(pred):
+        return 0.0
+    limit = tol * abs(true) if kind == "rel" else tol
+    return 1.0 if abs(pred - true) <= limit + 1e-12 * abs(true) else 0.0
+
+
+def within_shares(per_scan: list) -> dict:
+    """Return {trait: {bucket: share within tolerance}} of one method's per-scan rows (each with
+    ``bucket``, ``pred`` and ``true`` trait dicts and ``error``), plus ``n`` {trait: {bucket: plants}}."""
+    out: dict[str, Any] = {}
+    counts: dict[str, dict] = {}
+    for trait in TRAIT_TOLERANCES:
+        out[trait], counts[trait] = {}, {}
+        for b in BUCKETS:
+            sel = [s for s in per_scan if b == "all" or s["bucket"] == b]
+            vals = np.array(
+                [
+                    within_tolerance(
+                        trait,
+                        None if s.get("error") else (s.get("pred") or {}).get(trait),
+                        (s.get("true") or {}).get(trait),
+                    )
+                    for s in sel
+                ],
+                dtype=float,
+            )
+            vals = vals[np.isfinite(vals)]
+            out[trait][b] = float(vals.mean()) if len(vals) else None
+            counts[trait][b] = len(vals)
+    out["n"] = counts
+    return out
 
 
 def _samples(tree: RootTree, step: float):
@@ -261,10 +318,14 @@ def evaluate_skeleton(
                 pred_root_count=s.pred.get("root_count"),
                 true_root_count=s.true.get("root_count"),
                 error=s.error,
+                pred={k: s.pred.get(k) for k in TRAIT_TOLERANCES},
+                true={k: s.true.get(k) for k in TRAIT_TOLERANCES},
             )
             for s in results
         ],
     }
+    for m in methods:
+        report["methods"][m]["within"] = within_shares([s for s in report["per_scan"] if s["method"] == m])
     return report
 
 
@@ -301,11 +362,46 @@ def markdown_report(report: dict, command: str = "", machine: str = "") -> str:
             f"{_f(m['angle_mae_deg']['all'], 1)} | {_f(m['precision']['all'])} | "
             f"{_f(m['recall']['all'])} | {_f(m['seconds']['all'])} | {len(m['failures'])} |"
         )
+    if all("within" in m for m in report["methods"].values()):
+        lines.append("\n" + within_markdown(report))
     lines.append("\nDefinitions:\n")
     lines += [f"- {d}" for d in report["definitions"]]
     if "speed" in report:
         lines.append("\n" + speed_markdown(report["speed"]))
     return "\n".join(lines) + "\n"
+
+
+#: column titles of the per-trait table
+_TRAIT_TITLES = {
+    "root_count": "count",
+    "total_length": "total length",
+    "longest_root_length": "longest root",
+    "depth": "depth",
+    "max_depth": "max depth",
+    "width": "width",
+    "mean_branching_angle_deg": "angle (5 deg)",
+    "root_density": "density",
+    "mean_radius": "mean radius",
+    "convex_hull_volume": "hull volume",
+}
+_BUCKET_TITLES = {"lt100": "< 100", "100to500": "100-500", "all": "all"}
+
+
+def within_markdown(report: dict) -> str:
+    """Return the per-trait table: share of plants within 10 % (angles 5 degrees), per bucket."""
+    traits = list(TRAIT_TOLERANCES)
+    lines = [
+        "Share of plants within 10 % of the truth (branching angle: within 5 degrees), per trait:\n",
+        "| Model | roots | " + " | ".join(_TRAIT_TITLES[t] for t in traits) + " |",
+        "|---|---|" + "---:|" * len(traits),
+    ]
+    for name, m in report["methods"].items():
+        for b in BUCKETS:
+            if not m["n"].get(b):
+                continue
+            cells = " | ".join(_f(m["within"][t][b]) for t in traits)
+            lines.append(f"| {name} | {_BUCKET_TITLES[b]} (n = {m['n'][b]}) | {cells} |")
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- speed
