@@ -13,7 +13,9 @@ the analyst's ablations read one)::
                               statistics; written last: a plant is finished exactly when
                               its meta.json exists
 
-Split: 70/20/10 train/val/test within every (species, condition) cell (``assign_splits``).
+Split: 70/20/10 train/val/test within every (species, condition) cell (``assign_splits``);
+the container slice (manifest column ``container`` other than ``none``) is split on its
+own, by (species, container), so adding it leaves the other plants' splits as they were.
 Root-count buckets follow the paper's columns: ``lt100`` (n < 100), ``100to500``
 (100 <= n <= 500) and ``ge500`` (n > 500), n the number of visible roots.
 """
@@ -52,6 +54,7 @@ MANIFEST_COLUMNS = [
     "bucket",
     "n_points",
     "split",
+    "container",
 ]
 BUCKETS = ("lt100", "100to500", "ge500")
 VISIBILITY_TEXT = (
@@ -75,9 +78,19 @@ def assign_splits(plan: list, seed: int = 0) -> dict:
     cells get a share of each split as the running quota reaches it, and the whole set is
     70/20/10 to within one plant.
     """
-    cells: dict = {}
-    for ps in plan:
-        cells.setdefault((ps.species, ps.condition), []).append(ps.plant_id)
+    out: dict = {}
+    plain = [ps for ps in plan if getattr(ps, "container", "none") == "none"]
+    boxed = [ps for ps in plan if getattr(ps, "container", "none") != "none"]
+    for part, key in ((plain, lambda ps: ps.condition), (boxed, lambda ps: ps.container)):
+        cells: dict = {}
+        for ps in part:
+            cells.setdefault((ps.species, key(ps)), []).append(ps.plant_id)
+        out.update(_deal(cells, seed))
+    return out
+
+
+def _deal(cells: dict, seed: int) -> dict:
+    """Deal the plants of (species, key) cells out to the splits (``assign_splits``)."""
     names = [name for name, _ in SPLITS]
     frac = np.array([f for _, f in SPLITS])
     given = np.zeros(len(SPLITS))
@@ -111,6 +124,7 @@ def row_from_meta(meta: dict) -> dict:
         "root_count": int(meta["root_count"]),
         "bucket": meta.get("bucket", bucket(int(meta["root_count"]))),
         "n_points": int(meta["n_points"]),
+        "container": meta.get("container") or "none",
     }
 
 
@@ -154,6 +168,7 @@ def read_manifest(out_dir) -> list:
         r["root_count"] = int(r["root_count"])
         r["n_points"] = int(r["n_points"])
         r["age_days"] = float(r["age_days"])
+        r["container"] = r.get("container") or "none"  # manifests before the container slice
     return rows
 
 

@@ -37,8 +37,8 @@ def _traits_equal(a: dict, b: dict):
 def test_plan_is_deterministic_and_seeds_depend_on_id_only():
     a = plan_dataset("benchmark", seed=5)
     b = plan_dataset("benchmark", seed=5)
-    assert a == b and len(a) == 600
-    assert len({p.plant_id for p in a}) == 600
+    assert a == b and len(a) == 780  # 600 without a container, the container slice of 180
+    assert len({p.plant_id for p in a}) == 780
     # a plant's seed and age do not depend on what else is in the plan
     sub = {p.plant_id: p for p in plan_dataset("benchmark", species=["zea_mays"], seed=5)}
     for p in a:
@@ -55,8 +55,10 @@ def test_presets_composition():
     big = [k for k, n in full.items() if n >= 400]
     assert len(big) == 2 and len(full) == 12
     assert sorted(n for k, n in full.items() if k not in big) == [10] * 10
-    bench = Counter((p.species, p.condition) for p in plan_dataset("benchmark"))
+    bench = Counter((p.species, p.condition) for p in plan_dataset("benchmark") if p.container == "none")
     assert set(bench.values()) == {10} and len(bench) == 60
+    boxed = Counter((p.species, p.container) for p in plan_dataset("benchmark") if p.container != "none")
+    assert set(boxed.values()) == {5} and len(boxed) == 36
 
 
 def test_ages_within_species_range():
@@ -68,7 +70,7 @@ def test_ages_within_species_range():
 
 
 def test_splits_stratified_70_20_10():
-    plan = plan_dataset("benchmark", seed=1)
+    plan = plan_dataset("benchmark", seed=1, containers=["none"])
     sp = assign_splits(plan, seed=1)
     assert sp == assign_splits(plan, seed=1)
     assert Counter(sp.values()) == {"train": 420, "val": 120, "test": 60}

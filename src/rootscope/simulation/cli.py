@@ -10,6 +10,7 @@ import sys
 
 from ..errors import RootscopeError
 from .conditions import CONDITIONS
+from .containers import CONTAINERS
 from .dataset import PRESETS, dataset_table, generate_dataset, plan_dataset
 from .scanner import SCANNERS
 from .species import SPECIES
@@ -30,7 +31,9 @@ def register(subparsers) -> argparse.ArgumentParser:
         + "\n\nspecies: "
         + ", ".join(SPECIES)
         + "\nconditions: "
-        + ", ".join(CONDITIONS),
+        + ", ".join(CONDITIONS)
+        + "\ncontainers: "
+        + ", ".join(f"{k} ({c.summary})" for k, c in CONTAINERS.items()),
     )
     p.add_argument("--preset", default="small", choices=list(PRESETS), help="data set composition (default: small)")
     p.add_argument(
@@ -47,6 +50,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--n-per-cell", type=int, metavar="N", help="plants per (species, condition) cell, replacing the preset's"
+    )
+    p.add_argument(
+        "--containers",
+        action="append",
+        metavar="NAME[,NAME...]",
+        help="only these containers in the container slice (pot, column, rhizotron; none: no slice; "
+        "default: the preset's)",
     )
     p.add_argument("--seed", type=int, default=0, help="global seed (default: 0)")
     p.add_argument(
@@ -67,7 +77,7 @@ def run(args) -> int:
     if not args.out:
         raise RootscopeError("simulate needs --out DIR (or --describe DIR)")
     # validate names before touching the disk or starting CPlantBox
-    plan = plan_dataset(args.preset, args.species, args.conditions, args.n_per_cell, args.seed)
+    plan = plan_dataset(args.preset, args.species, args.conditions, args.n_per_cell, args.seed, args.containers)
     bar = None
     if not args.quiet:
         # tqdm takes 60 ms to import: only a run that shows its bar pays it
@@ -90,6 +100,7 @@ def run(args) -> int:
             conditions=args.conditions,
             n_per_cell=args.n_per_cell,
             seed=args.seed,
+            containers=args.containers,
             scanner=args.scanner,
             workers=args.workers,
             progress=progress,

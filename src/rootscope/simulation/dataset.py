@@ -40,6 +40,7 @@ from ..io import write_point_cloud_ply, write_rsml, write_traits_json
 from ..io.writers import atomic_write
 from ..skeleton.traits import compute_traits, visible_tree
 from .conditions import CONDITIONS, apply_condition, get_condition, parse_conditions
+from .containers import CONTAINERS, get_container
 from .engine import grow, require_plantbox
 from .scanner import get_scanner, scan
 from .species import (
@@ -55,16 +56,23 @@ from .species import (
 @dataclass(frozen=True)
 class Preset:
     """A data set composition: plants per (species, condition) cell, and where in each
-    species' age range the ages are drawn (``age_window`` as fractions of the range)."""
+    species' age range the ages are drawn (``age_window`` as fractions of the range).
+
+    The container slice: ``container_cells`` plants per (species, container) for each of
+    ``containers`` (``simulation.containers``), their conditions taken in turn from
+    ``conditions``; the plants of the cells above grow without a container."""
 
     name: str
     description: str
     cells: dict  # species key -> plants per condition
     conditions: tuple
     age_window: tuple = (0.0, 1.0)
+    containers: tuple = ()
+    container_cells: int = 0
 
 
 _ALL = tuple(CONDITIONS)
+_CONTAINED = tuple(k for k in CONTAINERS if k != "none")
 PRESETS: dict = {
     p.name: p
     for p in [
@@ -78,9 +86,22 @@ PRESETS: dict = {
         ),
         Preset(
             "benchmark",
-            "600 plants: all 12 species x 5 conditions x 10, balanced for per-species figures",
+            "780 plants: all 12 species x 5 conditions x 10 without a container, balanced for "
+            "per-species figures, and a container slice of 180 (23 %): 12 species x pot, column, "
+            "rhizotron x 5, one per condition",
             {k: 10 for k in SPECIES},
             _ALL,
+            containers=_CONTAINED,
+            container_cells=5,
+        ),
+        Preset(
+            "containers",
+            "36 plants, the container slice alone at one per cell: 12 species x pot, column, "
+            "rhizotron, conditions in turn (a quick look at growth along floors and walls)",
+            {k: 0 for k in SPECIES},
+            _ALL,
+            containers=_CONTAINED,
+            container_cells=1,
         ),
         Preset(
             "full",
@@ -114,6 +135,7 @@ class PlantSpec:
     age: float
     seed: int
     global_seed: int
+    container: str = "none"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -136,11 +158,21 @@ def plant_age(species: str, seed: int, age_window=(0.0, 1.0)) -> float:
     return round(float(_rng(seed, 0).uniform(a, b)), 1)
 
 
-def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int | None = None, seed: int = 0) -> list:
-    """Return the PlantSpecs of a data set, in a fixed order.
+def plan_dataset(
+    preset="small",
+    species=None,
+    conditions=None,
+    n_per_cell: int | None = None,
+    seed: int = 0,
+    containers=None,
+) -> list:
+    """Return the PlantSpecs of a data set, in a fixed order: the plants without a
+    container (ids ``species-condition-index``), then the container slice
+    (``species-container-condition-index``).
 
     ``species``/``conditions`` restrict (or, for species outside the preset, extend) the
-    preset; ``n_per_cell`` replaces every cell's count.
+    preset; ``n_per_cell`` replaces every (species, condition) cell's count;
+    ``containers`` restricts the container slice (``["none"]`` drops it).
     """
     p = get_preset(preset)
     conds = parse_conditions(conditions) if conditions is not None else list(p.conditions)
@@ -161,18 +193,36 @@ def plan_dataset(preset="small", species=None, conditions=None, n_per_cell: int 
                 pid = f"{sp}-{c}-{i:04d}"
                 s = plant_seed(seed, pid)
                 out.append(PlantSpec(pid, sp, c, i, plant_age(sp, s, p.age_window), s, int(seed)))
+    if containers is None:
+        boxes = list(p.containers)
+    else:
+        names = [containers] if isinstance(containers, str) else list(containers)
+        boxes = [get_container(part).key for n in names for part in str(n).split(",") if part.strip()]
+        boxes = [b for b in dict.fromkeys(boxes) if b != "none"]
+    n_box = p.container_cells if boxes and p.container_cells else (1 if boxes else 0)
+    for si, sp in enumerate(cells):
+        for j, box in enumerate(boxes):
+            for i in range(n_box):
+                c = conds[(i + j + si) % len(conds)]  # every condition in turn
+                pid = f"{sp}-{box}-{c}-{i:04d}"
+                s = plant_seed(seed, pid)
+                out.append(PlantSpec(pid, sp, c, i, plant_age(sp, s, p.age_window), s, int(seed), box))
     return out
 
 
 # --------------------------------------------------------------------------- one plant
 
 
-def simulate_tree(species: str, condition: str = "control", age: float | None = None, seed: int = 0):
+def simulate_tree(
+    species: str, condition: str = "control", age: float | None = None, seed: int = 0, container: str = "none"
+):
     """Grow one plant; return (RootTree in cm, details dict). No files are written.
 
-    ``age`` defaults to one drawn from the species' range with ``seed``.
+    ``age`` defaults to one drawn from the species' range with ``seed``; ``container``
+    names the growth domain (``simulation.containers``; ``none``: the species' box).
     """
     sp = get_species(species)
+    box = get_container(container)
     cond = get_condition(condition)
     seed = int(seed) & 0x7FFFFFFF
     age = plant_age(sp.key, seed) if age is None else float(age)
@@ -183,9 +233,19 @@ def simulate_tree(species: str, condition: str = "control", age: float | None = 
         details["plant_factors"] = add_variation(plant, rng)
         details["root_classes"] = {str(k): v for k, v in apply_condition(plant, cond).items()}
 
-    g = grow(sp.parameter_file, age, seed, modify=modify, box=sp.box, source=sp.parameter_file)
+    g = grow(
+        sp.parameter_file,
+        age,
+        seed,
+        modify=modify,
+        box=sp.box,
+        source=sp.parameter_file,
+        container=None if box.kind == "open" else box,
+    )
     tree = g.tree
-    tree.metadata.update({"species": sp.key, "condition": cond.key, "age_days": age, "seed": seed})
+    tree.metadata.update(
+        {"species": sp.key, "condition": cond.key, "age_days": age, "seed": seed, "container": box.key}
+    )
     details.update(n_organs=g.n_organs, n_roots=len(tree), parameter_file=g.parameter_file)
     return tree, details
 
@@ -198,7 +258,8 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
     cond = get_condition(spec.condition)
     folder = Path(out_dir) / spec.plant_id
     folder.mkdir(parents=True, exist_ok=True)
-    tree, details = simulate_tree(sp.key, cond.key, spec.age, spec.seed)
+    box = get_container(spec.container)
+    tree, details = simulate_tree(sp.key, cond.key, spec.age, spec.seed, box.key)
     t_sim = time.perf_counter() - t0
     pts, info = scan(tree, s, rng=_rng(spec.seed, 2))
     t_scan = time.perf_counter() - t0 - t_sim
@@ -217,6 +278,7 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
             "seed": spec.seed,
             "parameter_file": sp.parameter_file,
             "simulator": "CPlantBox",
+            "container": box.key,
         },
     )
     write_traits_json(
@@ -244,6 +306,8 @@ def generate_plant(spec: PlantSpec, out_dir, scanner="realistic") -> dict:
         "units": "cm",
         "up": [0.0, 0.0, 1.0],
         "container_cm": list(sp.box),
+        "container": box.key,
+        "container_settings": box.to_dict(),
         "perturbations": {
             "within_plant_cv": VARIATION_CV,
             "plant_jitter_sd_log": PLANT_JITTER,
@@ -348,6 +412,7 @@ def generate_dataset(
     scanner="realistic",
     workers: int | None = None,
     progress: Callable | None = None,
+    containers=None,
 ) -> DatasetResult:
     """Make (or finish) a simulated data set in ``out_dir``; return what was done.
 
@@ -360,7 +425,7 @@ def generate_dataset(
     require_plantbox()
     p = get_preset(preset)
     s = get_scanner(scanner)
-    plan = plan_dataset(p, species, conditions, n_per_cell, seed)
+    plan = plan_dataset(p, species, conditions, n_per_cell, seed, containers)
     out_dir = Path(out_dir)
     config = {
         "format_version": FORMAT_VERSION,
@@ -371,6 +436,7 @@ def generate_dataset(
         "scanner_settings": s.to_dict(),
         "species": sorted({ps.species for ps in plan}),
         "conditions": sorted({ps.condition for ps in plan}),
+        "containers": sorted({ps.container for ps in plan}),
         "n_planned": len(plan),
         "units": "cm",
     }

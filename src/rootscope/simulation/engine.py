@@ -169,6 +169,7 @@ def grow(
     modify: Callable | None = None,
     box: tuple = (60.0, 60.0, 120.0),
     source: str | None = None,
+    container=None,
 ) -> GrownPlant:
     """Grow one plant from a CPlantBox parameter file for ``days`` days.
 
@@ -176,6 +177,8 @@ def grow(
     ``modify(plant)`` is called after reading the parameters and before initialising
     (that is where species variation and growth conditions change the random
     parameters). ``box`` = (x, y, depth) of the SDF_PlantBox container in cm, top at z=0.
+    ``container`` (a ``simulation.containers.Container``) replaces that box with its own
+    signed distance function (``container.sdf(box)``): a pot, a column or a rhizotron.
     """
     pb = require_plantbox()
     path = parameter_file if os.path.isabs(parameter_file) else os.path.join(parameter_dir(), parameter_file)
@@ -186,7 +189,10 @@ def grow(
         plant.readParameters(path)
         if modify is not None:
             modify(plant)
-        sdf = pb.SDF_PlantBox(float(box[0]), float(box[1]), float(box[2]))
+        if container is None:
+            sdf = pb.SDF_PlantBox(float(box[0]), float(box[1]), float(box[2]))
+        else:
+            sdf = container.sdf(box)
         plant.setGeometry(sdf)
         plant.setSeed(int(seed) & 0x7FFFFFFF)
         plant.initialize(False)
