@@ -170,3 +170,27 @@ def test_parallel_report_is_in_job_order_and_equals_the_serial_one(tiny_dataset)
     for m in ("wlbc", "lbc"):
         for metric in ("rca", "lra", "tla"):
             assert serial["methods"][m][metric] == parallel["methods"][m][metric]
+
+
+def test_the_container_slice_has_its_own_rows(tiny_dataset, tmp_path):
+    import shutil
+
+    d = tmp_path / "boxed"
+    shutil.copytree(tiny_dataset, d)
+    with open(d / "manifest.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    rows[1]["container"] = "pot"
+    with open(d / "manifest.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    rep = evaluate_skeleton(d, split="test", methods=("wlbc",))
+    by = rep["methods"]["wlbc"]["by_container"]
+    assert sorted(by) == ["none", "pot"] and by["pot"]["n"]["all"] == 1 and by["none"]["n"]["all"] == 1
+    pot_scan = next(s for s in rep["per_scan"] if s["plant_id"] == rows[1]["plant_id"])
+    assert pot_scan["container"] == "pot" and by["pot"]["rca"]["all"] == pytest.approx(pot_scan["rca"])
+    assert "within" in by["pot"]
+    md = markdown_report(rep)
+    assert "By container" in md and "| wlbc | pot | 1 |" in md
+    # a data set without containers has no such rows
+    assert "by_container" not in evaluate_skeleton(tiny_dataset, split="test", methods=("wlbc",))["methods"]["wlbc"]

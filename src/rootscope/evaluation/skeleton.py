@@ -162,6 +162,7 @@ class ScanScore:
     recall: float = float("nan")
     error: str | None = None
     extra: dict = field(default_factory=dict)
+    container: str = "none"
 
     def scores(self) -> dict:
         if self.error:
@@ -219,6 +220,7 @@ def score_scan(
     plant_dir = dataset / row["plant_id"]
     truth, true_tree, res = load_truth(plant_dir)
     bucket_name = bucket(int(truth["root_count"]))
+    container = row.get("container") or "none"
     scan = dataset / row["scan"]
     t0 = time.perf_counter()
     try:
@@ -232,10 +234,17 @@ def score_scan(
             tree, secs = pr.tree, pr.seconds
         pred = compute_traits(tree).to_dict()
         p, r = precision_recall(tree, true_tree, min_tolerance=res)
-        return ScanScore(row["plant_id"], method, bucket_name, secs, pred, truth, p, r)
+        return ScanScore(row["plant_id"], method, bucket_name, secs, pred, truth, p, r, container=container)
     except Exception as e:  # one failed scan never stops the benchmark; it scores zero
         return ScanScore(
-            row["plant_id"], method, bucket_name, time.perf_counter() - t0, {}, truth, error=f"{type(e).__name__}: {e}"
+            row["plant_id"],
+            method,
+            bucket_name,
+            time.perf_counter() - t0,
+            {},
+            truth,
+            error=f"{type(e).__name__}: {e}",
+            container=container,
         )
 
 
@@ -314,6 +323,7 @@ def evaluate_skeleton(
                 plant_id=s.plant_id,
                 method=s.method,
                 bucket=s.bucket,
+                container=s.container,
                 **s.scores(),
                 pred_root_count=s.pred.get("root_count"),
                 true_root_count=s.true.get("root_count"),
@@ -326,6 +336,18 @@ def evaluate_skeleton(
     }
     for m in methods:
         report["methods"][m]["within"] = within_shares([s for s in report["per_scan"] if s["method"] == m])
+        # the container slice's own rows (and those grown without one: "none")
+        boxes = sorted({s.container for s in results if s.method == m})
+        if boxes != ["none"]:
+            report["methods"][m]["by_container"] = {
+                b: {
+                    **aggregate([s for s in results if s.method == m and s.container == b]),
+                    "within": within_shares(
+                        [s for s in report["per_scan"] if s["method"] == m and s["container"] == b]
+                    ),
+                }
+                for b in boxes
+            }
     return report
 
 
@@ -362,6 +384,8 @@ def markdown_report(report: dict, command: str = "", machine: str = "") -> str:
             f"{_f(m['angle_mae_deg']['all'], 1)} | {_f(m['precision']['all'])} | "
             f"{_f(m['recall']['all'])} | {_f(m['seconds']['all'])} | {len(m['failures'])} |"
         )
+    if any("by_container" in m for m in report["methods"].values()):
+        lines.append("\n" + container_markdown(report))
     if all("within" in m for m in report["methods"].values()):
         lines.append("\n" + within_markdown(report))
     lines.append("\nDefinitions:\n")
@@ -385,6 +409,24 @@ _TRAIT_TITLES = {
     "convex_hull_volume": "hull volume",
 }
 _BUCKET_TITLES = {"lt100": "< 100", "100to500": "100-500", "all": "all"}
+
+
+def container_markdown(report: dict) -> str:
+    """Return the rows per container (``none``: grown without one) of each method."""
+    lines = [
+        "By container (RCA/LRA by true root count; TLA and the shares within 10 % over all scans):\n",
+        "| Model | container | n | RCA (<100) | LRA (<100) | RCA (100-500) | LRA (100-500) | TLA "
+        "| count within 10 % | longest within 10 % |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, m in report["methods"].items():
+        for box, a in m.get("by_container", {}).items():
+            lines.append(
+                f"| {name} | {box} | {a['n']['all']} | {_f(a['rca']['lt100'])} | {_f(a['lra']['lt100'])} | "
+                f"{_f(a['rca']['100to500'])} | {_f(a['lra']['100to500'])} | {_f(a['tla']['all'])} | "
+                f"{_f(a['within']['root_count']['all'])} | {_f(a['within']['longest_root_length']['all'])} |"
+            )
+    return "\n".join(lines)
 
 
 def within_markdown(report: dict) -> str:
