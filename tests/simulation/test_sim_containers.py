@@ -36,7 +36,14 @@ def test_containers_can_be_chosen_and_bad_names_are_refused():
     plan = plan_dataset("benchmark", containers=["pot,column"], species=["zea_mays"])
     assert Counter(p.container for p in plan) == {"none": 50, "pot": 5, "column": 5}
     assert {p.plant_id for p in plan if p.container == "pot"} >= {"zea_mays-pot-control-0000"}
-    assert len(plan_dataset("containers")) == 36
+    boxes = plan_dataset("containers")
+    bench = [p for p in plan_dataset("benchmark") if p.container != "none"]
+    assert boxes == bench and len(boxes) == 180  # the benchmark's slice, plant for plant
+    assert assign_splits(boxes) == {
+        k: v
+        for k, v in assign_splits(plan_dataset("benchmark")).items()
+        if "-pot-" in k or "-column-" in k or "-rhizotron-" in k
+    }
     with pytest.raises(RootscopeError, match="valid containers: none, pot, column, rhizotron"):
         plan_dataset("benchmark", containers=["bucket"])
     assert get_container("open") is CONTAINERS["none"]

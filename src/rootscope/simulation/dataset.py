@@ -96,12 +96,12 @@ PRESETS: dict = {
         ),
         Preset(
             "containers",
-            "36 plants, the container slice alone at one per cell: 12 species x pot, column, "
-            "rhizotron, conditions in turn (a quick look at growth along floors and walls)",
+            "180 plants: the benchmark preset's container slice alone, the same plants (ids, "
+            "seeds, ages, splits), so it can be made and evaluated without the other 600",
             {k: 0 for k in SPECIES},
             _ALL,
             containers=_CONTAINED,
-            container_cells=1,
+            container_cells=5,
         ),
         Preset(
             "full",
