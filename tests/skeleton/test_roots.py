@@ -6,6 +6,7 @@ is read from 12 to 6 upstream, a child's from 6 to 12 downstream (from the node 
 when the child is shorter). Trunks are 13 edges, so the incoming direction is the trunk's.
 """
 
+from dataclasses import replace
 from math import cos, radians, sin
 
 import numpy as np
@@ -205,6 +206,157 @@ def test_straightness_slack_comes_from_roots_config():
     main, lat = decompose(b.graph(), cfg=RootsConfig(straightness_slack_deg=70)).roots
     assert main.length == approx(13 + 20)
     assert lat.length == approx(5)
+
+
+# --------------------------------------------------------------------------- radius at a junction
+# Continuation by radius (issue 16): a child clearly thinner (< thin_ratio 0.6 x the reference)
+# than the root it leaves is a lateral, however long and straight; children of the root's own
+# radius compete on direction, then length, as before. The settings are spelled out (RADIUS):
+# the default leaves the test off (thin_ratio 0; docs/benchmarks.md says why).
+RADIUS = RootsConfig(thin_ratio=0.6, radius_reference="own", bend_max_deg=90.0, radius_window=2.0)
+
+
+def with_radii(b, radius, chains):
+    """The builder's graph with ``radius`` everywhere and each (node indices, r) of ``chains``."""
+    g = b.graph(radius=radius)
+    for idx, r in chains:
+        g.radii[idx] = r
+    return g
+
+
+def test_a_primary_that_bends_70_degrees_at_a_floor_keeps_going():
+    # radius 0.1: at the floor the primary turns 70 deg and runs 20 along it; a thin lateral
+    # (radius 0.03) leaves there 15 deg off the incoming direction. By direction alone the
+    # lateral continues (70 > 15 + 30 deg slack): the primary would end at the floor.
+    b = trunk()
+    along = b.chain(13, ray(J, 70, 20))
+    lat = b.chain(13, ray(J, 15, 8))
+    g = with_radii(b, 0.1, [(lat, 0.03)])
+    main, lateral = decompose(g, cfg=RADIUS).roots
+    np.testing.assert_allclose(main.points, [(0, 0, 0)] + TRUNK + ray(J, 70, 20), atol=1e-12)
+    assert main.length == approx(13 + 20)
+    assert (lateral.order, lateral.parent, lateral.parent_node) == (2, 0, 13)
+    assert lateral.length == approx(8)
+    # the same graph without the radius test: the old rule hands the primary to the lateral
+    old, _ = decompose(g, cfg=RootsConfig(thin_ratio=0.0)).roots
+    assert old.length == approx(13 + 8)
+    assert len(along) == 20
+
+
+def test_a_long_thin_lateral_just_above_the_primary_tip_does_not_take_over():
+    # in cm: nodes 0.1 apart, primary radius 0.05 down to its tip 0.3 below the junction;
+    # a lateral of radius 0.02 leaves there 20 deg off, 3 cm long. Both are within the
+    # direction slack and the lateral is 10x longer: by length it would take over.
+    b = Builder((0, 0, 0))
+    b.chain(0, [(0, 0, -0.1 * i) for i in range(1, 31)])  # 3 cm, node 30 at (0,0,-3)
+    jn = (0.0, 0.0, -3.0)
+    b.chain(30, ray(jn, 0, 3, step=0.1))
+    lat = b.chain(30, ray(jn, 20, 30, step=0.1))
+    g = with_radii(b, 0.05, [(lat, 0.02)])
+    main, lateral = decompose(g, cfg=RADIUS).roots
+    assert main.length == approx(3.3)
+    np.testing.assert_allclose(main.points[-1], (0, 0, -3.3), atol=1e-12)
+    assert (lateral.order, lateral.parent_node, round(lateral.length, 9)) == (2, 30, 3.0)
+    assert decompose(g, cfg=RootsConfig(thin_ratio=0.0)).roots[0].length == approx(6.0)
+
+
+def test_a_thin_lateral_is_judged_past_its_junction_blob():
+    # the lateral's first 3 nodes sit in the junction blob (radius 0.1, the parent's); past
+    # the blob it is 0.03: still a lateral
+    b = trunk()
+    b.chain(13, ray(J, 70, 20))
+    lat = b.chain(13, ray(J, 15, 20))
+    g = with_radii(b, 0.1, [(lat, 0.03), (lat[:3], 0.1)])
+    assert decompose(g, cfg=RADIUS).roots[0].length == approx(13 + 20)
+    np.testing.assert_allclose(decompose(g, cfg=RADIUS).roots[0].points[-1], ray(J, 70, 20)[-1], atol=1e-12)
+
+
+def test_a_fibrous_crown_of_equal_radius_still_splits_by_direction():
+    # equal radii: the straight child continues although the 60 deg one is 4x longer,
+    # and within the slack the longer continues
+    b = trunk()
+    b.chain(13, ray(J, 0, 5))
+    b.chain(13, ray(J, 60, 20))
+    main, lat = decompose(b.graph(radius=0.1), cfg=RADIUS).roots
+    assert (main.length, lat.length) == (approx(18), approx(20))
+    b = trunk()
+    b.chain(13, ray(J, 10, 5))
+    b.chain(13, ray(J, -35, 8))
+    main, lat = decompose(b.graph(radius=0.1), cfg=RADIUS).roots
+    assert (main.length, lat.length) == (approx(21), approx(5))
+
+
+def test_when_every_child_is_thinner_than_the_parent_direction_decides_or_the_thickest_with_min():
+    # a parent radius of 0.3 (the blob inflates it, or the root tapers) and children of
+    # 0.1 (50 deg off) and 0.04 (straight, longer): against the root's own radius both are
+    # thin, so direction then length decide as before; with the "min" reference (the
+    # thickest child's) the 0.1 child matches and takes over from the thin straight one
+    b = trunk()
+    thick = b.chain(13, ray(J, 50, 6))
+    thin = b.chain(13, ray(J, 0, 15))
+    g = with_radii(b, 0.3, [(thick, 0.1), (thin, 0.04)])
+    assert decompose(g, cfg=RADIUS).roots[0].length == approx(13 + 15)
+    assert decompose(g, cfg=replace(RADIUS, radius_reference="min")).roots[0].length == approx(13 + 6)
+    # children of 0.1 and 0.08 both match the thickest: direction then length as before
+    g = with_radii(b, 0.3, [(thick, 0.1), (thin, 0.08)])
+    assert decompose(g, cfg=replace(RADIUS, radius_reference="min")).roots[0].length == approx(13 + 15)
+
+
+def test_a_bend_beyond_bend_max_deg_is_not_taken_over_by_radius():
+    # the thick child turns 100 deg: more than bend_max_deg (90), so the thin straight one continues
+    b = trunk()
+    b.chain(13, ray(J, 100, 20))
+    lat = b.chain(13, ray(J, 15, 8))
+    g = with_radii(b, 0.1, [(lat, 0.03)])
+    assert decompose(g, cfg=RADIUS).roots[0].length == approx(13 + 8)
+    assert decompose(g, cfg=replace(RADIUS, bend_max_deg=120)).roots[0].length == approx(13 + 20)
+
+
+SPLIT = RootsConfig(split_ratio=0.6, split_gap=2.0, split_window=6.0)
+
+
+def test_a_root_that_runs_on_into_a_thin_lateral_is_split_where_it_thins():
+    # the primary's tip stub was pruned, so its lateral is the only child and the walk runs
+    # on: 30 nodes of radius 0.1, then 30 of 0.03 turning 20 deg off. With the split the
+    # primary ends at node 30 and the thin rest is its order-2 lateral there
+    b = Builder((0, 0, 0))
+    b.chain(0, [(0, 0, -i) for i in range(1, 31)])
+    thin = b.chain(30, ray((0, 0, -30), 20, 30))
+    g = with_radii(b, 0.1, [(thin, 0.03)])
+    (whole,) = decompose(g).roots
+    assert whole.length == approx(60)
+    main, lat = decompose(g, cfg=SPLIT).roots
+    assert main.length == approx(30) and lat.length == approx(30)
+    assert (main.id, lat.id, lat.parent, lat.parent_node, lat.order) == (0, 1, 0, 30, 2)
+    np.testing.assert_allclose(lat.points[0], (0, 0, -30), atol=1e-12)
+    assert lat.radii[0] == approx(0.03)
+
+
+def test_radius_noise_and_a_short_thin_tip_do_not_split_a_root():
+    rng = np.random.default_rng(0)
+    b = Builder((0, 0, 0))
+    b.chain(0, [(0, 0, -i) for i in range(1, 61)])
+    g = b.graph()
+    g.radii = 0.1 * rng.uniform(0.75, 1.25, len(g.radii))  # +-25 % along the root
+    assert len(decompose(g, cfg=SPLIT)) == 1
+    g.radii = np.full(len(g.radii), 0.1)
+    g.radii[-12:] = 0.03  # a thinning tip of 12 nodes: shorter than 2 x (gap + window) = 16
+    assert len(decompose(g, cfg=SPLIT)) == 1
+
+
+def test_laterals_on_the_thin_part_move_to_the_new_root():
+    b = Builder((0, 0, 0))
+    b.chain(0, [(0, 0, -i) for i in range(1, 31)])
+    thin = b.chain(30, [(0, 0, -30 - i) for i in range(1, 31)])
+    sub = b.chain(thin[14], ray((0, 0, -45), 80, 6))  # on the thin part, 15 below the drop
+    upper = b.chain(10, ray((0, 0, -10), 80, 6))  # on the thick part
+    g = with_radii(b, 0.1, [(thin, 0.03), (sub, 0.01), (upper, 0.03)])
+    roots = decompose(g, cfg=SPLIT).roots
+    assert [r.parent for r in roots] == [-1, 0, 0, 2]  # parents first (by branching node), ids = positions
+    main, up_lat, thin_lat, sub_lat = roots
+    assert (up_lat.parent_node, thin_lat.parent_node, sub_lat.parent_node) == (10, 30, 15)
+    assert [r.order for r in roots] == [1, 2, 2, 3]
+    np.testing.assert_allclose(sub_lat.points[0], thin_lat.points[15], atol=1e-12)
 
 
 # --------------------------------------------------------------------------- refine_junctions

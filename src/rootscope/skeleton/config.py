@@ -323,6 +323,29 @@ class RootsConfig:
     shallow_blob : float, default 2.0
         A shallow lateral's axis is read past ``shallow_blob`` x (r_parent + r_child) /
         sin(angle), where the two surfaces part.
+    thin_ratio : float, default 0.0 (off; 0.6 is the setting the tests and docs describe)
+        At a branching node, a child whose radius is below ``thin_ratio`` x the reference
+        radius is clearly thinner and is a lateral, however long it is: of the children
+        within the straightness slack, only those that match the radius compete on
+        length. When all of those are thin, a matching child that turns at most
+        ``bend_max_deg`` continues (a primary turned by a floor or a wall). 0 turns the
+        radius test off (direction, then length, as before issue 16).
+    radius_reference : str, default "own"
+        The reference radius: the root's own above the node ("own"), or the smaller of it
+        and the thickest child's ("min").
+    bend_max_deg : float, default 90.0
+        The largest turn of a matching child that takes over from thin straight ones.
+    radius_window : float, default 2.0
+        Radii are read past the junction blob: a child's as the median of its nodes from
+        1 to ``1 + radius_window`` direction arcs along its longest path (from half its
+        length when it is shorter than an arc), the root's own over the same arcs upstream.
+    split_ratio : float, default 0.0
+        A root whose median radius over ``split_window`` node spacings ahead of a node
+        (past ``split_gap`` spacings) is below ``split_ratio`` x its median over the same
+        spacings behind ends at the sharpest such drop; the thin rest becomes its lateral
+        (a lateral whose parent's tip stub was pruned). 0: off.
+    split_gap, split_window : float, default 2.0, 6.0
+        The windows of ``split_ratio``, in node spacings.
     """
 
     straightness_slack_deg: float = 30.0
@@ -333,6 +356,13 @@ class RootsConfig:
     window: int = 30
     parent_ring_radii: tuple = (3.0, 7.0)
     shallow_blob: float = 2.0
+    thin_ratio: float = 0.0
+    radius_reference: str = "own"
+    bend_max_deg: float = 90.0
+    radius_window: float = 2.0
+    split_ratio: float = 0.0
+    split_gap: float = 2.0
+    split_window: float = 6.0
 
 
 @dataclass

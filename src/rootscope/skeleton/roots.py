@@ -77,6 +77,8 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
                 turn_list.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
             turns = np.array(turn_list)
             ok = [v for v, t in zip(kids, turns, strict=True) if t <= turns.min() + cfg.straightness_slack_deg]
+            if cfg.thin_ratio > 0:
+                ok = _by_radius(nodes, radii, parent, children, path, u, kids, turns, ok, arc, cfg)
             cont = max(ok, key=lambda v: down[v] + np.linalg.norm(nodes[v] - nodes[u]))
             laterals += [(u, v, len(path) - 1) for v in kids if v != cont]
             path.append(cont)
@@ -86,7 +88,168 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
             rad[0] = rad[1]  # the start node carries the parent's radius, not this root's
         roots.append(Root(id=rid, points=nodes[path], radii=rad, parent=par, parent_node=pnode, order=ordr))
         todo += [(u, v, rid, idx, ordr + 1) for u, v, idx in laterals]
+    if cfg.split_ratio > 0 and spacing > 0:
+        roots = split_at_radius_drops(roots, spacing, cfg)
     return RootTree(roots=roots, units=units, up=np.asarray(up, float), base=nodes[graph.base].copy())
+
+
+def split_at_radius_drops(roots: list, spacing: float, cfg: RootsConfig) -> list:
+    """Return the roots with each one that goes on clearly thinner split where it thins.
+
+    Where the tip of a root beyond its last lateral was pruned (a stub shorter than the
+    spur margin), the lateral is the only child left and the walk runs on into it: the
+    root comes out too long. A root whose median radius over ``cfg.split_window`` node
+    spacings ahead of a node (past ``cfg.split_gap`` spacings, the blob) is below
+    ``cfg.split_ratio`` x its median over the same spacings behind it ends at the node
+    of the sharpest drop, and the rest becomes its lateral (CPlantBox's roots, like real
+    ones, keep their radius; a lateral is thinner than its parent). The thin part must
+    be at least 2 x (gap + window) spacings long (a thinning tip is no lateral). Ids
+    are renumbered, parents first.
+    """
+    out = [r for r in roots]
+    i = 0
+    while i < len(out):
+        r = out[i]
+        k = _drop_node(r, spacing, cfg)
+        if k is not None:
+            new_id = max(x.id for x in out) + 1
+            child = Root(
+                id=new_id,
+                points=r.points[k:].copy(),
+                radii=r.radii[k:].copy(),
+                parent=r.id,
+                parent_node=k,
+                order=r.order + 1,
+                label=r.label,
+            )
+            child.radii[0] = child.radii[1] if len(child.radii) > 1 else child.radii[0]
+            for x in out:  # laterals on the thin part move to it
+                if x.parent == r.id and x.parent_node > k:
+                    x.parent, x.parent_node = new_id, x.parent_node - k
+            r.points, r.radii = r.points[: k + 1].copy(), r.radii[: k + 1].copy()
+            out.append(child)
+            continue  # the shortened root may hold another drop
+        i += 1
+    return _renumber(out)
+
+
+def _drop_node(r: Root, spacing: float, cfg: RootsConfig):
+    """Return the node index of the sharpest radius drop of a root past ``cfg.split_ratio``, or None."""
+    n = len(r.points)
+    gap, win = cfg.split_gap * spacing, cfg.split_window * spacing
+    if n < 4:
+        return None
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(r.points, axis=0), axis=1))])
+    if s[-1] < 2 * (gap + win):
+        return None
+    rad = r.radii
+    # candidates: a full window behind (from the second node on) and a full thin part ahead
+    ks = np.nonzero((s - gap - win >= s[1]) & (s + gap + win <= s[-1]))[0]
+    if len(ks) == 0:
+        return None
+    b0 = np.searchsorted(s, s[ks] - gap - win, side="left")
+    b1 = np.searchsorted(s, s[ks] - gap, side="right")
+    a0 = np.searchsorted(s, s[ks] + gap, side="left")
+    a1 = np.searchsorted(s, s[ks] + gap + win, side="right")
+    # window means first (vectorised), medians only where the means already drop
+    c = np.concatenate([[0.0], np.cumsum(rad)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mb = (c[b1] - c[b0]) / (b1 - b0)
+        ma = (c[a1] - c[a0]) / (a1 - a0)
+        ok = (b1 - b0 >= 2) & (a1 - a0 >= 2) & (ma > 0) & (mb * cfg.split_ratio > 0.8 * ma)
+    hit = [
+        j
+        for j in np.nonzero(ok)[0]
+        if float(np.median(rad[a0[j] : a1[j]])) * 1.0 < cfg.split_ratio * float(np.median(rad[b0[j] : b1[j]]))
+    ]
+    if not hit:
+        return None
+    # the first drop: its plateau of candidates, then the node of the sharpest step in the
+    # means over gap + window on either side (medians are flat across the gap)
+    run = [hit[0]]
+    for j in hit[1:]:
+        if j != run[-1] + 1:
+            break
+        run.append(j)
+    best, best_k = -np.inf, None
+    for j in run:
+        k = int(ks[j])
+        lo = np.searchsorted(s, s[k] - gap - win, side="left")
+        hi = np.searchsorted(s, s[k] + gap + win, side="right")
+        step = float(rad[lo : k + 1].mean()) / max(float(rad[k + 1 : hi].mean()), 1e-12)
+        if step > best:
+            best, best_k = step, k
+    if best_k is None or s[-1] - s[best_k] < 2 * (gap + win):
+        return None
+    return best_k
+
+
+def _renumber(roots: list) -> list:
+    """Return the roots parents first (breadth first from the first-order ones), ids = positions."""
+    kids: dict = {}
+    for r in roots:
+        kids.setdefault(r.parent, []).append(r)
+    ordered, queue = [], list(kids.get(-1, []))
+    while queue:
+        r = queue.pop(0)
+        ordered.append(r)
+        queue += sorted(kids.get(r.id, []), key=lambda x: x.parent_node)
+    new = {r.id: i for i, r in enumerate(ordered)}
+    for r in ordered:
+        r.id = new[r.id]
+        if r.parent >= 0:
+            r.parent = new[r.parent]
+            r.order = ordered[r.parent].order + 1 if r.parent < r.id else r.order
+    return ordered
+
+
+def _by_radius(nodes, radii, parent, children, path, u, kids, turns, ok, arc, cfg: RootsConfig) -> list:
+    """Return the children of branching node u that may continue the root, by radius.
+
+    ``ok`` are the children within the straightness slack. A child clearly thinner than
+    the reference (below ``cfg.thin_ratio`` x it, radii read past the junction blob) is a
+    lateral: among ``ok`` only those that match the radius compete on length. When every
+    child in ``ok`` is thin, a matching child that turns at most ``cfg.bend_max_deg``
+    (a primary turned by a floor or a wall) continues instead, the straightest of them
+    and those within the slack of it competing. With no matching child, ``ok`` stands.
+    The reference is the root's own radius above u (``cfg.radius_reference`` "own"), or
+    the smaller of it and the thickest child's ("min").
+    """
+    hi = (1.0 + cfg.radius_window) * arc
+    own = _window_radius(nodes, radii, path[:0:-1], arc, hi)  # upstream, the start node left out
+    rc = {}
+    for v in kids:
+        line = [u, v]
+        while children[line[-1]]:
+            line.append(children[line[-1]][0])  # the longest path (children sorted longest first)
+        rc[v] = _window_radius(nodes, radii, line, arc, hi)
+    ref = min(own, max(rc.values())) if cfg.radius_reference == "min" else own
+    if not ref > 0:
+        return ok
+    match = {v for v in kids if rc[v] >= cfg.thin_ratio * ref}
+    keep = [v for v in ok if v in match]
+    if keep:
+        return keep
+    turn = dict(zip(kids, turns, strict=True))
+    bent = [v for v in kids if v in match and turn[v] <= cfg.bend_max_deg]
+    if not bent:
+        return ok
+    t0 = min(turn[v] for v in bent)
+    return [v for v in bent if turn[v] <= t0 + cfg.straightness_slack_deg]
+
+
+def _window_radius(nodes, radii, line, lo: float, hi: float) -> float:
+    """Median radius of the nodes of ``line`` (from its first node on) between arc ``lo``
+    and ``hi`` from its first node; from half its length when it is shorter than ``lo``."""
+    line = np.asarray(line, dtype=np.int64)
+    if len(line) < 2:
+        return float(radii[line[0]]) if len(line) else 0.0
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes[line], axis=0), axis=1))])
+    lo = min(lo, 0.5 * s[-1])
+    sel = line[(s >= lo) & (s <= hi) & (s > 0)]
+    if len(sel) == 0:
+        sel = line[1:]
+    return float(np.median(radii[sel]))
 
 
 def _walk_back(nodes, parent, u, arc):
