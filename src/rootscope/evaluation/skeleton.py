@@ -311,7 +311,7 @@ def evaluate_skeleton(
             results.append(score_scan(dataset, r, m, None, timeout, config, stages))
             if progress:
                 progress(results[-1])
-    report = {
+    report: dict[str, Any] = {
         "dataset": str(dataset),
         "split": split,
         "n_scans": len(rows),
@@ -334,17 +334,17 @@ def evaluate_skeleton(
             for s in results
         ],
     }
+    per_scan: list[dict] = report["per_scan"]
+    by_method: dict[str, dict] = report["methods"]
     for m in methods:
-        report["methods"][m]["within"] = within_shares([s for s in report["per_scan"] if s["method"] == m])
+        by_method[m]["within"] = within_shares([s for s in per_scan if s["method"] == m])
         # the container slice's own rows (and those grown without one: "none")
         boxes = sorted({s.container for s in results if s.method == m})
         if boxes != ["none"]:
-            report["methods"][m]["by_container"] = {
+            by_method[m]["by_container"] = {
                 b: {
                     **aggregate([s for s in results if s.method == m and s.container == b]),
-                    "within": within_shares(
-                        [s for s in report["per_scan"] if s["method"] == m and s["container"] == b]
-                    ),
+                    "within": within_shares([s for s in per_scan if s["method"] == m and s["container"] == b]),
                 }
                 for b in boxes
             }
