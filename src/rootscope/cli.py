@@ -403,7 +403,14 @@ def cmd_evaluate_skeleton(args) -> int:
         check_creatable_dir(args.plots)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     manifest = read_manifest(args.dataset)
-    n_rows = len([r for r in manifest if args.split == "all" or r["split"] == args.split])
+    boxes = [b.strip() for b in args.container.split(",") if b.strip()] if args.container else None
+    n_rows = len(
+        [
+            r
+            for r in manifest
+            if (args.split == "all" or r["split"] == args.split) and (boxes is None or r["container"] in boxes)
+        ]
+    )
     n_jobs = len(methods) * (min(n_rows, args.limit) if args.limit else n_rows)
     bar = _bar(n_jobs, "evaluate")
     report = evaluate_skeleton(
@@ -414,6 +421,7 @@ def cmd_evaluate_skeleton(args) -> int:
         limit=args.limit,
         progress=lambda s: bar.update(1),
         timeout=args.timeout,
+        containers=boxes,
     )
     bar.close()
     if args.speed:
@@ -528,6 +536,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=positive_int, default=1, help="parallel scans (default 1, so per-scan times are not shared)"
     )
     e.add_argument("--limit", type=positive_int, help="only the first N scans of the split")
+    e.add_argument(
+        "--container",
+        metavar="NAME[,NAME...]",
+        help="only plants grown in these containers (none: without one, as in Table I; default: all)",
+    )
     e.add_argument("--timeout", type=positive_float, default=900.0, help="seconds before a peer run is abandoned")
     e.set_defaults(func=cmd_evaluate_skeleton)
     register_evaluate_vqa(esub)

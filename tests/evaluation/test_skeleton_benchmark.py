@@ -194,3 +194,23 @@ def test_the_container_slice_has_its_own_rows(tiny_dataset, tmp_path):
     assert "By container" in md and "| wlbc | pot | 1 |" in md
     # a data set without containers has no such rows
     assert "by_container" not in evaluate_skeleton(tiny_dataset, split="test", methods=("wlbc",))["methods"]["wlbc"]
+
+
+def test_containers_filter_keeps_only_those_plants(tiny_dataset, tmp_path):
+    import shutil
+
+    from rootscope.errors import RootscopeError
+
+    d = tmp_path / "boxed2"
+    shutil.copytree(tiny_dataset, d)
+    with open(d / "manifest.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    rows[1]["container"] = "pot"
+    with open(d / "manifest.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    rep = evaluate_skeleton(d, split="test", methods=("wlbc",), containers=["none"])
+    assert [s["plant_id"] for s in rep["per_scan"]] == [rows[0]["plant_id"]] and rep["containers"] == ["none"]
+    with pytest.raises(RootscopeError, match="no plants grown in column in split 'test'"):
+        evaluate_skeleton(d, split="test", methods=("wlbc",), containers=["column"])

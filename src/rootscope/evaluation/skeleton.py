@@ -274,8 +274,12 @@ def evaluate_skeleton(
     timeout: float = 900.0,
     config: SkeletonConfig | None = None,
     stages: Stages | None = None,
+    containers=None,
 ) -> dict:
     """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set.
+
+    ``containers`` (names) keeps only the plants grown in those containers (``none``: the
+    plants without one, Table I's composition); None keeps every plant.
 
     rootscope's own methods run with ``config`` (default ``SkeletonConfig()``; each scan's
     resolution from its truth.json) and ``stages``; the report records the settings
@@ -283,8 +287,11 @@ def evaluate_skeleton(
     """
     dataset = Path(dataset)
     rows = [r for r in read_manifest(dataset) if split == "all" or r["split"] == split]
+    if containers is not None:
+        rows = [r for r in rows if r["container"] in set(containers)]
     if not rows:
-        raise RootscopeError(f"no plants in split {split!r}", dataset)
+        where = f" grown in {', '.join(containers)}" if containers is not None else ""
+        raise RootscopeError(f"no plants{where} in split {split!r}", dataset)
     rows = rows[:limit] if limit else rows
     for m in methods:
         if m not in OWN_METHODS and m not in PEERS:
@@ -314,6 +321,7 @@ def evaluate_skeleton(
     report: dict[str, Any] = {
         "dataset": str(dataset),
         "split": split,
+        "containers": sorted(containers) if containers is not None else "all",
         "n_scans": len(rows),
         "definitions": DEFINITIONS,
         "settings": {m: own_config(m, None, config).to_dict() for m in methods if m in OWN_METHODS},
