@@ -66,7 +66,7 @@ def _perturb(tree: RootTree, rng) -> RootTree:
 
 
 def make_fake_dataset(out, n_per_cell=2, seed=0):
-    plan = plan_dataset("benchmark", n_per_cell=n_per_cell, seed=seed)
+    plan = plan_dataset("benchmark", n_per_cell=n_per_cell, seed=seed, containers="none")  # no container slice
     splits = assign_splits(plan, seed)
     rows = []
     for ps in plan:
