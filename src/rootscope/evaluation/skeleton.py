@@ -9,6 +9,9 @@ Metric definitions (printed in every report, so that a table is read the way it 
 - precision = fraction of skeleton length within 2x the local true radius of a true centre line
 - recall = fraction of true centre-line length within 2x its local radius of the skeleton
 - seconds = wall time per scan of the whole method (read, skeletonize, traits)
+- within = per trait of the traits table, the share of plants whose measured value is within
+  10 % of the truth (within 5 degrees for the branching angle); a failed scan is a miss
+
 
 Buckets follow the true visible root count: ``lt100`` (< 100), ``100to500`` and ``all``.
 Every method is scored by the same trait code on the RootTree it produced.
@@ -47,7 +50,22 @@ DEFINITIONS = [
     "recall = fraction of true centre-line length within 2x its local radius of the skeleton",
     "a root is visible when its length >= 3x its parent's radius at the branching node and "
     ">= 2x the scanner resolution",
+    "within 10 % = share of plants whose trait is within 10 % of the truth (branching angle: "
+    "within 5 degrees); a failed scan is a miss, a plant whose true value is 0 or undefined is left out",
 ]
+#: trait -> ("rel", fraction) or ("abs", amount): the tolerance of the per-trait shares
+TRAIT_TOLERANCES: dict[str, tuple[str, float]] = {
+    "root_count": ("rel", 0.10),
+    "total_length": ("rel", 0.10),
+    "longest_root_length": ("rel", 0.10),
+    "depth": ("rel", 0.10),
+    "max_depth": ("rel", 0.10),
+    "width": ("rel", 0.10),
+    "mean_branching_angle_deg": ("abs", 5.0),
+    "root_density": ("rel", 0.10),
+    "mean_radius": ("rel", 0.10),
+    "convex_hull_volume": ("rel", 0.10),
+}
 
 
 def accuracy(pred: float, true: float) -> float:
@@ -55,6 +73,45 @@ def accuracy(pred: float, true: float) -> float:
     if not np.isfinite(pred) or true == 0:
         return float("nan") if true == 0 else 0.0
     return max(0.0, 1.0 - abs(pred - true) / true)
+
+
+def within_tolerance(trait: str, pred, true) -> float:
+    """Return 1.0 when ``pred`` is within the trait's tolerance of ``true`` (``TRAIT_TOLERANCES``),
+    0.0 when not or when ``pred`` is missing, nan when the truth is missing, 0 or not finite."""
+    kind, tol = TRAIT_TOLERANCES[trait]
+    if true is None or not np.isfinite(true) or (kind == "rel" and true == 0):
+        return float("nan")
+    if pred is None or not np.isfinite(pred):
+        return 0.0
+    limit = tol * abs(true) if kind == "rel" else tol
+    return 1.0 if abs(pred - true) <= limit + 1e-12 * abs(true) else 0.0
+
+
+def within_shares(per_scan: list) -> dict:
+    """Return {trait: {bucket: share within tolerance}} of one method's per-scan rows (each with
+    ``bucket``, ``pred`` and ``true`` trait dicts and ``error``), plus ``n`` {trait: {bucket: plants}}."""
+    out: dict[str, Any] = {}
+    counts: dict[str, dict] = {}
+    for trait in TRAIT_TOLERANCES:
+        out[trait], counts[trait] = {}, {}
+        for b in BUCKETS:
+            sel = [s for s in per_scan if b == "all" or s["bucket"] == b]
+            vals = np.array(
+                [
+                    within_tolerance(
+                        trait,
+                        None if s.get("error") else (s.get("pred") or {}).get(trait),
+                        (s.get("true") or {}).get(trait),
+                    )
+                    for s in sel
+                ],
+                dtype=float,
+            )
+            vals = vals[np.isfinite(vals)]
+            out[trait][b] = float(vals.mean()) if len(vals) else None
+            counts[trait][b] = len(vals)
+    out["n"] = counts
+    return out
 
 
 def _samples(tree: RootTree, step: float):
@@ -105,6 +162,7 @@ class ScanScore:
     recall: float = float("nan")
     error: str | None = None
     extra: dict = field(default_factory=dict)
+    container: str = "none"
 
     def scores(self) -> dict:
         if self.error:
@@ -164,6 +222,7 @@ def score_scan(
     plant_dir = dataset / row["plant_id"]
     truth, true_tree, res = load_truth(plant_dir)
     bucket_name = bucket(int(truth["root_count"]))
+    container = row.get("container") or "none"
     scan = dataset / row["scan"]
     t0 = time.perf_counter()
     try:
@@ -177,10 +236,17 @@ def score_scan(
             tree, secs = pr.tree, pr.seconds
         pred = compute_traits(tree).to_dict()
         p, r = precision_recall(tree, true_tree, min_tolerance=res)
-        return ScanScore(row["plant_id"], method, bucket_name, secs, pred, truth, p, r)
+        return ScanScore(row["plant_id"], method, bucket_name, secs, pred, truth, p, r, container=container)
     except Exception as e:  # one failed scan never stops the benchmark; it scores zero
         return ScanScore(
-            row["plant_id"], method, bucket_name, time.perf_counter() - t0, {}, truth, error=f"{type(e).__name__}: {e}"
+            row["plant_id"],
+            method,
+            bucket_name,
+            time.perf_counter() - t0,
+            {},
+            truth,
+            error=f"{type(e).__name__}: {e}",
+            container=container,
         )
 
 
@@ -210,8 +276,12 @@ def evaluate_skeleton(
     timeout: float = 900.0,
     config: SkeletonConfig | None = None,
     stages: Stages | None = None,
+    containers=None,
 ) -> dict:
     """Return the benchmark report (JSON-ready dict) of ``methods`` on one split of a data set.
+
+    ``containers`` (names) keeps only the plants grown in those containers (``none``: the
+    plants without one, Table I's composition); None keeps every plant.
 
     rootscope's own methods run with ``config`` (default ``SkeletonConfig()``; each scan's
     resolution from its truth.json) and ``stages``; the report records the settings
@@ -219,8 +289,11 @@ def evaluate_skeleton(
     """
     dataset = Path(dataset)
     rows = [r for r in read_manifest(dataset) if split == "all" or r["split"] == split]
+    if containers is not None:
+        rows = [r for r in rows if r["container"] in set(containers)]
     if not rows:
-        raise RootscopeError(f"no plants in split {split!r}", dataset)
+        where = f" grown in {', '.join(containers)}" if containers is not None else ""
+        raise RootscopeError(f"no plants{where} in split {split!r}", dataset)
     rows = rows[:limit] if limit else rows
     for m in methods:
         if m not in OWN_METHODS and m not in PEERS:
@@ -247,9 +320,10 @@ def evaluate_skeleton(
             results.append(score_scan(dataset, r, m, None, timeout, config, stages))
             if progress:
                 progress(results[-1])
-    report = {
+    report: dict[str, Any] = {
         "dataset": str(dataset),
         "split": split,
+        "containers": sorted(containers) if containers is not None else "all",
         "n_scans": len(rows),
         "definitions": DEFINITIONS,
         "settings": {m: own_config(m, None, config).to_dict() for m in methods if m in OWN_METHODS},
@@ -259,14 +333,31 @@ def evaluate_skeleton(
                 plant_id=s.plant_id,
                 method=s.method,
                 bucket=s.bucket,
+                container=s.container,
                 **s.scores(),
                 pred_root_count=s.pred.get("root_count"),
                 true_root_count=s.true.get("root_count"),
                 error=s.error,
+                pred={k: s.pred.get(k) for k in TRAIT_TOLERANCES},
+                true={k: s.true.get(k) for k in TRAIT_TOLERANCES},
             )
             for s in results
         ],
     }
+    per_scan: list[dict] = report["per_scan"]
+    by_method: dict[str, dict] = report["methods"]
+    for m in methods:
+        by_method[m]["within"] = within_shares([s for s in per_scan if s["method"] == m])
+        # the container slice's own rows (and those grown without one: "none")
+        boxes = sorted({s.container for s in results if s.method == m})
+        if boxes != ["none"]:
+            by_method[m]["by_container"] = {
+                b: {
+                    **aggregate([s for s in results if s.method == m and s.container == b]),
+                    "within": within_shares([s for s in per_scan if s["method"] == m and s["container"] == b]),
+                }
+                for b in boxes
+            }
     return report
 
 
@@ -303,11 +394,66 @@ def markdown_report(report: dict, command: str = "", machine: str = "") -> str:
             f"{_f(m['angle_mae_deg']['all'], 1)} | {_f(m['precision']['all'])} | "
             f"{_f(m['recall']['all'])} | {_f(m['seconds']['all'])} | {len(m['failures'])} |"
         )
+    if any("by_container" in m for m in report["methods"].values()):
+        lines.append("\n" + container_markdown(report))
+    if all("within" in m for m in report["methods"].values()):
+        lines.append("\n" + within_markdown(report))
     lines.append("\nDefinitions:\n")
     lines += [f"- {d}" for d in report["definitions"]]
     if "speed" in report:
         lines.append("\n" + speed_markdown(report["speed"]))
     return "\n".join(lines) + "\n"
+
+
+#: column titles of the per-trait table
+_TRAIT_TITLES = {
+    "root_count": "count",
+    "total_length": "total length",
+    "longest_root_length": "longest root",
+    "depth": "depth",
+    "max_depth": "max depth",
+    "width": "width",
+    "mean_branching_angle_deg": "angle (5 deg)",
+    "root_density": "density",
+    "mean_radius": "mean radius",
+    "convex_hull_volume": "hull volume",
+}
+_BUCKET_TITLES = {"lt100": "< 100", "100to500": "100-500", "all": "all"}
+
+
+def container_markdown(report: dict) -> str:
+    """Return the rows per container (``none``: grown without one) of each method."""
+    lines = [
+        "By container (RCA/LRA by true root count; TLA and the shares within 10 % over all scans):\n",
+        "| Model | container | n | RCA (<100) | LRA (<100) | RCA (100-500) | LRA (100-500) | TLA "
+        "| count within 10 % | longest within 10 % |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, m in report["methods"].items():
+        for box, a in m.get("by_container", {}).items():
+            lines.append(
+                f"| {name} | {box} | {a['n']['all']} | {_f(a['rca']['lt100'])} | {_f(a['lra']['lt100'])} | "
+                f"{_f(a['rca']['100to500'])} | {_f(a['lra']['100to500'])} | {_f(a['tla']['all'])} | "
+                f"{_f(a['within']['root_count']['all'])} | {_f(a['within']['longest_root_length']['all'])} |"
+            )
+    return "\n".join(lines)
+
+
+def within_markdown(report: dict) -> str:
+    """Return the per-trait table: share of plants within 10 % (angles 5 degrees), per bucket."""
+    traits = list(TRAIT_TOLERANCES)
+    lines = [
+        "Share of plants within 10 % of the truth (branching angle: within 5 degrees), per trait:\n",
+        "| Model | roots | " + " | ".join(_TRAIT_TITLES[t] for t in traits) + " |",
+        "|---|---|" + "---:|" * len(traits),
+    ]
+    for name, m in report["methods"].items():
+        for b in BUCKETS:
+            if not m["n"].get(b):
+                continue
+            cells = " | ".join(_f(m["within"][t][b]) for t in traits)
+            lines.append(f"| {name} | {_BUCKET_TITLES[b]} (n = {m['n'][b]}) | {cells} |")
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- speed
