@@ -28,11 +28,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import RootscopeError
+from .grounding import ANSWER_MARKER, TOP_K, Grammar, Grounding
 from .pretrained import is_adapter_dir, load_analyst
 from .prompting import ANSWER_SUFFIX, format_prompt
 
-#: the line that holds the conclusion
-ANSWER_MARKER = "Answer:"
 #: the file in a model directory that records how rootscope prompts it
 MODEL_INFO = "rootscope.json"
 
@@ -110,10 +109,12 @@ class LocalBackend(Backend):
 
     name = "local"
 
-    def __init__(self, model_dir, device: str | None = None, *, model=None, tokenizer=None):
+    def __init__(self, model_dir, device: str | None = None, *, model=None, tokenizer=None, grounded: bool = True):
         import torch  # the [lm] extra, imported when a model runs: chat over OpenAI needs none
 
         self.torch = torch
+        #: decode with ``rootscope.lm.grounding`` (cite only prompt names, copy their levels)
+        self.grounded = grounded
         self.model_dir = Path(model_dir) if model_dir is not None else None
         if (model is None or tokenizer is None) and self.model_dir is not None and is_adapter_dir(self.model_dir):
             model, tokenizer = load_analyst(self.model_dir, device or ("cuda" if torch.cuda.is_available() else "cpu"))
@@ -149,6 +150,10 @@ class LocalBackend(Backend):
         """Return what the model sees for a corpus prompt (its ``prompt_format``, then the suffix)."""
         return format_prompt(prompt, self.prompt_format, self.suffix)
 
+    def grammar(self, prompt: str) -> Grammar | None:
+        """The grounding grammar of a corpus prompt (None: decoded freely)."""
+        return Grammar.from_prompt(prompt) if self.grounded else None
+
     def generate(
         self,
         prompt: str,
@@ -158,15 +163,23 @@ class LocalBackend(Backend):
         temperature: float = 0.0,
         min_new_tokens: int = 0,
         _formatted: bool = False,
+        _grammar: Grammar | None = None,
     ) -> Iterator[str]:
-        """Stream the answer; ``min_new_tokens`` holds the end of answer back (for timing)."""
+        """Stream the answer; ``min_new_tokens`` holds the end of answer back (for timing).
+
+        Grounded (``self.grounded``, the default): the corpus prompt's grammar keeps the
+        references and levels true to it (``rootscope.lm.grounding``); an already
+        formatted prompt (``_formatted``) brings its grammar in ``_grammar``.
+        """
         torch = self.torch
+        grammar = _grammar if _formatted else self.grammar(prompt)
+        grounding = Grounding(grammar, self.tokenizer) if grammar is not None else None
         text = prompt if _formatted else self.format(prompt)
         ids = self._ids(text)
         eos = self.tokenizer.eos_token_id
         limit = getattr(self.model.config, "max_position_embeddings", None) or 1 << 30
         gen: list = []
-        shown = ""
+        shown = so_far = ""
         past = None
         inp = torch.tensor([ids], device=self.device)
         gen_rng = torch.Generator(device="cpu").manual_seed(0)
@@ -184,10 +197,16 @@ class LocalBackend(Backend):
                     nxt = int(torch.multinomial(p, 1, generator=gen_rng))
                 else:
                     nxt = int(torch.argmax(logits))
+                if grounding is not None:
+                    ranked = torch.topk(logits, TOP_K).indices.tolist()
+                    ranked = [nxt] + [t for t in ranked if t != nxt]
+                    pick = grounding.pick(so_far, gen, ranked)
+                    nxt = nxt if pick is None else pick
                 if nxt == eos:
                     break
                 gen.append(nxt)
                 now = self.tokenizer.decode(gen, skip_special_tokens=True)
+                so_far = now
                 if stop:
                     hit = min((now.find(s) + len(s) for s in stop if s in now), default=None)
                     if hit is not None:
@@ -209,14 +228,18 @@ class LocalBackend(Backend):
 
     def choose(self, prompt: str, choices: list, *, max_new_tokens: int = 256) -> Choice:
         text = self.format(prompt)
-        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[ANSWER_MARKER], _formatted=True))
+        g = self.grammar(prompt)
+        own = "".join(
+            self.generate(text, max_new_tokens=max_new_tokens, stop=[ANSWER_MARKER], _formatted=True, _grammar=g)
+        )
         prefix = cut_at_marker(own)
         scores = [self.loglik(text + prefix, " " + str(c)) for c in choices]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
     def cloze(self, prompt: str, stop: str, head: str, continuations: list, *, max_new_tokens: int = 256) -> Choice:
         text = self.format(prompt)
-        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[stop], _formatted=True))
+        g = self.grammar(prompt)
+        own = "".join(self.generate(text, max_new_tokens=max_new_tokens, stop=[stop], _formatted=True, _grammar=g))
         prefix = own + head
         scores = [self.loglik(text + prefix, c, end=False) for c in continuations]
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
@@ -245,12 +268,16 @@ class LocalBackend(Backend):
         width = enc["input_ids"].shape[1]
         first = [None if not c else [self._first_token(" " + str(x)) for x in c] for c in choices]
         recorder = _ChoiceRecorder(tok, width, first)
+        processors: list = [recorder]
+        grammars = [self.grammar(p) for p in prompts]
+        if any(g is not None for g in grammars):
+            processors.append(_GroundingProcessor(tok, width, grammars))
         with torch.inference_mode():
             out = self.model.generate(
                 **enc,
                 max_new_tokens=max_new_tokens,
                 do_sample=False,
-                logits_processor=[recorder],
+                logits_processor=processors,
                 pad_token_id=tok.pad_token_id if tok.pad_token_id is not None else tok.eos_token_id,
                 eos_token_id=tok.eos_token_id,
             )
@@ -290,4 +317,32 @@ class _ChoiceRecorder:
             if tail.rstrip().endswith(ANSWER_MARKER):
                 logp = torch.log_softmax(scores[b].float(), -1)
                 self.scores[b] = [float(logp[i]) for i in ids]
+        return scores
+
+
+class _GroundingProcessor:
+    """A logits processor that decodes each sequence of a greedy batch grounded in its own
+    prompt's grammar (``Grounding.pick``): where the likeliest token would misquote the
+    prompt, every other token is masked so that the valid one is taken."""
+
+    def __init__(self, tokenizer, width: int, grammars: list):
+        self.tokenizer, self.width = tokenizer, width
+        self.states = [None if g is None else Grounding(g, tokenizer) for g in grammars]
+
+    def __call__(self, input_ids, scores):
+        import torch  # the [lm] extra, as in LocalBackend
+
+        ranked = torch.topk(scores, TOP_K, dim=-1).indices.tolist()
+        for b, state in enumerate(self.states):
+            if state is None:
+                continue
+            ids = input_ids[b, self.width :].tolist()
+            if ids and ids[-1] == self.tokenizer.eos_token_id:
+                continue  # finished: generate pads it
+            text = self.tokenizer.decode(ids, skip_special_tokens=True)
+            pick = state.pick(text, ids, ranked[b])
+            if pick is not None:
+                row = torch.full_like(scores[b], -math.inf)
+                row[pick] = 0.0
+                scores[b] = row
         return scores

@@ -57,6 +57,12 @@ def _add_backend_options(p: argparse.ArgumentParser, model_help: str) -> None:
         help="OpenAI-compatible endpoint, e.g. http://localhost:8000/v1 (vLLM, Ollama, llama.cpp server)",
     )
     p.add_argument("--device", help="torch device for a local model (default: cuda if present, else cpu)")
+    p.add_argument(
+        "--free-decoding",
+        action="store_true",
+        help="a local model decodes without grounding (by default it may cite only the prompt's fields "
+        "and writes their levels as the evidence gives them: rootscope.lm.grounding)",
+    )
 
 
 def register(sub) -> None:
@@ -197,6 +203,11 @@ def register_evaluate(esub) -> None:
         "--dataset", metavar="DATASET", help="the simulated data set of the corpus, for the truth_evidence ablation"
     )
     e.add_argument(
+        "--skip-no-reads",
+        action="store_true",
+        help="leave out the no_reads ablation (the model answers a second time without its reads)",
+    )
+    e.add_argument(
         "--limit-per-kind",
         type=positive_int,
         metavar="N",
@@ -324,7 +335,9 @@ def cmd_finetune(args) -> int:
 def _backend(args):
     if args.backend == "local":
         _need_lm()
-    return load_backend(args.model, backend=args.backend, base_url=args.base_url, device=args.device)
+    return load_backend(
+        args.model, backend=args.backend, base_url=args.base_url, device=args.device, grounded=not args.free_decoding
+    )
 
 
 def cmd_chat(args) -> int:
@@ -341,9 +354,12 @@ def cmd_evaluate_vqa(args) -> int:
         check_writable_file(args.markdown)
     backend = _backend(args)
     base_dir = base_model_dir(print) if args.base_model == "pretrained" else args.base_model
-    base = LocalBackend(base_dir, device=args.device) if base_dir else None
-    tiny = LocalBackend(args.tiny_model, device=args.device) if args.tiny_model else None
-    noev = LocalBackend(args.no_evidence_model, device=args.device) if args.no_evidence_model else None
+    grounded = not args.free_decoding
+    base = LocalBackend(base_dir, device=args.device, grounded=grounded) if base_dir else None
+    tiny = LocalBackend(args.tiny_model, device=args.device, grounded=grounded) if args.tiny_model else None
+    noev = (
+        LocalBackend(args.no_evidence_model, device=args.device, grounded=grounded) if args.no_evidence_model else None
+    )
     name = args.model or (str(backend.model_dir) if hasattr(backend, "model_dir") else "default")
     report = evaluate_vqa(
         args.qa_dir,
@@ -351,6 +367,7 @@ def cmd_evaluate_vqa(args) -> int:
         base_backend=base,
         no_evidence_backend=noev,
         tiny_backend=tiny,
+        no_reads=not args.skip_no_reads,
         dataset=args.dataset,
         limit_per_kind=args.limit_per_kind,
         split=args.split,

@@ -32,14 +32,19 @@ def default_model_dir() -> Path:
 
 
 def load_backend(
-    model: str | None = None, backend: str = "local", base_url: str | None = None, device: str | None = None
+    model: str | None = None,
+    backend: str = "local",
+    base_url: str | None = None,
+    device: str | None = None,
+    grounded: bool = True,
 ) -> Backend:
     """Return the backend a command line names: a local model directory (default: the
-    shipped analyst) or an OpenAI(-compatible) model by name."""
+    shipped analyst) or an OpenAI(-compatible) model by name. ``grounded``: a local model
+    decodes with ``rootscope.lm.grounding`` (a remote one cannot be constrained)."""
     if backend == "openai":
         if not model:
             raise RootscopeError("--backend openai needs --model NAME")
         return OpenAIBackend(model, base_url=base_url)
     if backend != "local":
         raise RootscopeError(f"unknown backend {backend!r} (local or openai)")
-    return LocalBackend(default_model_dir() if model is None else model, device=device)
+    return LocalBackend(default_model_dir() if model is None else model, device=device, grounded=grounded)

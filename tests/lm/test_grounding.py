@@ -1,0 +1,149 @@
+"""Grounded decoding: citations only of prompt names, levels as the evidence gives them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+torch = pytest.importorskip("torch")
+transformers = pytest.importorskip("transformers")
+
+from rootscope.lm.backend import LocalBackend, _GroundingProcessor  # noqa: E402
+from rootscope.lm.grounding import Grammar, Grounding, has_loop  # noqa: E402
+
+TINY = Path(__file__).resolve().parents[2] / "src" / "rootscope" / "data" / "analyst_tiny"
+
+ONE = (
+    "[Evidence]\nPlant. Species: not given. Levels against all reference plants (96 train plants).\n"
+    "Traits:\n- root_count = 60 (typical)\n- depth = 42.6 cm (high)\n- mean_radius = 0.0489 cm (very low)\n\n"
+    "[Reads]\nspecies_read: Daucus carota 1.00, then Pisum sativum 0.00\n\n"
+    "[Question]\nWould you say the root count of this plant stays below 35? Answer True or False.\n\n[Answer]\n"
+)
+TWO = (
+    "[Evidence]\nPlant 1.\nTraits:\n- plant_1.depth = 63 cm (high)\n\nPlant 2.\nTraits:\n"
+    "- plant_2.depth = 43.4 cm (typical)\n\n[Reads]\ncompare_read: plant 1 0.90, then plant 2 0.10\n\n"
+    "[Question]\nWhich plant is deeper?\n\n[Answer]\n"
+)
+
+
+def test_grammar_reads_fields_levels_reads_and_threshold():
+    g = Grammar.from_prompt(ONE)
+    assert g.levels == {
+        "root_count": "typical",
+        "depth": "high",
+        "mean_radius": "very low",
+        "species_read": None,
+        "threshold": None,  # the question states a number
+    }
+    g2 = Grammar.from_prompt(TWO)
+    assert set(g2.levels) == {"plant_1.depth", "plant_2.depth", "compare_read"}
+    assert Grammar.from_prompt("[Question]\nHow deep is it?\n\n[Answer]\n") is None  # no evidence: free
+
+
+@pytest.mark.parametrize(
+    "text, ok",
+    [
+        ("Evidence: depth ", True),
+        ("Evidence: depth [[de", True),
+        ("Evidence: depth [[dx", False),
+        ("Evidence: [[depth]]", True),
+        ("Evidence: [[width]]", False),  # not in the prompt
+        ("Evidence: [[depth]] (hi", True),
+        ("Evidence: [[depth]] (high)", True),
+        ("Evidence: [[depth]] (low)", False),
+        ("Evidence: [[depth]] (very", False),
+        ("Evidence: [[mean_radius]] (very", True),
+        ("Evidence: [[species_read]] (ranks", True),  # a read has no level
+        ("[[depth]] (high), then [[root_count]] (typical).", True),
+    ],
+)
+def test_valid(text, ok):
+    assert Grammar.from_prompt(ONE).valid(text) is ok
+
+
+def test_several_plants_need_their_prefix():
+    g = Grammar.from_prompt(TWO)
+    assert not g.valid("[[depth")
+    assert g.valid("[[plant_2.de")
+    assert g.forced("[[plant_2.de") == "pth]]"
+    assert g.forced("[[plant_") is None  # two ways on
+    assert g.forced("[[plant_2.depth]] (") == "typical)"
+
+
+def test_has_loop():
+    assert not has_loop(list(range(60)))
+    assert has_loop(list(range(30)) + list(range(6, 30)), window=24)
+    assert not has_loop(list(range(30)) + list(range(6, 29)), window=24)
+
+
+@pytest.fixture(scope="module")
+def tokenizer():
+    return transformers.AutoTokenizer.from_pretrained(TINY)
+
+
+class Scripted(torch.nn.Module):
+    """A "model" that always wants to write ``script`` (then the end of text): its logits
+    rank the script's next token first, the rest by a fixed random order."""
+
+    def __init__(self, tokenizer, script: str, prompt_len: int):
+        super().__init__()
+        self.tok = tokenizer
+        self.ids = tokenizer(script, add_special_tokens=False)["input_ids"] + [tokenizer.eos_token_id]
+        self.prompt_len = prompt_len
+        self.noise = torch.randn(len(tokenizer), generator=torch.Generator().manual_seed(0))
+        self.config = SimpleNamespace(max_position_embeddings=4096)
+        self.w = torch.nn.Parameter(torch.zeros(1))
+        self.seen = 0
+
+    def forward(self, input_ids=None, cache=None, use_cache=True, **kw):
+        self.seen = self.prompt_len if cache is None else self.seen + 1
+        k = min(self.seen - self.prompt_len, len(self.ids) - 1)
+        logits = self.noise.clone()
+        logits[self.ids[k]] = 100.0
+        return SimpleNamespace(logits=logits.view(1, 1, -1), cache=True)
+
+
+def _answer(tokenizer, script, grounded):
+    be = LocalBackend(None, device="cpu", model=Scripted(tokenizer, script, 0), tokenizer=tokenizer, grounded=grounded)
+    prompt_len = len(be._ids(be.format(ONE)))
+    be.model.prompt_len = prompt_len
+    return be.complete(ONE, max_new_tokens=80)
+
+
+def test_generate_copies_the_level_and_refuses_unknown_fields(tokenizer):
+    script = "Evidence: root count [[root_count]] (high), radius [[radius]] (low).\nAnswer: False"
+    free = _answer(tokenizer, script, grounded=False)
+    assert "[[root_count]] (high)" in free and "[[radius]]" in free
+    grounded = _answer(tokenizer, script, grounded=True)
+    assert "[[root_count]] (typical)" in grounded
+    assert "[[radius]]" not in grounded
+    g = Grammar.from_prompt(ONE)
+    import re
+
+    for name in re.findall(r"\[\[([a-z0-9_.]+)\]\]", grounded):
+        assert name in g.levels
+
+
+def test_a_loop_is_ended_with_the_answer(tokenizer):
+    loop = "the roots are long and thin, with many roots near the top of the system. " * 8
+    out = _answer(tokenizer, "Evidence: [[depth]] (high).\nReasoning: " + loop, grounded=True)
+    assert "Answer:" in out
+    assert len(out) < len("Evidence: [[depth]] (high).\nReasoning: " + loop)
+
+
+def test_batch_processor_masks_all_but_the_grounded_token(tokenizer):
+    g = Grammar.from_prompt(ONE)
+    text = "Evidence: root count [[root_count]] ("
+    ids = tokenizer(text, add_special_tokens=False)["input_ids"]
+    width = 3
+    input_ids = torch.tensor([[0] * width + ids])
+    scores = torch.zeros(1, len(tokenizer))
+    wrong = tokenizer("high", add_special_tokens=False)["input_ids"][0]
+    scores[0, wrong] = 10.0
+    out = _GroundingProcessor(tokenizer, width, [g])(input_ids, scores.clone())
+    pick = int(out[0].argmax())
+    assert torch.isinf(out[0]).sum() == len(tokenizer) - 1
+    assert Grounding(g, tokenizer).allows(text, pick)
+    assert "typical".startswith(tokenizer.decode([pick]).strip()) and tokenizer.decode([pick]).strip()
