@@ -27,6 +27,7 @@ def main() -> None:
     ap.add_argument("--model", help="model directory (default: the shipped analyst)")
     ap.add_argument("--dataset", default=str(ROOT / "data" / "benchmark"))
     ap.add_argument("--json")
+    ap.add_argument("--free-decoding", action="store_true", help="decode without grounding (rootscope.lm.grounding)")
     ap.add_argument("--markdown")
     args = ap.parse_args()
 
@@ -34,7 +35,7 @@ def main() -> None:
     from rootscope.lm.analyst import Analyst
     from rootscope.lm.default import load_backend
 
-    backend = load_backend(args.model)
+    backend = load_backend(args.model, grounded=not args.free_decoding)
     one = Analyst(backend=backend)
     one.add(DEMO)
     two = Analyst(backend=backend)

@@ -29,6 +29,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", help="model directory (default: the shipped analyst)")
     ap.add_argument("--tokens", type=int, default=100)
+    ap.add_argument("--free-decoding", action="store_true", help="decode without grounding (rootscope.lm.grounding)")
     ap.add_argument("--json", help="write the timings here")
     ap.add_argument("--threads", type=int, default=0, help="torch threads (default: torch's own)")
     args = ap.parse_args()
@@ -42,7 +43,7 @@ def main() -> None:
     from rootscope.lm.default import load_backend
 
     t0 = time.perf_counter()
-    backend = load_backend(args.model)
+    backend = load_backend(args.model, grounded=not args.free_decoding)
     load_s = time.perf_counter() - t0
     analyst = Analyst(backend=backend)
     analyst.add(DEMO)

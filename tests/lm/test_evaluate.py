@@ -98,6 +98,8 @@ def test_da_scores_values_within_ten_percent_and_conditions_by_name():
     assert not da_correct(value_far, good)  # 42 vs 30: 40 %
     assert not da_correct(value, good.replace("Answer: [[max_depth]]", "Answer: [[root_count]]"))
     assert not da_correct(value, "Evidence: nothing")  # no conclusion
+    read = {**value, "reads": {"species_read": {"what": "species", "ranked": [{"key": "zea_mays", "p": 0.9}]}}}
+    assert not da_correct(read, good.replace("Answer: [[max_depth]]", "Answer: [[species_read]]"))  # no value
     inf = ITEMS[4]
     assert da_correct(inf, "Evidence: [[max_depth]] (typical).\nAnswer: water deficit (drought)")
     assert not da_correct(inf, "Evidence: [[max_depth]] (typical).\nAnswer: nitrogen deficiency")

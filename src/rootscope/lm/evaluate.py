@@ -127,7 +127,7 @@ def da_correct(item: dict, answer: str) -> bool:
         if m:
             plant, name = parse_ref(m)
             e = lookup(item, plant, name)
-            value = None if e is None else float(e["value"])
+            value = None if e is None or e["value"] is None else float(e["value"])  # a class read: no value
         else:
             value = _number(concl)
         true = float(lab["true_value"])
