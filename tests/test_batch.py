@@ -186,7 +186,12 @@ def test_kill_9_halfway_then_rerun_gives_identical_tables_without_duplicates(sca
     kept = _journal_lines(out)
     assert 3 <= kept < len(inputs), "the kill came too late to test a resume"
     rerun = batch.run(inputs, out, workers=2)  # the orphaned workers do not hold the folder's lock
-    os.killpg(proc.pid, signal.SIGKILL) if _alive(proc.pid) else None
+    deadline = time.monotonic() + 10
+    while _alive(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    orphans = _alive(proc.pid)
+    os.killpg(proc.pid, signal.SIGKILL) if orphans else None
+    assert not orphans, "the killed batch's workers outlived it"
     assert rerun.skipped >= 3 and rerun.skipped + rerun.computed == len(inputs)
     for name in ("traits.csv", "failures.csv"):
         assert (out / name).read_text() == (tmp_path / "clean" / name).read_text()

@@ -127,6 +127,23 @@ def _worker_init() -> None:
     # Ctrl-C goes to the whole process group: the parent handles it, the workers must not
     # (each would print a KeyboardInterrupt traceback)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent()
+
+
+def _exit_with_parent(poll: float = 0.5) -> None:
+    """Make this worker exit when its parent dies (a kill -9): nobody is left to take its
+    result, and a forked worker waits on the pool's queue forever (it holds the queue's
+    other end itself), with its memory. Measured before this: both workers of a killed
+    ``rootscope batch`` were still there an hour later."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="rootscope-parent-watch", daemon=True).start()
 
 
 def default_workers() -> int:
