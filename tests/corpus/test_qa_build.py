@@ -157,6 +157,7 @@ def test_unknown_dataset_is_a_one_line_error(tmp_path):
         build_corpus(tmp_path, tmp_path / "qa")
 
 
+@pytest.mark.slow  # builds the corpus twice (~4 s); make test-slow
 def test_build_is_deterministic(fake_dataset, tmp_path):
     from rootscope.corpus import build_corpus
 

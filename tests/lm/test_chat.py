@@ -444,6 +444,7 @@ def test_shipped_analyst_is_a_small_documented_adapter_with_its_reads():
     assert (DEFAULT_DIR / "reads.json").is_file() and (DEFAULT_DIR / "reference.json").is_file()
 
 
+@pytest.mark.slow  # ~8 s; tests/web/test_browser.py and test_live.py chat about the demo scan in make test
 def test_rootscope_chat_answers_about_the_demo_scan_with_the_tiny_model():
     """The whole path a user types: rootscope chat --model DIR SCAN, a question, /quit."""
     import os

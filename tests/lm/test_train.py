@@ -116,6 +116,7 @@ def test_finetuned_model_answers_in_the_corpus_format(trained, tiny_corpus):
     assert len(pieces) > 3 and "".join(pieces) == text
 
 
+@pytest.mark.slow  # trains its own tiny model (~8 s); make test-slow
 def test_mc_scoring_picks_a_planted_answer(planted_model, planted_corpus):
     """Trained to answer C whatever the evidence, the model's likeliest option is C."""
     be = LocalBackend(planted_model / "analyst", device="cpu")
