@@ -181,15 +181,18 @@ class Grounding:
             need = tail[done:]
             if done == 0 and text.endswith("\n"):
                 need = ANSWER_MARKER
-            return self.pieces.starting(need)[0]
+            return self._first(need)
         pieces = self.pieces.pieces
         for k, t in enumerate(ranked):
             if self.grammar.valid(text + pieces[int(t)]):
                 return None if k == 0 else int(t)
         rest = self.grammar.forced(text)
-        if rest:
-            return self.pieces.starting(rest)[0]
-        return None
+        return self._first(rest) if rest else None
+
+    def _first(self, text: str) -> int | None:
+        """The token that writes the longest start of ``text`` (None: no token does)."""
+        ids = self.pieces.starting(text)
+        return ids[0] if ids else None
 
     def allows(self, text: str, token: int) -> bool:
         """May ``token`` follow ``text``?"""
