@@ -571,12 +571,41 @@ def check_las_header(path: Path, size: int | None = None) -> None:
     if compressed:
         if count and (data == 0 or count * rec_len > _LAZ_MAX_RATIO * data):
             raise bad(f"{count} points of {rec_len} bytes cannot be in {data} bytes of compressed data")
+        if count:
+            _check_laz_chunk_table(path, offset, size, count, bad)
     elif count * rec_len > data:
         raise RootscopeError(
             f"truncated or corrupt LAS file: header says {count} points ({count * rec_len} bytes), "
             f"{data} bytes present",
             path,
         )
+
+
+def _check_laz_chunk_table(path: Path, offset: int, size: int, count: int, bad) -> None:
+    """Check the LAZ chunk table's place and size: lazrs allocates what its header says
+    before reading it, and a failed allocation aborts the whole process (found by the
+    fuzzing: a flipped byte asked for 61 GB). The table's offset is the first 8 bytes of
+    the point data (-1: in the file's last 8 bytes); it starts with version 0 and the
+    number of chunks, at most one per point."""
+    with open(path, "rb") as f:
+        f.seek(offset)
+        raw = f.read(8)
+        if len(raw) < 8:
+            raise bad("the compressed points have no chunk table offset")
+        (table,) = struct.unpack("<q", raw)
+        if table == -1:
+            f.seek(max(size - 8, 0))
+            (table,) = struct.unpack("<q", f.read(8))
+        if not offset + 8 <= table <= size - 8:
+            raise bad(
+                f"the LAZ chunk table at byte {table} is outside the compressed points ({offset + 8}..{size - 8})"
+            )
+        f.seek(table)
+        version, n_chunks = struct.unpack("<II", f.read(8))
+    if version != 0:
+        raise bad(f"LAZ chunk table version {version} (0 is the only one)")
+    if n_chunks > count + 1:
+        raise bad(f"{n_chunks} LAZ chunks for {count} points")
 
 
 def _read_las(path: Path):
