@@ -81,10 +81,14 @@ def where(tmp_path_factory):
 
 
 def fuzz(n):
+    # the default suite's files are the same every run (CI must not pass or fail by draw:
+    # a random draw once found a LAZ file that aborted lazrs and pytest with it); the slow
+    # run explores new files each time
     return settings(
         max_examples=n,
         deadline=None,
         database=None,
+        derandomize=n == FAST,
         suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
     )
 
