@@ -32,7 +32,7 @@ from pathlib import Path
 
 from .api import skeletonize, traits
 from .errors import RootscopeError, collected_warnings, shown, warn
-from .inputs import expand_inputs, output_stems
+from .inputs import dedupe, expand_inputs, output_stems
 from .io import atomic_open, read_rsml_plants
 from .io.writers import lock_path, make_output_dir, output_lock, write_table_csv
 from .outputs import write_skeleton_outputs
@@ -337,16 +337,7 @@ def collect_inputs(items) -> tuple:
             scans += read_scan_manifest(p)
         else:
             scans += [ScanInput(f) for f in expand_inputs([item])]
-    seen: set = set()
-    out, notes = [], []
-    for s in scans:
-        key = _key(s.path)
-        if key in seen:
-            notes.append(f"{shown(s.path)} is given more than once; it is processed once")
-            continue
-        seen.add(key)
-        out.append(s)
-    return out, notes
+    return dedupe(scans, path=lambda s: s.path, key=_key)
 
 
 def _key(path: str) -> str:

@@ -20,7 +20,7 @@ from .argtypes import nonnegative_int, positive_float, positive_int, vector
 from .batch import FileTimeout, batch_traits, time_limit
 from .dataset import read_manifest
 from .errors import RootscopeError, collected_warnings, shown
-from .inputs import expand_inputs, output_stems
+from .inputs import dedupe, expand_inputs, output_stems
 from .io import atomic_open, write_traits_csv
 from .io.writers import (
     check_creatable_dir,
@@ -149,16 +149,7 @@ def _say(text: str, bar=None) -> None:
 
 def _dedupe(files: list) -> tuple:
     """Return (the files without repeats of the same file, notes)."""
-    seen: set = set()
-    out, notes = [], []
-    for f in files:
-        key = os.path.realpath(f) if os.path.exists(f) else f
-        if key in seen:
-            notes.append(f"{shown(f)} is given more than once; it is processed once")
-            continue
-        seen.add(key)
-        out.append(f)
-    return out, notes
+    return dedupe(files, key=lambda f: os.path.realpath(f) if os.path.exists(f) else f)
 
 
 def _size_note(path: str) -> str | None:

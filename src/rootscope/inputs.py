@@ -97,3 +97,18 @@ def output_stems(scans: list) -> tuple:
         if taken[name] > 1:
             names[i] = f"{name}_{taken[name]}"
     return names, notes
+
+
+def dedupe(items: list, path=lambda item: item, key=os.path.realpath) -> tuple:
+    """Return (``items`` without repeats of the same file, the notes saying so): the first
+    of each is kept; ``path`` gives an item's file, ``key`` what makes two files the same."""
+    seen: set = set()
+    out, notes = [], []
+    for item in items:
+        k = key(path(item))
+        if k in seen:
+            notes.append(f"{shown(path(item))} is given more than once; it is processed once")
+            continue
+        seen.add(k)
+        out.append(item)
+    return out, notes
