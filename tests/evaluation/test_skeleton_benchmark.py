@@ -172,10 +172,10 @@ def test_parallel_report_is_in_job_order_and_equals_the_serial_one(tiny_dataset)
             assert serial["methods"][m][metric] == parallel["methods"][m][metric]
 
 
-def test_the_container_slice_has_its_own_rows(tiny_dataset, tmp_path):
+def _with_a_pot(tiny_dataset, d):
+    """A copy of the tiny data set at ``d`` whose second plant grew in a pot: its manifest rows."""
     import shutil
 
-    d = tmp_path / "boxed"
     shutil.copytree(tiny_dataset, d)
     with open(d / "manifest.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -184,6 +184,12 @@ def test_the_container_slice_has_its_own_rows(tiny_dataset, tmp_path):
         w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
         w.writeheader()
         w.writerows(rows)
+    return rows
+
+
+def test_the_container_slice_has_its_own_rows(tiny_dataset, tmp_path):
+    d = tmp_path / "boxed"
+    rows = _with_a_pot(tiny_dataset, d)
     rep = evaluate_skeleton(d, split="test", methods=("wlbc",))
     by = rep["methods"]["wlbc"]["by_container"]
     assert sorted(by) == ["none", "pot"] and by["pot"]["n"]["all"] == 1 and by["none"]["n"]["all"] == 1
@@ -197,19 +203,10 @@ def test_the_container_slice_has_its_own_rows(tiny_dataset, tmp_path):
 
 
 def test_containers_filter_keeps_only_those_plants(tiny_dataset, tmp_path):
-    import shutil
-
     from rootscope.errors import RootscopeError
 
     d = tmp_path / "boxed2"
-    shutil.copytree(tiny_dataset, d)
-    with open(d / "manifest.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    rows[1]["container"] = "pot"
-    with open(d / "manifest.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=MANIFEST_COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    rows = _with_a_pot(tiny_dataset, d)
     rep = evaluate_skeleton(d, split="test", methods=("wlbc",), containers=["none"])
     assert [s["plant_id"] for s in rep["per_scan"]] == [rows[0]["plant_id"]] and rep["containers"] == ["none"]
     with pytest.raises(RootscopeError, match="no plants grown in column in split 'test'"):
