@@ -178,10 +178,7 @@ class Grounding:
             if done == len(tail) or ANSWER_MARKER in text:
                 self.concluding = False
                 return None
-            need = tail[done:]
-            if done == 0 and text.endswith("\n"):
-                need = ANSWER_MARKER
-            return self._first(need)
+            return self._first(tail[done:])
         pieces = self.pieces.pieces
         for k, t in enumerate(ranked):
             if self.grammar.valid(text + pieces[int(t)]):
