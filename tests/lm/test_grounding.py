@@ -11,7 +11,7 @@ torch = pytest.importorskip("torch")
 transformers = pytest.importorskip("transformers")
 
 from rootscope.lm.backend import LocalBackend, _GroundingProcessor  # noqa: E402
-from rootscope.lm.grounding import Grammar, Grounding, has_loop  # noqa: E402
+from rootscope.lm.grounding import END, Grammar, Grounding, has_loop  # noqa: E402
 
 TINY = Path(__file__).resolve().parents[2] / "src" / "rootscope" / "data" / "analyst_tiny"
 
@@ -65,11 +65,64 @@ def test_valid(text, ok):
 
 def test_several_plants_need_their_prefix():
     g = Grammar.from_prompt(TWO)
-    assert not g.valid("[[depth")
-    assert g.valid("[[plant_2.de")
-    assert g.forced("[[plant_2.de") == "pth]]"
-    assert g.forced("[[plant_") is None  # two ways on
-    assert g.forced("[[plant_2.depth]] (") == "typical)"
+    o = g.opening() + ", "
+    assert not g.valid(o + "[[depth")
+    assert g.valid(o + "[[plant_2.de")
+    assert g.forced(o + "[[plant_2.de") == "pth]]"
+    assert g.forced(o + "[[plant_") is None  # two ways on
+    assert g.forced(o + "[[plant_2.depth]] (") == "typical)"
+
+
+JUDGE = ONE.replace(
+    "species_read: Daucus carota 1.00, then Pisum sativum 0.00\n",
+    "species_read: Daucus carota 1.00, then Pisum sativum 0.00\nthreshold_read: False 0.97, then True 0.03\n",
+)
+OPEN = "Evidence: threshold read [[threshold_read]], root count [[root_count]] (typical).\nReasoning: "
+
+
+def test_the_question_read_is_cited_first():
+    g = Grammar.from_prompt(JUDGE)
+    assert g.key_read == "threshold_read" and Grammar.from_prompt(TWO).key_read == "compare_read"
+    assert Grammar.from_prompt(ONE).key_read is None  # no read of this question: nothing enforced
+    assert g.forced("") == "Evidence: threshold read [[threshold_read]]"
+    assert g.valid("Evidence: thr") and not g.valid("Evidence: root count")
+    assert g.valid(OPEN)
+
+
+def test_a_read_rank_is_copied():
+    g = Grammar.from_prompt(JUDGE)
+    assert g.valid(OPEN + "the threshold read ranks Fa")
+    assert not g.valid(OPEN + "the threshold read ranks True")
+    assert g.forced(OPEN + "the threshold read ranks ") == "False first"
+    g2 = Grammar.from_prompt(TWO)
+    assert g2.forced(g2.opening() + ".\nReasoning: the comparison read ranks ") == "plant 1 first"
+
+
+def test_a_stated_comparison_holds():
+    g = Grammar.from_prompt(JUDGE)  # root_count = 60, threshold 35
+    assert g.values["threshold"] == 35.0
+    assert g.valid(OPEN + "[[root_count]] > [[threshold]]")
+    assert not g.valid(OPEN + "[[root_count]] <")  # nothing it could be below
+    assert not g.valid(OPEN + "[[root_count]] < [[threshold]]")
+    g2 = Grammar.from_prompt(TWO)  # plant_1.depth 63 > plant_2.depth 43.4
+    o = g2.opening() + ".\nReasoning: "
+    assert g2.valid(o + "[[plant_1.depth]] > [[plant_2.depth]]")
+    assert not g2.valid(o + "[[plant_1.depth]] < [[plant_")
+    assert not g2.valid(o + "[[plant_2.depth]] >")
+
+
+def test_the_answer_is_a_form_of_the_question_and_follows_its_cited_read():
+    g = Grammar.from_prompt(JUDGE)
+    assert g.answers("") == ["True", "False"]
+    assert g.answers(OPEN) == ["False"]  # cites the read, no reason to differ
+    excuse = OPEN.replace("Reasoning: ", "Reasoning: although the threshold read ranks False first, ")
+    assert g.answers(excuse) == ["True", "False"]
+    assert not g.valid(OPEN + "x.\nAnswer: True")
+    assert g.valid(OPEN + "x.\nAnswer: Fal")
+    assert g.forced(OPEN + "x.\nAnswer:") == " False"
+    assert g.forced(OPEN + "x.\nAnswer: False") == END
+    assert not g.valid(OPEN + "x.\nAnswer: False, because")
+    assert g.can_end(OPEN + "x.\nAnswer: False") and not g.can_end(OPEN + "x.")
 
 
 def test_has_loop():
@@ -147,3 +200,22 @@ def test_batch_processor_masks_all_but_the_grounded_token(tokenizer):
     assert torch.isinf(out[0]).sum() == len(tokenizer) - 1
     assert Grounding(g, tokenizer).allows(text, pick)
     assert "typical".startswith(tokenizer.decode([pick]).strip()) and tokenizer.decode([pick]).strip()
+
+
+def test_no_number_outside_references_and_plant_names():
+    g = Grammar.from_prompt(TWO)
+    o = g.opening() + ", "
+    assert g.valid(o + "[[plant_2.depth]] (typical); plant 2 is")
+    assert g.valid(o + "[[plant_2.de")
+    assert not g.valid(o + "depth 4")
+    assert not g.valid(o + "count_order_4")
+
+
+def test_a_loop_inside_a_reference_finishes_it_first(tokenizer):
+    g = Grammar.from_prompt(ONE)
+    state = Grounding(g, tokenizer)
+    state.concluding = True
+    pick = state.pick("Evidence: [[mean_rad", [], [tokenizer.eos_token_id])
+    assert "ius]]".startswith(tokenizer.decode([pick]))  # the name is completed before Answer:
+    pick = state.pick("Evidence: [[mean_radius]] (very low).", [], [tokenizer.eos_token_id])
+    assert "\nAnswer:".startswith(tokenizer.decode([pick]))

@@ -234,6 +234,7 @@ class LocalBackend(Backend):
         )
         prefix = cut_at_marker(own)
         scores = [self.loglik(text + prefix, " " + str(c)) for c in choices]
+        scores = _allowed_scores(g, prefix, choices, scores)
         return Choice(prefix, [s if math.isfinite(s) else -math.inf for s in scores])
 
     def cloze(self, prompt: str, stop: str, head: str, continuations: list, *, max_new_tokens: int = 256) -> Choice:
@@ -291,12 +292,23 @@ class LocalBackend(Backend):
             prefix = cut_at_marker(gen)
             if scores is None:  # no Answer: written: score after the text, as choose does
                 scores = [self.loglik(texts[b] + prefix, " " + str(c)) for c in choices[b]]
+            scores = _allowed_scores(grammars[b], prefix, choices[b], scores)
             best = max(range(len(scores)), key=lambda i: scores[i])
             results.append((f"{prefix} {choices[b][best]}", scores))
         return results
 
     def _first_token(self, text: str) -> int:
         return int(self.tokenizer(text, add_special_tokens=False)["input_ids"][0])
+
+
+def _allowed_scores(grammar: Grammar | None, prefix: str, choices: list, scores: list) -> list:
+    """The choice scores with the choices that the grounding grammar does not allow after
+    ``prefix`` (``Grammar.answers``: a conclusion against the cited read) set to -inf; all
+    of them kept when it allows none of the choices."""
+    forms = grammar.answers(prefix) if grammar is not None else None
+    if forms is None or not any(str(c) in forms for c in choices):
+        return scores
+    return [s if str(c) in forms else -math.inf for c, s in zip(choices, scores, strict=True)]
 
 
 class _ChoiceRecorder:

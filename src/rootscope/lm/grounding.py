@@ -22,6 +22,26 @@ likeliest valid one among the top ``TOP_K`` (a sampled token that is not valid i
 replaced the same way), else the one token that goes on with the name or level, and
 when there is none the step is left free. ``Grammar.from_prompt`` returns None for a prompt
 without evidence (nothing to ground), so such prompts decode freely.
+
+The verifier's consistency rules (``corpus.verify``) are kept while decoding as well, where
+the prompt states the fact (docs/vqa.md, "Grounded decoding"):
+
+- what a read ranks first is copied: after ``the condition read ranks `` only the read's
+  likeliest entry and `` first`` can follow;
+- a stated comparison holds on the evidence: after ``[[a]] >`` only a right-hand side that
+  makes it true (another plant's same field, or the question's ``[[threshold]]``) can be
+  named, and a comparator that no such right-hand side makes true cannot be written;
+- the question's read (``key_read``: the read with the options' letters, the threshold,
+  comparison or value read, else the read of the question's topic) is cited first: the
+  answer opens with ``Evidence: <its label> [[<it>]]`` as the corpus answers do;
+- the ``Answer:`` line is one of the question's answer forms (an option letter, True or
+  False, ``plant k``, a condition the read lists, a field reference) and ends the answer;
+  when the answer cites the key read and its reasoning gives no reason to differ
+  ("despite / although ... the read"), the form is the one the read ranks first.
+
+So the language model chooses what else to cite and how to explain it, and may still
+conclude against the read if it says why; a conclusion that contradicts its own cited
+evidence without a word cannot be decoded.
 """
 
 from __future__ import annotations
@@ -30,12 +50,24 @@ import re
 from bisect import bisect_left
 from dataclasses import dataclass, field
 
+from ..corpus.templates import READ_LABELS
+
 _NAME = r"(?:plant_\d+\.)?[a-z][a-z0-9_]*"
 _FIELD_LINE = re.compile(rf"(?m)^- ({_NAME}) = [^\n]*?(?:\(([a-z ]+)\))?[ \t]*$")
 _READ_LINE = re.compile(r"(?m)^([a-z][a-z0-9_]*_read): ")
 _QUESTION = re.compile(r"\[Question\]\s*(.*?)(?:\[Answer\]|\Z)", re.DOTALL)
 _LAST_REF = re.compile(rf"\[\[({_NAME})\]\]([^\[]*)\Z")
 _LEVEL_TAIL = re.compile(r"\A\s*\(([^()\n]*)(\)?)")
+_READ_FULL = re.compile(r"(?m)^([a-z][a-z0-9_]*_read): ([^\n]*)$")
+_ENTRY = re.compile(r"\A(?:\(([A-E])\) )?(.+?) (\d+\.\d\d)\Z")
+_VALUE = re.compile(r"= (-?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?)")
+_LENGTH_UNIT = re.compile(r"(?m)^- (?:plant_\d+\.)?depth = \S+ (mm|cm|m)\b")
+_COMPARISON = re.compile(rf"\[\[({_NAME})\]\]\s*(>=|<=|>|<|=)\s*(?:\[\[([a-z0-9_.]*)(\]\][^\[\n]*)?)?\Z")
+_RANKS = re.compile(r"\bthe (" + "|".join(map(re.escape, READ_LABELS.values())) + r") ranks ([^;\n]*)\Z")
+_ANY_REF = re.compile(r"\[\[[^\[\]\n]*\]\]")
+_EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
+_READ_OF_LABEL = {label: name for name, label in READ_LABELS.items()}
+_TOPIC_READ = {"condition": "condition_read", "species": "species_read", "system_type": "system_read"}
 #: the line that holds the conclusion
 ANSWER_MARKER = "Answer:"
 #: the likeliest tokens tried, in order, before a step is left free
@@ -46,9 +78,16 @@ LOOP_WINDOW = 24
 
 @dataclass
 class Grammar:
-    """What a prompt lets its answer cite: reference name -> its level (None: no level)."""
+    """What a prompt lets its answer cite: reference name -> its level (None: no level),
+    and the facts the consistency rules need (values, reads, the question's read)."""
 
     levels: dict
+    #: reference name -> its value as the prompt shows it (fields and ``threshold``)
+    values: dict = field(default_factory=dict)
+    #: read name -> its entries, likeliest first: (option letter or None, label)
+    reads: dict = field(default_factory=dict)
+    #: the read the question asks for (None: none, no answer form is enforced)
+    key_read: str | None = None
     names: list = field(init=False)
 
     def __post_init__(self):
@@ -58,21 +97,53 @@ class Grammar:
     def from_prompt(cls, prompt: str) -> Grammar | None:
         """Read the names a prompt defines (its evidence and reads); None if it has none."""
         levels: dict = {}
+        values: dict = {}
         for m in _FIELD_LINE.finditer(prompt):
             levels[m.group(1)] = m.group(2)
+            v = _VALUE.search(m.group(0))
+            if v:
+                values[m.group(1)] = float(v.group(1).replace(",", ""))
+        reads: dict = {}
         for m in _READ_LINE.finditer(prompt):
             levels[m.group(1)] = None
+        for m in _READ_FULL.finditer(prompt):
+            entries = [_ENTRY.match(e) for e in m.group(2).split(", then ")]
+            reads[m.group(1)] = [(e.group(1), e.group(2)) for e in entries if e]
         if not levels:
             return None
         q = _QUESTION.search(prompt)
-        if q and re.search(r"\d", q.group(1)):
+        question = q.group(1).strip() if q else ""
+        if re.search(r"\d", question):
             levels["threshold"] = None
-        return cls(levels)
+            t = _threshold(question, prompt)
+            if t is not None:
+                values["threshold"] = t
+        return cls(levels, values, reads, _key_read(reads, question))
 
+    # ------------------------------------------------------------------ validity
     def valid(self, text: str) -> bool:
-        """Is ``text`` (the answer so far) a valid start: every reference in its last
-        ``[[...]]`` a prompt name (or the start of one), and the level written after it
-        (or its start) the evidence's level?"""
+        """Is ``text`` (the answer so far) a valid start: its opening the key read's
+        citation, every reference in its last ``[[...]]`` a prompt name (or the start of
+        one), the level written after it (or its start) the evidence's level, a stated
+        comparison or read rank true, and its ``Answer:`` line one of the answer forms?"""
+        opening = self.opening()
+        if opening and not (opening.startswith(text) or text.startswith(opening)):
+            return False
+        k = text.find(ANSWER_MARKER)
+        if k >= 0:
+            forms = self.answers(text[:k])
+            if forms is not None:
+                tail = text[k + len(ANSWER_MARKER) :]
+                if not any((" " + a).startswith(tail) for a in forms):
+                    return False
+        return (
+            self._ref_valid(text)
+            and self._comparison_valid(text)
+            and self._rank_valid(text)
+            and not _number_outside(text)
+        )
+
+    def _ref_valid(self, text: str) -> bool:
         i = text.rfind("[[")
         if i < 0:
             return True
@@ -92,9 +163,116 @@ class Grammar:
             return word == level
         return level.startswith(word)
 
+    def _comparison_valid(self, text: str) -> bool:
+        m = _COMPARISON.search(text)
+        if not m or m.group(1) not in self.values:
+            return True
+        a, op, partial, closed = m.group(1), m.group(2), m.group(3), m.group(4)
+        sides = self._right_sides(a)
+        if not sides:
+            return True  # nothing to check it against
+        if closed:
+            if partial not in sides:
+                return True  # compared with something else: not this rule's to judge
+            sides = [partial]
+        elif partial is not None:
+            sides = [b for b in sides if (b + "]]").startswith(partial)]
+        return any(_holds(self.values[a], op, self.values[b]) for b in sides)
+
+    def _right_sides(self, a: str) -> list:
+        """What ``[[a]] > ...`` may compare ``a`` with: the same field of the other plants
+        and the question's threshold."""
+        field_name = a.split(".")[-1]
+        sides = [n for n in self.values if n != a and n != "threshold" and n.split(".")[-1] == field_name]
+        if "threshold" in self.values and a != "threshold":
+            sides.append("threshold")
+        return sides
+
+    def _rank_valid(self, text: str) -> bool:
+        m = _RANKS.search(text)
+        if not m:
+            return True
+        said = self.rank_words(_READ_OF_LABEL[m.group(1)])
+        if said is None:
+            return True
+        written = m.group(2)
+        return said.startswith(written) or written.startswith(said)
+
+    # ------------------------------------------------------------------ facts
+    def rank_words(self, read: str) -> str | None:
+        """How a reasoning says what ``read`` ranks first: "(A) Daucus carota first"."""
+        entries = self.reads.get(read)
+        if not entries:
+            return None
+        letter, label = entries[0]
+        return (f"({letter}) " if letter else "") + label + " first"
+
+    def opening(self) -> str | None:
+        """The start every answer has: the key read cited first (None: no key read, or the
+        value read, which a value answer cites after the field)."""
+        if self.key_read is None or self.key_read == "value_read" or self.key_read not in READ_LABELS:
+            return None
+        return f"Evidence: {READ_LABELS[self.key_read]} [[{self.key_read}]]"
+
+    def answers(self, before: str = "") -> list | None:
+        """The answer forms the ``Answer:`` line may take after the text ``before`` (None:
+        any); only the key read's likeliest form when ``before`` cites the key read and
+        gives no reason to differ."""
+        key = self.key_read
+        if key is None:
+            return None
+        entries = self.reads.get(key) or []
+        top: str | None
+        if key == "value_read":
+            forms = [f"[[{n}]]" for n in self.values if n != "threshold"] + ["[[value_read]]"]
+            top = "[[value_read]]"
+        elif entries and entries[0][0]:
+            forms = sorted({e[0] for e in entries})
+            top = entries[0][0]
+        elif key == "threshold_read":
+            forms, top = ["True", "False"], entries[0][1] if entries else None
+        elif entries:
+            forms, top = [e[1] for e in entries], entries[0][1]
+        else:
+            return None
+        if f"[[{key}]]" in before and top in forms and not _EXCUSE.search(before):
+            return [top]
+        return forms
+
+    def can_end(self, text: str) -> bool:
+        """May the answer end after ``text``? Only after a whole answer form, where the
+        question has them, and never inside a reference."""
+        if text.rfind("[[") > text.rfind("]]"):
+            return False
+        k = text.find(ANSWER_MARKER)
+        forms = self.answers(text[:k] if k >= 0 else text)
+        if forms is None:
+            return True
+        return k >= 0 and text[k + len(ANSWER_MARKER) :].strip() in forms
+
     def forced(self, text: str) -> str | None:
         """The text that must follow ``text`` when there is exactly one way on (the rest
-        of an unambiguous name or of a level), else None."""
+        of the opening, of an unambiguous name, of a level, of what a read ranks first,
+        of the one answer form), else None; ``END`` when only the end of answer may follow."""
+        opening = self.opening()
+        if opening and opening.startswith(text) and opening != text:
+            return opening[len(text) :]
+        k = text.find(ANSWER_MARKER)
+        if k >= 0:
+            forms = self.answers(text[:k])
+            if forms is not None:
+                tail = text[k + len(ANSWER_MARKER) :]
+                ways = [" " + a for a in forms if (" " + a).startswith(tail)]
+                if tail.strip() in forms and not any(w != tail for w in ways):
+                    return END
+                if len(ways) == 1:
+                    return ways[0][len(tail) :]
+                return None
+        m = _RANKS.search(text)
+        if m:
+            said = self.rank_words(_READ_OF_LABEL[m.group(1)])
+            if said and said.startswith(m.group(2)) and said != m.group(2):
+                return said[len(m.group(2)) :]
         i = text.rfind("[[")
         if i < 0:
             return None
@@ -108,6 +286,50 @@ class Grammar:
         if level is None or not m or m.group(2) or not level.startswith(m.group(1)):
             return None
         return level[len(m.group(1)) :] + ")"
+
+
+#: ``Grammar.forced``'s answer when only the end of the answer may follow
+END = "\x00end"
+
+
+def _number_outside(text: str) -> bool:
+    """Does ``text`` write a digit outside its references and plant names (the verifier's
+    ``number_outside_reference``; an unfinished reference at the end counts as one)?"""
+    open_ref = text.rfind("[[")
+    if open_ref > text.rfind("]]"):
+        text = text[:open_ref]
+    text = _ANY_REF.sub(" ", text)
+    return bool(re.search(r"\d", re.sub(r"(?i)\bplants?\s+\d+\b", " ", text)))
+
+
+def _holds(a: float, op: str, b: float) -> bool:
+    return {">": a > b, "<": a < b, ">=": a >= b, "<=": a <= b, "=": a == b}[op]
+
+
+def _threshold(question: str, prompt: str) -> float | None:
+    """The question's threshold in the prompt's units (``questions.parse_threshold``)."""
+    from .questions import parse_threshold
+
+    unit = _LENGTH_UNIT.search(prompt)
+    t = parse_threshold(question, unit.group(1) if unit else "cm")
+    return None if t is None else float(t["value"])
+
+
+def _key_read(reads: dict, question: str) -> str | None:
+    """The read that answers the question: the one with the options' letters, else the
+    threshold, comparison or value read, else the read of the question's topic."""
+    for name, entries in reads.items():
+        if entries and entries[0][0]:
+            return name
+    for name in ("threshold_read", "compare_read", "value_read"):
+        if name in reads:
+            return name
+    if not question:
+        return None
+    from .questions import question_topic
+
+    name = _TOPIC_READ.get(question_topic(question) or "")
+    return name if name in reads else None
 
 
 def has_loop(ids: list, window: int = LOOP_WINDOW) -> bool:
@@ -164,26 +386,31 @@ class Grounding:
         self.grammar = grammar
         self.tokenizer = tokenizer
         self.pieces = token_pieces(tokenizer)
+        self.eos = tokenizer.eos_token_id
         self.concluding = False  # a loop was found: ``Answer:`` is being written
 
     def pick(self, text: str, ids: list, ranked) -> int | None:
         """Return the token to write after ``text`` (the answer so far, from tokens
         ``ids``), trying ``ranked`` (token ids, likeliest first) in order; None: the
         step is free (take the model's choice)."""
-        if not self.concluding and ANSWER_MARKER not in text and has_loop(ids):
-            self.concluding = True
-        if self.concluding:
+        ranked = [int(t) for t in ranked]
+        if not self.concluding and ANSWER_MARKER not in text:
+            wants_end = bool(ranked) and ranked[0] == self.eos and not self.grammar.can_end(text)
+            if wants_end or has_loop(ids):
+                self.concluding = True
+        if self.concluding and text.rfind("[[") <= text.rfind("]]"):  # not inside a reference
             tail = "\n" + ANSWER_MARKER
             done = next((k for k in range(len(tail), 0, -1) if text.endswith(tail[:k])), 0)
             if done == len(tail) or ANSWER_MARKER in text:
                 self.concluding = False
-                return None
-            return self._first(tail[done:])
-        pieces = self.pieces.pieces
+            else:
+                return self._first(tail[done:])
         for k, t in enumerate(ranked):
-            if self.grammar.valid(text + pieces[int(t)]):
-                return None if k == 0 else int(t)
+            if self.allows(text, t):
+                return None if k == 0 else t
         rest = self.grammar.forced(text)
+        if rest == END:
+            return self.eos
         return self._first(rest) if rest else None
 
     def _first(self, text: str) -> int | None:
@@ -193,4 +420,6 @@ class Grounding:
 
     def allows(self, text: str, token: int) -> bool:
         """May ``token`` follow ``text``?"""
+        if token == self.eos:
+            return self.grammar.can_end(text)
         return self.grammar.valid(text + self.pieces.pieces[token])
