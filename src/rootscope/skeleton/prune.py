@@ -174,30 +174,47 @@ def _is_tip_fork(T, nodes, own, original, path, j, length, limit, radius, rule: 
     return False
 
 
-def _protrudes(T: RootedTree, nodes, path, j, length, radius, protrusion_radii):
+def _protrudes(T: RootedTree, nodes, path, j, length, radius, protrusion_radii, edges=None):
     """True when the branch's tip leaves the parent's tube (a visible root protrudes).
 
     Where two strands of one thick root survive contraction side by side, the MST cuts
     one into a short branch that runs along the parent and ends inside it: its tip lies
     within ``protrusion_radii`` x the parent radius of the parent's own nodes near j.
+    ``edges`` is ``_edge_lengths(T, nodes)``, computed once per pruning pass (the walk
+    below runs for every tip of every pass).
     """
+    edge, parent = edges if edges is not None else _edge_lengths(T, nodes)
     on_path = set(path)
     reach = length + 2.0 * radius
     seen = {j: 0.0}
     stack = [j]
+    children = T.children
     while stack:
         u = stack.pop()
-        nbrs = list(T.children[u]) + ([T.parent[u]] if T.parent[u] >= 0 else [])
-        for v in nbrs:
-            if v in seen or v in on_path:
-                continue
-            dv = seen[u] + float(np.linalg.norm(nodes[v] - nodes[u]))
+        du = seen[u]
+        for v in children[u]:
+            if v not in seen and v not in on_path:
+                dv = du + edge[v]
+                if dv <= reach:
+                    seen[v] = dv
+                    stack.append(v)
+        v = parent[u]
+        if v >= 0 and v not in seen and v not in on_path:
+            dv = du + edge[u]
             if dv <= reach:
                 seen[v] = dv
                 stack.append(v)
     near = nodes[list(seen)]
     gap = float(np.linalg.norm(near - nodes[path[0]], axis=1).min())
     return gap >= protrusion_radii * radius
+
+
+def _edge_lengths(T: RootedTree, nodes) -> tuple:
+    """Each node's distance to its parent (0 at the base and unreached nodes) and the
+    parents, as lists: a tree's parents stay as built while it is pruned."""
+    parent = T.parent
+    d = nodes - nodes[np.where(parent >= 0, parent, np.arange(len(parent)))]
+    return np.sqrt(np.einsum("ij,ij->i", d, d)).tolist(), parent.tolist()
 
 
 def _prune_spurs(
@@ -215,6 +232,7 @@ def _prune_spurs(
     radius rule, since a junction blob measures up to that much longer than it is.
     """
     removed = []
+    edges = _edge_lengths(T, nodes)
     changed = True
     while changed:
         changed = False
@@ -231,7 +249,7 @@ def _prune_spurs(
             if (
                 length < limit
                 or _is_tip_fork(T, nodes, own, original, path, j, length, limit, pr, rule)
-                or not _protrudes(T, nodes, path, j, length, pr, rule.protrusion_radii)
+                or not _protrudes(T, nodes, path, j, length, pr, rule.protrusion_radii, edges)
             ):
                 spurs.append((length, path, j, pr))
         seen_junctions = set()
