@@ -10,6 +10,7 @@ contact; each large loop is cut again where that growth's two fronts meet.
 from __future__ import annotations
 
 import heapq
+import math
 from itertools import pairwise
 
 import numpy as np
@@ -34,28 +35,40 @@ def grow_from_base(nodes, edges, base, down, turn, memory=LoopCut.memory):
     for (u, v), ln in zip(edges.tolist(), lengths.tolist(), strict=True):
         adj[u].append((v, ln))
         adj[v].append((u, ln))
-    direction = np.zeros((k, 3))
-    direction[base] = down
-    cost = np.full(k, np.inf)
+    # plain floats: a heap step on 3-vectors is mostly numpy's per-call overhead
+    pos = nodes.tolist()
+    direction: list = [None] * k
+    direction[base] = [float(c) for c in down]
+    cost = [math.inf] * k
     heap = [(0.0, base, -1)]
     grown = []
+    keep = 1.0 - memory
     while heap:
         c, v, u = heapq.heappop(heap)
-        if np.isfinite(cost[v]):
+        if cost[v] != math.inf:
             continue
         cost[v] = c
+        px, py, pz = pos[v]
         if u >= 0:
             grown.append((u, v))
-            step = nodes[v] - nodes[u]
-            d = memory * direction[u] + (1.0 - memory) * step / max(np.linalg.norm(step), 1e-12)
-            direction[v] = d / max(np.linalg.norm(d), 1e-12)
-        dv, pv = direction[v], nodes[v]
+            ux, uy, uz = pos[u]
+            sx, sy, sz = px - ux, py - uy, pz - uz
+            sn = max(math.sqrt(sx * sx + sy * sy + sz * sz), 1e-12)
+            du = direction[u]
+            dx = memory * du[0] + keep * sx / sn
+            dy = memory * du[1] + keep * sy / sn
+            dz = memory * du[2] + keep * sz / sn
+            dn = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+            direction[v] = [dx / dn, dy / dn, dz / dn]
+        dx, dy, dz = direction[v]
         for w, ln in adj[v]:
-            if np.isfinite(cost[w]):
+            if cost[w] != math.inf:
                 continue
-            cos = float((nodes[w] - pv) @ dv) / max(ln, 1e-12)
+            wx, wy, wz = pos[w]
+            cos = ((wx - px) * dx + (wy - py) * dy + (wz - pz) * dz) / max(ln, 1e-12)
             heapq.heappush(heap, (c + ln + turn * 0.5 * (1.0 - cos), w, v))
-    return cost, direction, np.array(grown, dtype=np.int64).reshape(-1, 2)
+    dirs = np.array([d if d is not None else (0.0, 0.0, 0.0) for d in direction], dtype=np.float64).reshape(k, 3)
+    return np.array(cost, dtype=np.float64), dirs, np.array(grown, dtype=np.int64).reshape(-1, 2)
 
 
 def cut_loops(nodes, tree, candidates, base, up, spacing, radii, cfg: GraphConfig):
