@@ -7,6 +7,8 @@ shorter than ``parent_radii`` x its parent's radius does not protrude) removes i
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..types import SkeletonGraph
@@ -113,7 +115,7 @@ def _tip_extension(T: RootedTree, nodes, own, original, u, n_back=3, cap=1.5, ra
     perp = np.linalg.norm(d - np.outer(proj, axis), axis=1)
     # the radius comes from the nodes' own (median) estimates: an outlier pulled into
     # the tip by contraction still has its far original position among the members
-    r = max(float(np.median(radii[chain])) if radii is not None else float(np.median(perp)), 1e-12)
+    r = max(_median(radii[chain].tolist()) if radii is not None else float(np.median(perp)), 1e-12)
     near = perp <= 2.0 * r
     ext = float(proj[near].max()) if near.any() else 0.0
     # contraction retracts an end by about its radius; more would be another root's points
@@ -137,9 +139,16 @@ def _upstream_radius(T: RootedTree, radii, junction, n=3):
         u = T.parent[u]
         if u < 0:
             break
-        vals.append(radii[u])
-    vals.append(radii[junction])
-    return float(np.median(vals))
+        vals.append(float(radii[u]))
+    vals.append(float(radii[junction]))
+    return _median(vals)
+
+
+def _median(values: list) -> float:
+    """``np.median`` of a few floats (the same value), without its per-call overhead."""
+    v = sorted(values)
+    m = len(v) // 2
+    return v[m] if len(v) % 2 else (v[m - 1] + v[m]) / 2.0
 
 
 def _branch_length(T, nodes, own, original, path, j, cap, radii=None):
@@ -214,7 +223,8 @@ def _edge_lengths(T: RootedTree, nodes) -> tuple:
     parents, as lists: a tree's parents stay as built while it is pruned."""
     parent = T.parent
     d = nodes - nodes[np.where(parent >= 0, parent, np.arange(len(parent)))]
-    return np.sqrt(np.einsum("ij,ij->i", d, d)).tolist(), parent.tolist()
+    # row by row, as np.linalg.norm of one vector (a vectorised norm differs in the last bit)
+    return [math.sqrt(r.dot(r)) for r in d], parent.tolist()
 
 
 def _prune_spurs(
