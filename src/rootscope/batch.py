@@ -513,6 +513,38 @@ def _dask_client(executor, workers: int):
         raise RootscopeError(f"cannot reach the Dask scheduler at {executor} ({e})") from None
 
 
+def _on_dask_worker(fn: Callable, *args):
+    """Run one task on a Dask worker, with the worker's allocator set for large arrays."""
+    _malloc_for_arrays()
+    return fn(*args)
+
+
+_MALLOC_SET = False
+
+
+def _malloc_for_arrays() -> None:
+    """Undo, in this process, what Dask's nannies set for their workers by default:
+    ``MALLOC_TRIM_THRESHOLD_=65536`` (``distributed.nanny.pre-spawn-environ``) also turns
+    off glibc's adaptive mmap threshold, so every temporary array over 128 KB is mapped
+    and unmapped again, page by page. Measured on benchmark scans (user / system CPU per
+    scan, page faults): without it 1.99 / 0.06 s, 1,169 faults; with it 1.86 / 0.58 s,
+    322,602 faults. This sets the thresholds the adaptive rule ends at for arrays (32 MB
+    to map, twice that to trim) where that variable is set; nothing elsewhere."""
+    global _MALLOC_SET
+    if _MALLOC_SET or "MALLOC_TRIM_THRESHOLD_" not in os.environ or not os.uname().sysname == "Linux":
+        return
+    _MALLOC_SET = True
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3  # glibc's malloc.h
+        libc.mallopt(m_mmap_threshold, 32 << 20)
+        libc.mallopt(m_trim_threshold, 64 << 20)
+    except (OSError, AttributeError):  # not glibc: leave the allocator as it is
+        pass
+
+
 def _is_dask(executor) -> bool:
     if isinstance(executor, str):
         return executor != "pool"
@@ -541,7 +573,7 @@ def _results(tasks: list, executor, workers: int, fn: Callable = scan_record, lo
         slots = max(1, sum(client.nthreads().values()) or workers)
 
         def submit(t):
-            return client.submit(fn, *t, pure=False)
+            return client.submit(_on_dask_worker, fn, *t, pure=False)
 
         def first_done(pending):
             return dask_wait(pending, return_when="FIRST_COMPLETED").done
