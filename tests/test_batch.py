@@ -247,3 +247,33 @@ def test_an_output_folder_inside_the_input_folder_is_not_read_as_scans(scans, tm
     first = batch.run([folder], folder / "results", workers=1, outputs=True)
     again = batch.run([folder], folder / "results", workers=1, outputs=True)
     assert first.total == again.total == 2 and again.skipped == 2
+
+
+_FAULTS = """
+import resource, sys
+import numpy as np
+if sys.argv[1] == "tuned":
+    from rootscope.batch import _malloc_for_arrays
+    _malloc_for_arrays()
+a = np.ones(1)
+r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(300):
+    a = np.ones(1 << 18) + a[:1]  # a 2 MB temporary, freed each step
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_dask_worker_allocator_is_set_back_for_large_arrays():
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 for its workers, which maps and
+    unmaps every large temporary array (page faults on every step); the worker-side
+    _malloc_for_arrays undoes it."""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+
+    def faults(mode):
+        out = subprocess.run([sys.executable, "-c", _FAULTS, mode], env=env, capture_output=True, text=True, check=True)
+        return int(out.stdout.strip())
+
+    plain, tuned = faults("plain"), faults("tuned")
+    assert plain > 300 * 100  # 512 pages per 2 MB array, faulted again every step
+    assert tuned < plain / 10
