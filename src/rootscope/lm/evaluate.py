@@ -442,6 +442,8 @@ def evaluate_vqa(
         "n_items": len(items),
         "limit_per_kind": limit_per_kind,
         "mc_protocol": mc_protocol,
+        # local models decode grounded unless --free-decoding (rootscope.lm.grounding)
+        "decoding": "grounded" if getattr(backend, "grounded", False) else "free",
         **summarize(records),
         "ablations": {},
         "ceiling": ceiling(items),
@@ -511,6 +513,7 @@ def markdown_report(report: dict, command: str = "") -> str:
             f"Model: `{report.get('model')}`; corpus `{report.get('qa_dir')}`; "
             f"{report['n_items']} {report.get('split', 'test')} items ({report['n_mc']} MC, "
             f"{report['n_da']} DA). MC protocol: {protocol}."
+            + (f" Decoding: {report['decoding']}." if report.get("decoding") else "")
         ),
         "",
         "## Accuracy (Table II layout)",
