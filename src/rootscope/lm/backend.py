@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import RootscopeError
-from .grounding import ANSWER_MARKER, TOP_K, Grammar, Grounding
+from .grounding import ANSWER_MARKER, TOP_K, Grammar, Grounding, token_pieces
 from .pretrained import is_adapter_dir, load_analyst
 from .prompting import ANSWER_SUFFIX, format_prompt
 
@@ -141,6 +141,8 @@ class LocalBackend(Backend):
         self.info = info
         self.suffix = info.get("answer_suffix", ANSWER_SUFFIX)
         self.prompt_format = info.get("prompt_format", "corpus")
+        if grounded:  # the grammar's table of token texts (0.5 s for a 49k vocabulary): now, not in the first answer
+            token_pieces(tokenizer)
 
     # ------------------------------------------------------------------ tokens
     def _ids(self, text: str) -> list:
