@@ -35,7 +35,8 @@ class Contraction:
 
     ``points`` are the contracted positions S, ``original`` the positions X they came
     from (same order), ``tangents``/``density`` the t_i and rho_i used for the weights,
-    ``energy`` the total energy after each iteration (the stopping rule reads it).
+    ``energy`` the total energy after each iteration (the stopping rule reads it), from the
+    iteration before the alpha schedule saturates on; NaN before that (the rule does not read it).
     """
 
     points: np.ndarray

@@ -24,6 +24,8 @@ Decisions where the paper is loose:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -262,20 +264,25 @@ def contract(
             s = implicit_step(x, L, a1, a2, cfg.cg_tol, cfg.cg_maxiter, anchor)
         if cfg.project_tangent:
             s = x + _normal_part(s - x, t, cfg.damping_power)
-        e = scale * (
-            wlbc_energy(s, x, L, a1, a2)
-            + cfg.beta1 * n * smoothness_loss(t, i, j)
-            + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h
-        )
+        # energies at different alphas are not comparable: the rule applies once the
+        # schedule has reached alpha_max (otherwise a rise then fall can stop it early)
+        saturated = a1 >= cfg.alpha_max and a2 >= cfg.alpha_max
+        # the rule reads this iteration's energy and the one before it, so an energy is
+        # computed only from the iteration before the schedule saturates (NaN before that)
+        if saturated or (a1 * cfg.growth >= cfg.alpha_max and a2 * cfg.growth >= cfg.alpha_max):
+            e = scale * (
+                wlbc_energy(s, x, L, a1, a2)
+                + cfg.beta1 * n * smoothness_loss(t, i, j)
+                + cfg.beta2 * connectivity_loss(s, rho, i, j, cfg.sigma_c * h) * h * h
+            )
+        else:
+            e = math.nan
         energy.append(e)
         x = s
         t_new, spread = pca_frame(x, nbrs, init=t)  # warm start: neighbourhoods change little
         if cfg.weights != "uniform" or cfg.project_tangent:
             t = t_new
         anchor = _anchor(spread, h, cfg)
-        # energies at different alphas are not comparable: the rule applies once the
-        # schedule has reached alpha_max (otherwise a rise then fall can stop it early)
-        saturated = a1 >= cfg.alpha_max and a2 >= cfg.alpha_max
         if saturated and len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break
