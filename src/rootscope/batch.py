@@ -531,7 +531,7 @@ def _malloc_for_arrays() -> None:
     322,602 faults. This sets the thresholds the adaptive rule ends at for arrays (32 MB
     to map, twice that to trim) where that variable is set; nothing elsewhere."""
     global _MALLOC_SET
-    if _MALLOC_SET or "MALLOC_TRIM_THRESHOLD_" not in os.environ or not os.uname().sysname == "Linux":
+    if _MALLOC_SET or "MALLOC_TRIM_THRESHOLD_" not in os.environ or os.uname().sysname != "Linux":
         return
     _MALLOC_SET = True
     try:

@@ -54,11 +54,9 @@ from ..corpus.templates import READ_LABELS
 
 _NAME = r"(?:plant_\d+\.)?[a-z][a-z0-9_]*"
 _FIELD_LINE = re.compile(rf"(?m)^- ({_NAME}) = [^\n]*?(?:\(([a-z ]+)\))?[ \t]*$")
-_READ_LINE = re.compile(r"(?m)^([a-z][a-z0-9_]*_read): ")
 _QUESTION = re.compile(r"\[Question\]\s*(.*?)(?:\[Answer\]|\Z)", re.DOTALL)
-_LAST_REF = re.compile(rf"\[\[({_NAME})\]\]([^\[]*)\Z")
 _LEVEL_TAIL = re.compile(r"\A\s*\(([^()\n]*)(\)?)")
-_READ_FULL = re.compile(r"(?m)^([a-z][a-z0-9_]*_read): ([^\n]*)$")
+_READ_LINE = re.compile(r"(?m)^([a-z][a-z0-9_]*_read): ([^\n]*)$")
 _ENTRY = re.compile(r"\A(?:\(([A-E])\) )?(.+?) (\d+\.\d\d)\Z")
 _VALUE = re.compile(r"= (-?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?)")
 _LENGTH_UNIT = re.compile(r"(?m)^- (?:plant_\d+\.)?depth = \S+ (mm|cm|m)\b")
@@ -106,7 +104,6 @@ class Grammar:
         reads: dict = {}
         for m in _READ_LINE.finditer(prompt):
             levels[m.group(1)] = None
-        for m in _READ_FULL.finditer(prompt):
             entries = [_ENTRY.match(e) for e in m.group(2).split(", then ")]
             reads[m.group(1)] = [(e.group(1), e.group(2)) for e in entries if e]
         if not levels:
