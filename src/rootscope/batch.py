@@ -103,6 +103,19 @@ def time_limit(seconds: float | None):
         signal.signal(signal.SIGALRM, old)
 
 
+def failure_message(name: str, e: Exception, timeout: float | None = None) -> str:
+    """The one line that reports why file ``name`` failed with ``e``: a RootscopeError's own
+    message, a --timeout, out of memory, or any other exception as an internal error (a bug
+    must not sink the other files; it is reported as such)."""
+    if isinstance(e, RootscopeError):
+        return str(e)
+    if isinstance(e, FileTimeout):
+        return f"{name}: gave up after {timeout:g} s (--timeout)"
+    if isinstance(e, MemoryError):
+        return f"{name}: out of memory"
+    return f"{name}: internal error ({type(e).__name__}: {e})"
+
+
 def _safe_rows(path, units, config, timeout=None):
     """Return (path, rows or None, error or None, warnings) for one file; never raises but
     for KeyboardInterrupt."""
@@ -110,16 +123,8 @@ def _safe_rows(path, units, config, timeout=None):
         try:
             with time_limit(timeout):
                 rows, err = traits_rows(path, units, config), None
-        except RootscopeError as e:
-            rows, err = None, str(e)
-        except FileTimeout:
-            rows, err = None, f"{path}: gave up after {timeout:g} s (--timeout)"
-        except MemoryError:
-            rows, err = None, f"{path}: out of memory"
-        except KeyboardInterrupt:
-            raise
-        except Exception as e:  # a bug must not sink the other files; report it as such
-            rows, err = None, f"{path}: internal error ({type(e).__name__}: {e})"
+        except Exception as e:  # noqa: BLE001 - every failure becomes the file's message
+            rows, err = None, failure_message(path, e, timeout)
     return path, rows, err, list(found)
 
 
@@ -378,16 +383,8 @@ def scan_record(path: str, units, config, timeout=None, outputs: dict | None = N
             roots = {k: [_plain(r[k]) for r in table] for k in (table[0] if table else {})}
             if outputs:
                 write_skeleton_outputs(sk, outputs["dir"], outputs["stem"], png=outputs.get("png", False))
-        except RootscopeError as e:
-            err = str(e)
-        except FileTimeout:
-            err = f"{shown(path)}: gave up after {timeout:g} s (--timeout)"
-        except MemoryError:
-            err = f"{shown(path)}: out of memory"
-        except KeyboardInterrupt:
-            raise
-        except Exception as e:  # noqa: BLE001 - a bug must not sink the batch; say so
-            err = f"{shown(path)}: internal error ({type(e).__name__}: {e})"
+        except Exception as e:  # noqa: BLE001 - every failure becomes the scan's message
+            err = failure_message(shown(path), e, timeout)
     return {
         "ok": err is None,
         "row": row if err is None else None,

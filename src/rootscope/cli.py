@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from .api import load
 from .argtypes import nonnegative_int, positive_float, positive_int, vector
-from .batch import FileTimeout, batch_traits, time_limit
+from .batch import batch_traits, failure_message, time_limit
 from .dataset import read_manifest
 from .errors import RootscopeError, collected_warnings, shown
 from .inputs import dedupe, expand_inputs, output_stems
@@ -208,14 +208,8 @@ def cmd_skeleton(args) -> int:
                         try:
                             line = _skeleton_one(scan, stem, out, cfg, args, bar)
                             written += 1
-                        except RootscopeError as e:
-                            problem = str(e)
-                        except FileTimeout:
-                            problem = f"{shown(scan)}: gave up after {args.timeout:g} s (--timeout)"
-                        except MemoryError:
-                            problem = f"{shown(scan)}: out of memory"
-                        except Exception as e:  # noqa: BLE001 - a bug must not sink the batch; say so
-                            problem = f"{shown(scan)}: internal error ({type(e).__name__}: {e})"
+                        except Exception as e:  # noqa: BLE001 - every failure becomes the scan's message
+                            problem = failure_message(shown(scan), e, args.timeout)
                     for w in found:
                         _say(f"warning: {w}", bar)
                     if problem:
