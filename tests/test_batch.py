@@ -277,3 +277,51 @@ def test_dask_worker_allocator_is_set_back_for_large_arrays():
     plain, tuned = faults("plain"), faults("tuned")
     assert plain > 300 * 100  # 512 pages per 2 MB array, faulted again every step
     assert tuned < plain / 10
+
+
+def _pool_kd_workers(_):
+    from rootscope.skeleton.threads import kd_workers
+
+    return kd_workers()
+
+
+def test_pool_workers_query_k_d_trees_with_the_cores_left_to_each():
+    from rootscope.skeleton.threads import kd_workers, set_kd_workers
+
+    assert kd_workers() == -1  # a single scan in this process uses every core
+    cores = batch.default_workers()
+    assert batch._kd_threads(cores) == 1
+    assert batch._kd_threads(1) == cores
+    pool = batch._process_pool(2)
+    try:
+        got = set(pool.map(_pool_kd_workers, range(4)))
+    finally:
+        pool.shutdown()
+    assert got == {max(1, cores // 2)}
+    assert kd_workers() == -1  # the parent is not changed
+    with pytest.raises(ValueError, match="k-d tree workers"):
+        set_kd_workers(0)
+
+
+def _worker_settings():
+    import dask
+
+    from rootscope.skeleton.threads import kd_workers
+
+    batch._on_dask_worker(lambda: None)
+    return (
+        dask.config.get("distributed.worker.profile.enabled"),
+        dask.config.get("distributed.admin.tick.interval"),
+        kd_workers(),
+    )
+
+
+def test_dask_local_workers_run_without_the_profiler_and_one_k_d_thread_a_task():
+    pytest.importorskip("distributed")
+    client, cluster = batch._dask_client("dask", 1)
+    try:
+        got = set(client.run(_worker_settings).values())
+    finally:
+        client.close()
+        cluster.close()
+    assert got == {(False, "1s", 1)}

@@ -37,6 +37,7 @@ from .io import atomic_open, read_rsml_plants
 from .io.writers import lock_path, make_output_dir, output_lock, write_table_csv
 from .outputs import write_skeleton_outputs
 from .skeleton.config import SkeletonConfig
+from .skeleton.threads import set_kd_workers
 from .skeleton.traits import TRAIT_COLUMNS, compute_traits, per_root_table
 from .version import __version__
 
@@ -128,11 +129,18 @@ def _safe_rows(path, units, config, timeout=None):
     return path, rows, err, list(found)
 
 
-def _worker_init() -> None:
+def _worker_init(kd_threads: int = 1) -> None:
     # Ctrl-C goes to the whole process group: the parent handles it, the workers must not
     # (each would print a KeyboardInterrupt traceback)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _exit_with_parent()
+    # the pool already runs a worker per core: threads inside a scan only compete with it
+    set_kd_workers(kd_threads)
+
+
+def _kd_threads(workers: int) -> int:
+    """The k-d tree threads each of ``workers`` pool processes gets: the cores left to it."""
+    return max(1, default_workers() // max(1, workers))
 
 
 def _exit_with_parent(poll: float = 0.5) -> None:
@@ -199,7 +207,7 @@ def batch_traits(
             for p in paths:
                 finish(*_safe_rows(p, units, config, timeout))
         else:
-            ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+            ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(_kd_threads(workers),))
             futs: dict = {}
             try:
                 futs = {ex.submit(_safe_rows, p, units, config, timeout): p for p in paths}
@@ -485,6 +493,15 @@ def _worker_count(executor, workers: int | None) -> int:
     return workers or default_workers()
 
 
+# What the workers of ``--dask local`` run with. A worker's event loop samples the task's
+# stack every 10 ms for the dashboard's profile and checks its own tick every 20 ms; both
+# take the GIL from the scan. Measured on 18 benchmark scans, 2 workers: the worker's other
+# threads used 0.08-0.10 s of CPU a scan with Dask's defaults and 0.02 s with these.
+# Workers of a cluster started elsewhere (``--dask ADDRESS``) keep their own settings; the
+# README shows the environment variables that set the same there.
+DASK_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
+
+
 def _dask_client(executor, workers: int):
     """Return (a distributed.Client for ``executor``, the cluster this call started or None)."""
     try:
@@ -496,13 +513,16 @@ def _dask_client(executor, workers: int):
     if executor == "dask":
         import logging
 
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",  # a free port: no clash with another cluster on 8787
-            silence_logs=logging.ERROR,
-        )
+        import dask
+
+        with dask.config.set(DASK_WORKER_CONFIG):  # the nannies hand it to their workers
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",  # a free port: no clash with another cluster on 8787
+                silence_logs=logging.ERROR,
+            )
         return Client(cluster), cluster
     try:
         return Client(executor, timeout="30s"), None
@@ -511,8 +531,10 @@ def _dask_client(executor, workers: int):
 
 
 def _on_dask_worker(fn: Callable, *args):
-    """Run one task on a Dask worker, with the worker's allocator set for large arrays."""
+    """Run one task on a Dask worker, with the worker's allocator set for large arrays and
+    one k-d tree thread per task (a Dask worker runs a task per thread it has)."""
     _malloc_for_arrays()
+    set_kd_workers(1)
     return fn(*args)
 
 
@@ -653,11 +675,13 @@ def _process_pool(workers: int, lock=None) -> ProcessPoolExecutor:
     in a user's script) that close their copy of the output folder's ``lock`` file: a
     worker still finishing its scan after a kill -9 of the parent would otherwise hold the
     lock, and the rerun would be refused until it was done."""
-    return ProcessPoolExecutor(max_workers=workers, initializer=_batch_worker_init, initargs=(lock,))
+    return ProcessPoolExecutor(
+        max_workers=workers, initializer=_batch_worker_init, initargs=(lock, _kd_threads(workers))
+    )
 
 
-def _batch_worker_init(lock) -> None:
-    _worker_init()
+def _batch_worker_init(lock, kd_threads: int = 1) -> None:
+    _worker_init(kd_threads)
     if lock is None or not os.path.isdir("/proc/self/fd"):
         return
     target = os.path.realpath(lock)

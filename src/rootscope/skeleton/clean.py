@@ -1,6 +1,6 @@
 """Point-cloud cleaning: outlier removal, voxel downsampling, connected components.
 
-The hot paths are vectorised (``scipy.spatial.cKDTree`` queried with ``workers=-1``,
+The hot paths are vectorised (``scipy.spatial.cKDTree`` queried on all cores, see ``threads``,
 integer voxel keys + ``np.bincount``) so that :func:`clean` handles a 1M-point cloud
 in a few seconds on two cores.
 """
@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 from ..errors import RootscopeError
 from ..types import PointCloud
 from .config import MIN_POINTS, CleanConfig
+from .threads import kd_workers
 
 __all__ = [
     "CleanResult",
@@ -60,7 +61,7 @@ def _knn_distances(points: np.ndarray, k: int):
     step = max(1, 3_000_000 // (k + 1))
     for s in range(0, n, step):
         o = order[s : s + step]
-        d, _ = tree.query(points[o], k=k + 1, workers=-1)
+        d, _ = tree.query(points[o], k=k + 1, workers=kd_workers())
         # Column 0 is the point itself (distance 0, or a duplicate at distance 0).
         mean[o] = d[:, 1:].mean(axis=1)
         nn[o] = d[:, 1]

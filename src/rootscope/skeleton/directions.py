@@ -15,6 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import RootscopeError
+from .threads import kd_workers
 
 
 class DirectionDensityProvider(Protocol):
@@ -28,7 +29,7 @@ class DirectionDensityProvider(Protocol):
 def knn(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Return (distances, indices) of the k nearest other points of every point."""
     k = min(k, len(points) - 1)
-    d, i = cKDTree(points).query(points, k=k + 1, workers=-1)
+    d, i = cKDTree(points).query(points, k=k + 1, workers=kd_workers())
     # Column 0 is the point itself, unless duplicates tie with it at distance 0 and the
     # tree lists one of them first: then swap the point itself into column 0, so it is
     # never its own neighbour (a self-pair breaks the Laplacian's pattern). Without

@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 from ..types import Contraction, RootTree
 from ..units import Units
 from .directions import knn, pca_linearity
+from .threads import kd_workers
 from .traits import Traits
 
 MIN_LINEARITY = 0.955
@@ -89,7 +90,7 @@ def _coverage(points: np.ndarray, tree: RootTree, voxel: float) -> float:
     first = np.repeat(np.cumsum(counts) - counts, counts)
     t = (np.arange(len(owner)) - first) / (counts[owner] - 1)
     axis = starts[owner] + t[:, None] * (ends[owner] - starts[owner])
-    d, k = cKDTree(axis).query(points, workers=-1)
+    d, k = cKDTree(axis).query(points, workers=kd_workers())
     # the sampled axis is at most step / 2 off the true one
     return float(np.mean(d <= 2.0 * radii[owner[k]] + voxel + 0.5 * step))
 
