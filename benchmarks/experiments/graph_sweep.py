@@ -1,0 +1,159 @@
+"""Graph settings swept on cached contractions (issue 16).
+
+The contraction does not depend on ``GraphConfig`` or ``RootsConfig``: contract a split
+once, keep the contractions, and score graph settings without contracting again (about a
+third of a scan's time each).
+
+    python benchmarks/experiments/graph_sweep.py cache DATASET SPLIT OUT.pkl [WORKERS]
+    python benchmarks/experiments/graph_sweep.py sweep OUT.pkl 'NAME=VALUE;...' ... [--workers N]
+
+A setting is ``with_settings`` names (``turn=200``, ``graph__loops__memory=0.8``),
+``;``-separated, values as Python literals; "" is the default. ``sweep`` prints RCA / LRA by
+bucket and TLA, and the same per container when the data set has a container slice.
+"""
+
+import ast
+import pickle
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from rootscope import load
+from rootscope.dataset import bucket, load_truth, read_manifest
+from rootscope.evaluation.skeleton import accuracy, own_config
+from rootscope.skeleton import Stages, compute_traits, skeletonize
+from rootscope.skeleton.config import with_settings
+from rootscope.skeleton.edges import minimum_spanning_forest
+from rootscope.skeleton.graph import build_skeleton_graph
+from rootscope.skeleton.roots import decompose_and_refine
+
+
+def _one(args):
+    dataset, row = args
+    truth, _, res = load_truth(Path(dataset) / row["plant_id"])
+    sk = skeletonize(load(Path(dataset) / row["scan"]), own_config("wlbc", res))
+    return {
+        "plant_id": row["plant_id"],
+        "container": row.get("container") or "none",
+        "bucket": bucket(int(truth["root_count"])),
+        "truth": truth,
+        "resolution": res,
+        "contraction": sk.contraction,
+        "voxel_size": sk.voxel_size,
+        "units": sk.tree.units,
+    }
+
+
+def cache(dataset, split, out, workers=2):
+    rows = [r for r in read_manifest(Path(dataset)) if split == "all" or r["split"] == split]
+    with ProcessPoolExecutor(int(workers)) as ex:
+        got = list(ex.map(_one, [(dataset, r) for r in rows], chunksize=4))
+    with open(out, "wb") as f:
+        pickle.dump(got, f, protocol=pickle.HIGHEST_PROTOCOL)
+    print(f"{len(got)} contractions -> {out}")
+
+
+def _setting(text):
+    kw = {}
+    for part in filter(None, (p.strip() for p in text.split(";"))):
+        k, v = part.split("=", 1)
+        kw[k.strip()] = ast.literal_eval(v.strip())
+    return kw
+
+
+_ITEMS: list = []
+
+
+def _load(path):
+    global _ITEMS
+    with open(path, "rb") as f:
+        _ITEMS = pickle.load(f)
+
+
+def _across_tree(cross_d, cross_cos, penalty=0.0):
+    """A spanning-tree stage that first drops the G_0 edges longer than ``cross_d`` node
+    spacings that run across the roots at both ends (|cos(edge, t)| < ``cross_cos`` for the
+    mean input tangent t of each node's points): a contact between two roots side by side,
+    where a gap along one root runs along its tangent."""
+
+    def stage(nodes, labels, edges, lengths, contraction, cfg, spacing):
+        t = np.zeros((len(nodes), 3))
+        tang = contraction.tangents
+        # sign-free mean direction per node: the principal axis of sum t t^T
+        m = np.zeros((len(nodes), 3, 3))
+        np.add.at(m, labels, tang[:, :, None] * tang[:, None, :])
+        t = np.linalg.eigh(m)[1][:, :, 2]
+        d = nodes[edges[:, 1]] - nodes[edges[:, 0]]
+        d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+        ca = np.abs((d * t[edges[:, 0]]).sum(1))
+        cb = np.abs((d * t[edges[:, 1]]).sum(1))
+        if cross_cos < 0:  # keep a long edge only where it runs along both ends' roots
+            across = (np.minimum(ca, cb) < -cross_cos) & (lengths > cross_d * spacing)
+        else:
+            across = (ca < cross_cos) & (cb < cross_cos) & (lengths > cross_d * spacing)
+        if penalty > 0:  # keep them, at a higher weight: used only where nothing else joins
+            return minimum_spanning_forest(len(nodes), edges, np.where(across, penalty * lengths, lengths))
+        return minimum_spanning_forest(len(nodes), edges[~across], lengths[~across])
+
+    return stage
+
+
+def _score(args):
+    i, kw = args
+    it = _ITEMS[i]
+    kw = dict(kw)
+    stages = None
+    if "cross_d" in kw:
+        stages = Stages(spanning_tree=_across_tree(kw.pop("cross_d"), kw.pop("cross_cos", 0.5), kw.pop("penalty", 0.0)))
+    cfg = with_settings(own_config("wlbc", it["resolution"]), **kw).resolved()
+    up = np.asarray(cfg.up, float)
+    up = up / np.linalg.norm(up)
+    graph = build_skeleton_graph(
+        it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"], stages=stages
+    )
+    tree = decompose_and_refine(graph, it["units"], up, cfg.roots)
+    p = compute_traits(tree, cfg.traits).to_dict()
+    t = it["truth"]
+    return (
+        it["container"],
+        it["bucket"],
+        accuracy(p["root_count"], t["root_count"]),
+        accuracy(p["longest_root_length"], t["longest_root_length"]),
+        accuracy(p["total_length"], t["total_length"]),
+    )
+
+
+def _line(sc):
+    def m(i, b=None):
+        v = [s[i] for s in sc if b is None or s[1] == b]
+        return f"{np.mean(v):.3f}" if v else "  -  "
+
+    rca, lra = f"{m(2, 'lt100')} / {m(2, '100to500')}", f"{m(3, 'lt100')} / {m(3, '100to500')}"
+    return f"RCA {rca}  LRA {lra}  TLA {m(4)}  n={len(sc)}"
+
+
+def sweep(path, settings, workers=2):
+    _load(path)  # and each worker once (no contraction is sent to a worker)
+    boxes = sorted({it["container"] for it in _ITEMS})
+    with ProcessPoolExecutor(workers, initializer=_load, initargs=(path,)) as ex:
+        for text in settings:
+            sc = list(ex.map(_score, [(i, _setting(text)) for i in range(len(_ITEMS))], chunksize=4))
+            print(f"[{text or 'default'}] {_line(sc)}", flush=True)
+            if len(boxes) > 1:
+                for b in boxes:
+                    print(f"    {b:10s} {_line([s for s in sc if s[0] == b])}", flush=True)
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    workers = 2
+    if "--workers" in args:
+        i = args.index("--workers")
+        workers = int(args[i + 1])
+        del args[i : i + 2]
+    if args[0] == "cache":
+        cache(*args[1:])
+    else:
+        sweep(args[1], args[2:] or [""], workers)
