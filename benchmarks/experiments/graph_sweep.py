@@ -100,11 +100,41 @@ def _across_tree(cross_d, cross_cos, penalty=0.0):
     return stage
 
 
+def _node_axes(labels, tangents, k):
+    """Sign-free mean input tangent of each node's points (principal axis of sum t t^T)."""
+    m = np.zeros((k, 3, 3))
+    np.add.at(m, labels, tangents[:, :, None] * tangents[:, None, :])
+    return np.linalg.eigh(m)[1][:, :, 2]
+
+
+def _filtered_candidates(tangents, cross_d, cross_cos):
+    """``edges.candidate_edges`` without the edges longer than ``cross_d`` x its max_len / tau_d
+    that run across both ends' roots (|cos| < ``cross_cos``): for the MST and the loop cut."""
+    from rootscope.skeleton import edges as E
+
+    def candidates(nodes, labels, pi, pj, max_len):
+        e, ln = E.candidate_edges(nodes, labels, pi, pj, max_len)
+        t = _node_axes(labels, tangents, len(nodes))
+        d = (nodes[e[:, 1]] - nodes[e[:, 0]]) / np.maximum(ln[:, None], 1e-12)
+        ca, cb = np.abs((d * t[e[:, 0]]).sum(1)), np.abs((d * t[e[:, 1]]).sum(1))
+        spacing = max_len / 3.0  # tau_d's default: max_len is tau_d x node spacing
+        across = (ca < cross_cos) & (cb < cross_cos) & (ln > cross_d * spacing)
+        return e[~across], ln[~across]
+
+    return candidates
+
+
 def _score(args):
     i, kw = args
     it = _ITEMS[i]
     kw = dict(kw)
     stages = None
+    import rootscope.skeleton.graph as G
+    from rootscope.skeleton import edges as E
+
+    G.candidate_edges = E.candidate_edges
+    if "all_d" in kw:  # the across filter on G_0 itself (the MST and the loop cut's candidates)
+        G.candidate_edges = _filtered_candidates(it["contraction"].tangents, kw.pop("all_d"), kw.pop("all_cos", 0.5))
     if "cross_d" in kw:
         stages = Stages(spanning_tree=_across_tree(kw.pop("cross_d"), kw.pop("cross_cos", 0.5), kw.pop("penalty", 0.0)))
     cfg = with_settings(own_config("wlbc", it["resolution"]), **kw).resolved()
