@@ -217,6 +217,18 @@ def test_run_end_to_end_with_a_recorded_peer(peers_home, comb_points, tmp_path, 
     assert tr.total_length == pytest.approx(TRUE_LENGTH, rel=0.2)
 
 
+@pytest.mark.skipif(os.name != "posix", reason="stand-in venv python is a shell script")
+def test_a_relative_work_folder_reaches_the_peer(peers_home, comb_points, tmp_path, monkeypatch):
+    # `rootscope evaluate skeleton data/benchmark`: the work folder is relative to the user's
+    # cwd, and the peer runs in the work folder itself, where that path names nothing
+    name, recorded = "pytlidar", "comb3_pytlidar.json"
+    _fake_python(peers_home, PEERS[name].folder, f'test -f "$1" && test -s "$2" && cp "{DATA / recorded}" "$3"')
+    monkeypatch.chdir(tmp_path)
+    r = PEERS[name].run(comb_points, "mm", up=(0, 0, 1), workdir=Path("data") / ".peers" / name)
+    assert r.raw == tmp_path / "data" / ".peers" / name / f"{name}.json"
+    _is_tree(r.graph)
+
+
 def test_bad_points_are_refused(peers_home, tmp_path):
     _fake_python(peers_home, "pc-skeletor", "exit 0")
     with pytest.raises(PeerError, match=r"\(N, 3\)"):

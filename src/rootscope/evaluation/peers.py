@@ -344,6 +344,9 @@ class Peer:
         up = up / np.linalg.norm(up)
         wd = Path(workdir) if workdir is not None else Path(tempfile.mkdtemp(prefix=f"rootscope-{self.name}-"))
         wd.mkdir(parents=True, exist_ok=True)
+        # absolute: the peer runs with the work folder as its cwd, where a relative path
+        # (``evaluate skeleton data/benchmark``) names nothing
+        wd = wd.resolve()
         src, out, log = wd / f"{self.name}.input.npy", wd / f"{self.name}.json", wd / f"{self.name}.log"
         np.save(src, pts)
         if out.exists():
