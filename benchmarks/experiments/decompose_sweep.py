@@ -18,17 +18,16 @@ A path much shorter than the true root, on it, is a tree that takes a short cut 
 touching turns of the same root; a path off it hops through other roots.
 """
 
-import ast
 import dataclasses
 import pickle
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from graph_sweep import cache_split, score_line, setting
 from rootscope import load
-from rootscope.dataset import bucket, load_truth, read_manifest
+from rootscope.dataset import bucket, load_truth
 from rootscope.evaluation.skeleton import accuracy, own_config
 from rootscope.skeleton import compute_traits, skeletonize
 from rootscope.skeleton.roots import decompose_and_refine
@@ -53,23 +52,11 @@ def _one(args):
 
 
 def cache(dataset, split, out, workers=2):
-    rows = [r for r in read_manifest(Path(dataset)) if split == "all" or r["split"] == split]
-    with ProcessPoolExecutor(int(workers)) as ex:
-        got = list(ex.map(_one, [(dataset, r) for r in rows]))
-    with open(out, "wb") as f:
-        pickle.dump(got, f)
-    print(f"{len(got)} graphs -> {out}")
-
-
-def _setting(text):
-    kw = {}
-    for part in filter(None, (p.strip() for p in text.split(";"))):
-        k, v = part.split("=", 1)
-        kw[k.strip()] = ast.literal_eval(v.strip())
-    return kw
+    cache_split(dataset, split, out, workers, _one, "graphs")
 
 
 def _scores(items, kw):
+    """(container, bucket, RCA, LRA, TLA) of each cached plant decomposed with ``kw``."""
     out = []
     for it in items:
         cfg = dataclasses.replace(it["roots"], **kw)
@@ -78,7 +65,8 @@ def _scores(items, kw):
         t = it["truth"]
         out.append(
             (
-                it,
+                it["container"],
+                it["bucket"],
                 accuracy(p["root_count"], t["root_count"]),
                 accuracy(p["longest_root_length"], t["longest_root_length"]),
                 accuracy(p["total_length"], t["total_length"]),
@@ -87,25 +75,16 @@ def _scores(items, kw):
     return out
 
 
-def _line(sc):
-    def m(i, b=None):
-        v = [s[i] for s in sc if b is None or s[0]["bucket"] == b]
-        return f"{np.mean(v):.3f}" if v else "  -  "
-
-    rca, lra = f"{m(1, 'lt100')} / {m(1, '100to500')}", f"{m(2, 'lt100')} / {m(2, '100to500')}"
-    return f"RCA {rca}  LRA {lra}  TLA {m(3)}  n={len(sc)}"
-
-
 def sweep(path, settings):
     with open(path, "rb") as f:
         items = pickle.load(f)
     boxes = sorted({it["container"] for it in items})
     for text in settings:
-        sc = _scores(items, _setting(text))
-        print(f"[{text or 'default'}] {_line(sc)}")
+        sc = _scores(items, setting(text))
+        print(f"[{text or 'default'}] {score_line(sc)}")
         if len(boxes) > 1:
             for b in boxes:
-                print(f"    {b:10s} {_line([s for s in sc if s[0]['container'] == b])}")
+                print(f"    {b:10s} {score_line([s for s in sc if s[0] == b])}")
 
 
 def _dense(p, step=0.05):

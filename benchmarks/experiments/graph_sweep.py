@@ -46,16 +46,21 @@ def _one(args):
     }
 
 
-def cache(dataset, split, out, workers=2):
+def cache_split(dataset, split, out, workers, one, what):
+    """Run ``one((dataset, manifest row))`` on each plant of ``split`` and pickle the results."""
     rows = [r for r in read_manifest(Path(dataset)) if split == "all" or r["split"] == split]
     with ProcessPoolExecutor(int(workers)) as ex:
-        got = list(ex.map(_one, [(dataset, r) for r in rows], chunksize=4))
+        got = list(ex.map(one, [(dataset, r) for r in rows], chunksize=4))
     with open(out, "wb") as f:
         pickle.dump(got, f, protocol=pickle.HIGHEST_PROTOCOL)
-    print(f"{len(got)} contractions -> {out}")
+    print(f"{len(got)} {what} -> {out}")
 
 
-def _setting(text):
+def cache(dataset, split, out, workers=2):
+    cache_split(dataset, split, out, workers, _one, "contractions")
+
+
+def setting(text):
     kw = {}
     for part in filter(None, (p.strip() for p in text.split(";"))):
         k, v = part.split("=", 1)
@@ -155,7 +160,9 @@ def _score(args):
     )
 
 
-def _line(sc):
+def score_line(sc):
+    """RCA / LRA by bucket and TLA of (container, bucket, rca, lra, tla) scores."""
+
     def m(i, b=None):
         v = [s[i] for s in sc if b is None or s[1] == b]
         return f"{np.mean(v):.3f}" if v else "  -  "
@@ -169,11 +176,11 @@ def sweep(path, settings, workers=2):
     boxes = sorted({it["container"] for it in _ITEMS})
     with ProcessPoolExecutor(workers, initializer=_load, initargs=(path,)) as ex:
         for text in settings:
-            sc = list(ex.map(_score, [(i, _setting(text)) for i in range(len(_ITEMS))], chunksize=4))
-            print(f"[{text or 'default'}] {_line(sc)}", flush=True)
+            sc = list(ex.map(_score, [(i, setting(text)) for i in range(len(_ITEMS))], chunksize=4))
+            print(f"[{text or 'default'}] {score_line(sc)}", flush=True)
             if len(boxes) > 1:
                 for b in boxes:
-                    print(f"    {b:10s} {_line([s for s in sc if s[0] == b])}", flush=True)
+                    print(f"    {b:10s} {score_line([s for s in sc if s[0] == b])}", flush=True)
 
 
 if __name__ == "__main__":
