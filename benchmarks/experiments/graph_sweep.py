@@ -84,12 +84,7 @@ def _across_tree(cross_d, cross_cos, penalty=0.0):
     where a gap along one root runs along its tangent."""
 
     def stage(nodes, labels, edges, lengths, contraction, cfg, spacing):
-        t = np.zeros((len(nodes), 3))
-        tang = contraction.tangents
-        # sign-free mean direction per node: the principal axis of sum t t^T
-        m = np.zeros((len(nodes), 3, 3))
-        np.add.at(m, labels, tang[:, :, None] * tang[:, None, :])
-        t = np.linalg.eigh(m)[1][:, :, 2]
+        t = _node_axes(labels, contraction.tangents, len(nodes))
         d = nodes[edges[:, 1]] - nodes[edges[:, 0]]
         d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
         ca = np.abs((d * t[edges[:, 0]]).sum(1))
