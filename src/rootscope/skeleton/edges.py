@@ -15,6 +15,7 @@ from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
 from ..types import Contraction
+from .arrays import unique_sorted
 from .config import GraphConfig
 from .nodes import node_tangents
 
@@ -26,7 +27,7 @@ def candidate_edges(nodes, labels, pi, pj, max_len):
     m = a != b
     a, b = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
     k = len(nodes)
-    key = np.unique(a.astype(np.int64) * k + b)
+    key = unique_sorted(a.astype(np.int64) * k + b)
     e = np.stack([key // k, key % k], 1)
     ln = np.linalg.norm(nodes[e[:, 0]] - nodes[e[:, 1]], axis=1)
     return e[ln <= max_len], ln[ln <= max_len]
