@@ -37,7 +37,7 @@ def continue_crossings(graph: SkeletonGraph, rule: Crossings | None = None) -> S
     if k < 3 or not len(graph.edges):
         return graph
     T = RootedTree(k, graph.edges, graph.base)
-    parent, children = T.parent.copy(), T.children
+    parent, children = list(T.parents), T.children  # a list: walked node by node below
     spacing = float(np.median(graph.edge_lengths()))
     tips = [u for u in range(k) if T.alive[u] and not children[u] and parent[u] >= 0]
     juncs = np.array([u for u in range(k) if T.alive[u] and T.degree(u) >= 3], dtype=np.int64)

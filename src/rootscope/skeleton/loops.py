@@ -97,7 +97,7 @@ def cut_loops_at_fronts(nodes, tree, candidates, base, up, spacing, radii=None, 
     cost, direction, grown = grow_from_base(
         nodes, candidates, base, -np.asarray(up, float), rule.turn * spacing, rule.memory
     )
-    parent = RootedTree(k, tree, base).parent.copy()
+    parent = list(RootedTree(k, tree, base).parents)  # a list: walked node by node below
     in_tree = {(min(u, v), max(u, v)) for u, v in tree.tolist()}
     for u, v in grown[np.argsort(cost[grown[:, 1]], kind="stable")].tolist():
         if (min(u, v), max(u, v)) in in_tree or parent[u] == -2 or parent[v] == -2:

@@ -64,13 +64,13 @@ def root_tree_graph(
     alive = [u for u in T.order if T.alive[u]]
     remap = -np.ones(k, dtype=np.int64)
     remap[alive] = np.arange(len(alive))
-    e = np.array([(remap[T.parent[v]], remap[v]) for v in alive if T.parent[v] >= 0], dtype=np.int64).reshape(-1, 2)
+    e = np.array([(remap[T.parents[v]], remap[v]) for v in alive if T.parents[v] >= 0], dtype=np.int64).reshape(-1, 2)
     return SkeletonGraph(nodes=nodes[alive], edges=e, radii=radii[alive], base=int(remap[base]))
 
 
 def _smooth(T: RootedTree, nodes, iterations):
     """Average each chain node (degree 2) with its two neighbours; tips and junctions stay."""
-    chain_nodes = [u for u in T.order if T.degree(u) == 2 and T.parent[u] >= 0]
+    chain_nodes = [u for u in T.order if T.degree(u) == 2 and T.parents[u] >= 0]
     if not chain_nodes:
         return
     chain = np.array(chain_nodes)
@@ -90,10 +90,11 @@ def _tip_extension(T: RootedTree, nodes, own, original, u, n_back=3, cap=1.5, ra
     """
     chain = [u]
     v = u
+    parents = T.parents
     for _ in range(n_back):
         nxt = (
-            T.parent[v]
-            if T.parent[v] >= 0 and T.parent[v] not in chain
+            parents[v]
+            if parents[v] >= 0 and parents[v] not in chain
             else (T.children[v][0] if T.children[v] and T.children[v][0] not in chain else -1)
         )
         if nxt < 0:
@@ -125,10 +126,10 @@ def _tip_extension(T: RootedTree, nodes, own, original, u, n_back=3, cap=1.5, ra
 def _branch_from_tip(T: RootedTree, tip):
     """Return the nodes from a tip up to (excluding) the first junction, and that junction."""
     path = [tip]
-    u = T.parent[tip]
+    u = T.parents[tip]
     while u >= 0 and T.degree(u) == 2 and u != T.base:
         path.append(u)
-        u = T.parent[u]
+        u = T.parents[u]
     return path, u
 
 
@@ -136,7 +137,7 @@ def _upstream_radius(T: RootedTree, radii, junction, n=3):
     vals = []
     u = junction
     for _ in range(n):
-        u = T.parent[u]
+        u = T.parents[u]
         if u < 0:
             break
         vals.append(float(radii[u]))
@@ -224,7 +225,7 @@ def _edge_lengths(T: RootedTree, nodes) -> tuple:
     parent = T.parent
     d = nodes - nodes[np.where(parent >= 0, parent, np.arange(len(parent)))]
     # row by row, as np.linalg.norm of one vector (a vectorised norm differs in the last bit)
-    return [math.sqrt(r.dot(r)) for r in d], parent.tolist()
+    return [math.sqrt(r.dot(r)) for r in d], list(T.parents)
 
 
 def _prune_spurs(

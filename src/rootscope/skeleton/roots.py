@@ -40,7 +40,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
     cfg = cfg or RootsConfig()
     nodes, radii = graph.nodes, graph.radii
     T = RootedTree(len(nodes), graph.edges, graph.base)
-    parent, children, order = T.parent, T.children, T.order
+    parent, children, order = T.parents, T.children, T.order
     spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
     k = len(nodes)
     down = np.zeros(k)  # longest path length below each node
