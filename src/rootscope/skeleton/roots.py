@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..types import Root, RootTree, SkeletonGraph
@@ -9,14 +11,24 @@ from .config import RootsConfig
 from .tree import RootedTree
 
 
-def _walk(nodes, start, first, children, arc):
-    """Return the point reached by following ``first`` then longest children for ``arc``."""
-    prev, u, s = start, first, 0.0
+def _walk(nodes, elen, first, children, arc):
+    """Return the point reached by following ``first`` then longest children for ``arc``
+    (``elen``: each node's distance to its parent)."""
+    u, s = first, 0.0
     while True:
-        s += np.linalg.norm(nodes[u] - nodes[prev])
+        s += elen[u]
         if s >= arc or not children[u]:
             return nodes[u]
-        prev, u = u, children[u][0]
+        u = children[u][0]
+
+
+def _parent_distances(nodes, parent: list) -> list:
+    """Return each node's distance to its parent (0 at the base), as floats: equal to
+    ``np.linalg.norm(nodes[v] - nodes[parent[v]])`` (a 1-D norm is sqrt(x . x)), without
+    its cost per call in the walks below."""
+    p = np.asarray(parent)
+    d = nodes - nodes[np.where(p >= 0, p, np.arange(len(p)))]
+    return [math.sqrt(r.dot(r)) for r in d]
 
 
 def decompose_and_refine(
@@ -43,12 +55,13 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
     parent, children, order = T.parents, T.children, T.order
     spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
     k = len(nodes)
-    down = np.zeros(k)  # longest path length below each node
+    elen = _parent_distances(nodes, parent)
+    down = [0.0] * k  # longest path length below each node
     for u in reversed(order):
         for v in children[u]:
-            down[u] = max(down[u], down[v] + np.linalg.norm(nodes[v] - nodes[u]))
+            down[u] = max(down[u], down[v] + elen[v])
     for u in range(k):  # longest first, so _walk follows the main path
-        children[u].sort(key=lambda v: -(down[v] + np.linalg.norm(nodes[v] - nodes[u])))
+        children[u].sort(key=lambda v: -(down[v] + elen[v]))
     roots: list = []
     down_dir = -np.asarray(up, float) / np.linalg.norm(up)
     # (start node, first node, parent root id, index in parent polyline, order)
@@ -65,21 +78,21 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
                 continue
             arc = max(cfg.arc_radii * np.median(radii[path[-10:]]), cfg.arc_edges * spacing)
             # each direction is read between arc and 2 arc from the node, past the blob
-            din = _walk_back(nodes, parent, u, arc) - _walk_back(nodes, parent, u, 2 * arc)
+            din = _walk_back(nodes, elen, parent, u, arc) - _walk_back(nodes, elen, parent, u, 2 * arc)
             n = np.linalg.norm(din)
             din = din / n if n > 0 else down_dir
             turn_list = []
             for v in kids:
-                dv = _walk(nodes, u, v, children, 2 * arc) - _walk(nodes, u, v, children, arc)
+                dv = _walk(nodes, elen, v, children, 2 * arc) - _walk(nodes, elen, v, children, arc)
                 if np.linalg.norm(dv) < 1e-9:  # a short child: from the node to its end
-                    dv = _walk(nodes, u, v, children, 2 * arc) - nodes[u]
+                    dv = _walk(nodes, elen, v, children, 2 * arc) - nodes[u]
                 dv /= max(np.linalg.norm(dv), 1e-12)
                 turn_list.append(np.degrees(np.arccos(np.clip(din @ dv, -1, 1))))
             turns = np.array(turn_list)
             ok = [v for v, t in zip(kids, turns, strict=True) if t <= turns.min() + cfg.straightness_slack_deg]
             if cfg.thin_ratio > 0:
                 ok = _by_radius(nodes, radii, parent, children, path, u, kids, turns, ok, arc, cfg)
-            cont = max(ok, key=lambda v: down[v] + np.linalg.norm(nodes[v] - nodes[u]))
+            cont = max(ok, key=lambda v: down[v] + elen[v])
             laterals += [(u, v, len(path) - 1) for v in kids if v != cont]
             path.append(cont)
         rid = len(roots)
@@ -252,11 +265,11 @@ def _window_radius(nodes, radii, line, lo: float, hi: float) -> float:
     return float(np.median(radii[sel]))
 
 
-def _walk_back(nodes, parent, u, arc):
+def _walk_back(nodes, elen, parent, u, arc):
     """Return the node an arc length upstream of u (or the base if it comes first)."""
     s, v = 0.0, u
     while parent[v] >= 0 and s < arc:
-        s += np.linalg.norm(nodes[v] - nodes[parent[v]])
+        s += elen[v]
         v = parent[v]
     return nodes[v]
 
