@@ -48,6 +48,7 @@ class Contraction:
     converged: bool = False
     pairs: tuple | None = None  # (i, j) input-neighbour pairs of the fixed connectivity
     spacing: float = 0.0  # h: median nearest-neighbour distance of the input
+    neighbors: np.ndarray | None = None  # (N, k) kNN of ``original``, nearest first: the connectivity's
 
 
 @dataclass

@@ -103,3 +103,37 @@ def test_geometric_and_linearity_losses_are_zero_for_an_ideal_contraction(tube):
     assert geometric_loss(axis, pts, inside_radius=np.full(len(pts), 1.2)) == 0.0  # radius 1 + 10 sd of noise
     assert geometric_loss(axis + [3.0, 0, 0], pts, inside_radius=np.full(len(pts), 1.2)) > 1.0
     assert linearity_loss(axis, nbrs) < 0.05 < linearity_loss(pts, nbrs)
+
+
+def test_pair_terms_equal_the_plain_expressions(tube):
+    from rootscope.skeleton.contract import _pair_dot
+
+    _, pts = tube
+    _, nbrs = knn(pts, 12)
+    i, j = _pairs(nbrs)
+    t = GeometricProvider().estimate(pts, nbrs)[0]
+    # the same sums in the same order: equal to the last bit, not only close
+    assert np.array_equal(_pair_dot(pts, i, j, difference=True), ((pts[i] - pts[j]) ** 2).sum(1))
+    assert np.array_equal(_pair_dot(t, i, j), (t[i] * t[j]).sum(1))
+
+
+def test_covariances_match_numpy(tube):
+    from rootscope.skeleton.directions import _covariances
+
+    _, pts = tube
+    _, nbrs = knn(pts, 12)
+    c = _covariances(pts, nbrs)
+    for u in (0, 17, len(pts) - 1):
+        q = pts[np.r_[u, nbrs[u]]]
+        assert np.allclose(c[u], np.cov(q.T, bias=True) * len(q), rtol=1e-12, atol=1e-14)
+
+
+def test_plausibility_reuses_the_contractions_neighbours(tube):
+    import dataclasses
+
+    from rootscope.skeleton.plausibility import LINEARITY_K, _linearity
+
+    _, pts = tube
+    con = contract(pts)
+    assert con.neighbors is not None and con.neighbors.shape[1] >= LINEARITY_K
+    assert _linearity(con) == _linearity(dataclasses.replace(con, neighbors=None))

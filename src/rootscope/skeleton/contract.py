@@ -316,4 +316,5 @@ def contract(
         converged=converged,
         pairs=(i, j),
         spacing=h,
+        neighbors=nbrs,
     )

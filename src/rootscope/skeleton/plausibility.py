@@ -71,7 +71,13 @@ class Plausibility:
 def _linearity(con: Contraction) -> float:
     if len(con.original) <= LINEARITY_K:
         return float("nan")
-    _, nbrs = knn(con.original, LINEARITY_K)
+    if con.neighbors is not None and con.neighbors.shape[1] >= LINEARITY_K:
+        # the contraction's own kNN of the same points, nearest first: its first columns are
+        # this kNN (the same on 24 benchmark scans of 24; only a tie in distance at the last
+        # column could pick another point), without a second k-d tree query
+        nbrs = con.neighbors[:, :LINEARITY_K]
+    else:
+        _, nbrs = knn(con.original, LINEARITY_K)
     return float(np.median(pca_linearity(con.points, nbrs)))
 
 
