@@ -157,3 +157,24 @@ def test_tally_counts_first_and_all_reasons():
     assert t["checked"] == 4 and t["passed"] == 2 and t["rejected"] == 2
     assert t["by_reason"] == {"unknown_reference": 1, "comparison_false": 1}
     assert t["all_reasons"] == {"unknown_reference": 1, "comparison_false": 2}
+
+
+def test_consistent_is_the_verifier_without_the_labels_checks(clean_items):
+    from rootscope.lm.evaluate import consistent
+
+    assert all(consistent(it["answer"], it) for it in clean_items)
+    # an answer that follows its read where the read was wrong (the label is another
+    # option): the whole verifier rejects it (not the label), the consistency check does not
+    only_label = []
+    for it in clean_items:
+        if it["kind"].startswith("mc_"):
+            other = "A" if it["label"]["letter"] != "A" else "B"
+            wrong = {**it, "label": {**it["label"], "letter": other}}
+            if verify(it["answer"], wrong) == ["conclusion_not_label"]:
+                only_label.append(wrong)
+    assert only_label
+    assert all(consistent(it["answer"], it) for it in only_label)
+    # a level word the evidence does not give fails both
+    it = next(it for it in clean_items if re.search(r"\]\] \(typical\)", it["answer"]))
+    bad = it["answer"].replace("]] (typical)", "]] (very high)", 1)
+    assert "level_contradiction" in verify(bad, it) and not consistent(bad, it)

@@ -155,6 +155,16 @@ def _traceable(reasons: list) -> bool:
     return "unknown_reference" not in reasons and "number_outside_reference" not in reasons
 
 
+def consistent(answer: str, item: dict) -> bool:
+    """Does the answer say only true things about its own evidence? The verifier as chat
+    runs it, without the label: what it cites exists, its levels, comparisons and reads'
+    ranks are the evidence's, and it concludes in the question's form. The whole verifier
+    adds two checks of the label: the conclusion is the label (``conclusion_not_label``), and
+    the evidence levels support the label's class profile (``conclusion_unsupported``, a
+    property of the item that the corpus's own reference answers fail too)."""
+    return not verify(answer, {**item, "label": None})
+
+
 def without_evidence(item: dict) -> dict:
     """Return a copy of ``item`` whose prompt and fields hold no evidence (``no_evidence``)."""
     it = copy.deepcopy(item)
@@ -260,6 +270,7 @@ def answer_item(backend: Backend, item: dict, max_new_tokens: int = 192, protoco
         answer=answer,
         rendered=render(answer, item),
         traceable=_traceable(reasons),
+        consistent=consistent(answer, item),
         reasons=reasons,
         seconds=round(time.perf_counter() - t0, 3),
     )
@@ -287,6 +298,7 @@ def _record(item: dict, answer: str, scores: list | None, seconds: float) -> dic
         answer=answer,
         rendered=render(answer, item),
         traceable=_traceable(reasons),
+        consistent=consistent(answer, item),
         reasons=reasons,
         seconds=round(seconds, 3),
     )
@@ -354,6 +366,7 @@ def summarize(records: list) -> dict:
     out["by_kind"] = by_kind
     out["traceable"] = _acc([{"correct": r["traceable"]} for r in records])
     out["verifier_pass"] = _acc([{"correct": not r["reasons"]} for r in records])
+    out["consistent"] = _acc([{"correct": r["consistent"]} for r in records if "consistent" in r])
     out["seconds_per_item"] = round(sum(r["seconds"] for r in records) / max(len(records), 1), 3)
     return out
 
@@ -594,6 +607,8 @@ def markdown_report(report: dict, command: str = "") -> str:
         (
             f"Answers whose every number is a cited evidence field: {_f(report.get('traceable'))}; "
             f"answers passing the whole verifier: {_f(report.get('verifier_pass'))}; "
+            f"answers saying only true things about their own evidence (the verifier without the "
+            f"label's checks, as in chat): {_f(report.get('consistent'))}; "
             f"{report.get('seconds_per_item')} s per item."
         ),
         "",
