@@ -7,14 +7,12 @@ shorter than ``parent_radii`` x its parent's radius does not protrude) removes i
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..types import SkeletonGraph
 from .config import GraphConfig, Pruning
 from .nodes import estimate_radii, members, node_tangents
-from .tree import RootedTree
+from .tree import RootedTree, parent_distances
 
 
 def root_tree_graph(
@@ -222,10 +220,7 @@ def _protrudes(T: RootedTree, nodes, path, j, length, radius, protrusion_radii, 
 def _edge_lengths(T: RootedTree, nodes) -> tuple:
     """Each node's distance to its parent (0 at the base and unreached nodes) and the
     parents, as lists: a tree's parents stay as built while it is pruned."""
-    parent = T.parent
-    d = nodes - nodes[np.where(parent >= 0, parent, np.arange(len(parent)))]
-    # row by row, as np.linalg.norm of one vector (a vectorised norm differs in the last bit)
-    return [math.sqrt(r.dot(r)) for r in d], list(T.parents)
+    return parent_distances(nodes, T.parents), list(T.parents)
 
 
 def _prune_spurs(

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..types import Root, RootTree, SkeletonGraph
 from .config import RootsConfig
-from .tree import RootedTree
+from .tree import RootedTree, parent_distances
 
 
 def _walk(nodes, elen, first, children, arc):
@@ -20,15 +18,6 @@ def _walk(nodes, elen, first, children, arc):
         if s >= arc or not children[u]:
             return nodes[u]
         u = children[u][0]
-
-
-def _parent_distances(nodes, parent: list) -> list:
-    """Return each node's distance to its parent (0 at the base), as floats: equal to
-    ``np.linalg.norm(nodes[v] - nodes[parent[v]])`` (a 1-D norm is sqrt(x . x)), without
-    its cost per call in the walks below."""
-    p = np.asarray(parent)
-    d = nodes - nodes[np.where(p >= 0, p, np.arange(len(p)))]
-    return [math.sqrt(r.dot(r)) for r in d]
 
 
 def decompose_and_refine(
@@ -55,7 +44,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
     parent, children, order = T.parents, T.children, T.order
     spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
     k = len(nodes)
-    elen = _parent_distances(nodes, parent)
+    elen = parent_distances(nodes, parent)
     down = [0.0] * k  # longest path length below each node
     for u in reversed(order):
         for v in children[u]:

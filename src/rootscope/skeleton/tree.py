@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -88,3 +90,12 @@ def up_path(parent, u: int, limit: int) -> list:
     while parent[out[-1]] >= 0 and len(out) <= limit:
         out.append(parent[out[-1]])
     return out
+
+
+def parent_distances(nodes: np.ndarray, parents) -> list:
+    """Return each node's distance to its parent (0 at the base and unreached nodes), as a
+    list of floats: row by row ``sqrt(x . x)``, which is what ``np.linalg.norm`` of one vector
+    gives (a vectorised norm differs in the last bit), without its cost per call in walks."""
+    p = np.asarray(parents)
+    d = nodes - nodes[np.where(p >= 0, p, np.arange(len(p)))]
+    return [math.sqrt(r.dot(r)) for r in d]
