@@ -71,11 +71,12 @@ class Plausibility:
 def _linearity(con: Contraction) -> float:
     if len(con.original) <= LINEARITY_K:
         return float("nan")
-    if con.neighbors is not None and con.neighbors.shape[1] >= LINEARITY_K:
+    nbrs = getattr(con, "neighbors", None)  # None on contractions pickled before the field existed
+    if nbrs is not None and nbrs.shape[1] >= LINEARITY_K:
         # the contraction's own kNN of the same points, nearest first: its first columns are
         # this kNN (the same on 24 benchmark scans of 24; only a tie in distance at the last
         # column could pick another point), without a second k-d tree query
-        nbrs = con.neighbors[:, :LINEARITY_K]
+        nbrs = nbrs[:, :LINEARITY_K]
     else:
         _, nbrs = knn(con.original, LINEARITY_K)
     return float(np.median(pca_linearity(con.points, nbrs)))
