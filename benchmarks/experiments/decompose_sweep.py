@@ -25,30 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-from graph_sweep import cache_split, score_line, setting
-from rootscope import load
-from rootscope.dataset import bucket, load_truth
-from rootscope.evaluation.skeleton import accuracy, own_config
-from rootscope.skeleton import compute_traits, skeletonize
+from graph_sweep import cache_split, score_line, setting, skeleton_record
+from rootscope.dataset import load_truth
+from rootscope.evaluation.skeleton import accuracy
+from rootscope.skeleton import compute_traits
 from rootscope.skeleton.roots import decompose_and_refine
 
 
 def _one(args):
-    dataset, row = args
-    d = Path(dataset) / row["plant_id"]
-    truth, _, res = load_truth(d)
-    sk = skeletonize(load(Path(dataset) / row["scan"]), own_config("wlbc", res))
-    return {
-        "plant_id": row["plant_id"],
-        "container": row.get("container") or "none",
-        "bucket": bucket(int(truth["root_count"])),
-        "truth": truth,
-        "graph": sk.graph,
-        "units": sk.tree.units,
-        "up": sk.config.up,
-        "roots": sk.config.roots,
-        "traits_cfg": sk.config.traits,
-    }
+    sk, _, rec = skeleton_record(*args)
+    return {**rec, "graph": sk.graph, "up": sk.config.up, "roots": sk.config.roots, "traits_cfg": sk.config.traits}
 
 
 def cache(dataset, split, out, workers=2):

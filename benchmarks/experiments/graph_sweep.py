@@ -30,20 +30,24 @@ from rootscope.skeleton.graph import build_skeleton_graph
 from rootscope.skeleton.roots import decompose_and_refine
 
 
-def _one(args):
-    dataset, row = args
+def skeleton_record(dataset, row):
+    """Return (the default wlbc skeleton of a manifest row's scan, the data set's resolution,
+    the fields every cache keeps: plant id, container, bucket, truth, units)."""
     truth, _, res = load_truth(Path(dataset) / row["plant_id"])
     sk = skeletonize(load(Path(dataset) / row["scan"]), own_config("wlbc", res))
-    return {
+    rec = {
         "plant_id": row["plant_id"],
         "container": row.get("container") or "none",
         "bucket": bucket(int(truth["root_count"])),
         "truth": truth,
-        "resolution": res,
-        "contraction": sk.contraction,
-        "voxel_size": sk.voxel_size,
         "units": sk.tree.units,
     }
+    return sk, res, rec
+
+
+def _one(args):
+    sk, res, rec = skeleton_record(*args)
+    return {**rec, "resolution": res, "contraction": sk.contraction, "voxel_size": sk.voxel_size}
 
 
 def cache_split(dataset, split, out, workers, one, what):
