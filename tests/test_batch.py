@@ -286,12 +286,12 @@ def _pool_kd_workers(_):
 
 
 def test_pool_workers_query_k_d_trees_with_the_cores_left_to_each():
-    from rootscope.skeleton.threads import kd_workers, set_kd_workers
+    from rootscope.skeleton.threads import kd_workers, set_kd_workers, worker_share
 
     assert kd_workers() == -1  # a single scan in this process uses every core
     cores = batch.default_workers()
-    assert batch._kd_threads(cores) == 1
-    assert batch._kd_threads(1) == cores
+    assert worker_share(cores) == 1
+    assert worker_share(1) == cores
     pool = batch._process_pool(2)
     try:
         got = set(pool.map(_pool_kd_workers, range(4)))

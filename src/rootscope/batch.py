@@ -37,7 +37,7 @@ from .io import atomic_open, read_rsml_plants
 from .io.writers import lock_path, make_output_dir, output_lock, write_table_csv
 from .outputs import write_skeleton_outputs
 from .skeleton.config import SkeletonConfig
-from .skeleton.threads import set_kd_workers
+from .skeleton.threads import cores, set_kd_workers, worker_share
 from .skeleton.traits import TRAIT_COLUMNS, compute_traits, per_root_table
 from .version import __version__
 
@@ -138,11 +138,6 @@ def _worker_init(kd_threads: int = 1) -> None:
     set_kd_workers(kd_threads)
 
 
-def _kd_threads(workers: int) -> int:
-    """The k-d tree threads each of ``workers`` pool processes gets: the cores left to it."""
-    return max(1, default_workers() // max(1, workers))
-
-
 def _exit_with_parent(poll: float = 0.5) -> None:
     """Make this worker exit when its parent dies (a kill -9): nobody is left to take its
     result, and a forked worker waits on the pool's queue forever (it holds the queue's
@@ -161,10 +156,7 @@ def _exit_with_parent(poll: float = 0.5) -> None:
 
 def default_workers() -> int:
     """Return the number of worker processes to use: the cores this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    return cores()
 
 
 def _stop(ex: ProcessPoolExecutor) -> None:
@@ -207,7 +199,7 @@ def batch_traits(
             for p in paths:
                 finish(*_safe_rows(p, units, config, timeout))
         else:
-            ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(_kd_threads(workers),))
+            ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(worker_share(workers),))
             futs: dict = {}
             try:
                 futs = {ex.submit(_safe_rows, p, units, config, timeout): p for p in paths}
@@ -676,7 +668,7 @@ def _process_pool(workers: int, lock=None) -> ProcessPoolExecutor:
     worker still finishing its scan after a kill -9 of the parent would otherwise hold the
     lock, and the rerun would be refused until it was done."""
     return ProcessPoolExecutor(
-        max_workers=workers, initializer=_batch_worker_init, initargs=(lock, _kd_threads(workers))
+        max_workers=workers, initializer=_batch_worker_init, initargs=(lock, worker_share(workers))
     )
 
 

@@ -35,6 +35,7 @@ from ..errors import RootscopeError
 from ..io import read_point_cloud, write_point_cloud_ply
 from ..render import render_tree_pair_png
 from ..skeleton import SkeletonConfig, Stages, compute_traits, skeletonize
+from ..skeleton.threads import kd_workers, set_kd_workers, worker_share
 from ..types import RootTree
 from .peers import PEERS
 
@@ -141,9 +142,9 @@ def precision_recall(pred: RootTree, truth: RootTree, min_tolerance: float = 0.0
     if len(tp) == 0 or len(pp) == 0:
         return 0.0, 0.0
     tol_t = np.maximum(2.0 * trad, min_tolerance)
-    d, i = cKDTree(tp).query(pp, workers=-1)
+    d, i = cKDTree(tp).query(pp, workers=kd_workers())
     precision = float(plen[d <= tol_t[i]].sum() / plen.sum())
-    d2, _ = cKDTree(pp).query(tp, workers=-1)
+    d2, _ = cKDTree(pp).query(tp, workers=kd_workers())
     recall = float(tlen[d2 <= tol_t].sum() / tlen.sum())
     return precision, recall
 
@@ -303,7 +304,9 @@ def evaluate_skeleton(
     jobs = [(m, r) for m in methods for r in rows]
     results: list = []
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
+        # a process per worker already: each k-d tree query gets the cores left to it
+        share = worker_share(workers)
+        with ProcessPoolExecutor(max_workers=workers, initializer=set_kd_workers, initargs=(share,)) as ex:
             futs = {
                 ex.submit(score_scan, dataset, r, m, None, timeout, config, stages): i for i, (m, r) in enumerate(jobs)
             }

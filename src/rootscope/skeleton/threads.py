@@ -4,14 +4,29 @@
 query. A single scan gains from that on a large cloud; a batch already runs a process per
 core, and there the threads only compete with the other workers: on the benchmark scans one
 thread per query cut the CPU time of a scan by 7 % (1.58 against 1.71 s user time a scan, 16
-scans, one process) at the same wall time. So batch workers call :func:`set_kd_workers` with
-the cores each of them has (1 when there is a worker per core), and everything else queries
-with all cores.
+scans, one process) at the same wall time. So pool workers (``rootscope batch``, ``evaluate skeleton
+--workers``) call :func:`set_kd_workers` with the cores each of them has (:func:`worker_share`:
+1 when there is a worker per core), and everything else queries with all cores.
 """
 
 from __future__ import annotations
 
+import os
+
 _KD_WORKERS = -1
+
+
+def cores() -> int:
+    """Return the number of cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def worker_share(workers: int) -> int:
+    """The k-d tree threads each of ``workers`` pool processes gets: the cores left to it."""
+    return max(1, cores() // max(1, workers))
 
 
 def kd_workers() -> int:
