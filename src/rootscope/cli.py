@@ -19,6 +19,7 @@ from .api import load
 from .argtypes import nonnegative_int, positive_float, positive_int, vector
 from .batch import batch_traits, failure_message, time_limit
 from .dataset import read_manifest
+from .drawer import Drawer
 from .errors import RootscopeError, collected_warnings, shown
 from .inputs import dedupe, expand_inputs, output_stems
 from .io import atomic_open, write_traits_csv
@@ -160,7 +161,7 @@ def _size_note(path: str) -> str | None:
     return f"reading {shown(path)} ({size / 2**20:,.0f} MB)..." if size >= LARGE_FILE_BYTES else None
 
 
-def _skeleton_one(scan: str, stem: str, out: Path, cfg: SkeletonConfig, args, bar) -> str:
+def _skeleton_one(scan: str, stem: str, out: Path, cfg: SkeletonConfig, args, bar, drawer=None) -> str:
     """Skeletonize one scan and write its outputs; return the summary line. ``--timeout``
     limits the reading and the skeleton, not the writing (a scan is written whole)."""
     t0 = time.perf_counter()
@@ -170,6 +171,8 @@ def _skeleton_one(scan: str, stem: str, out: Path, cfg: SkeletonConfig, args, ba
     with time_limit(args.timeout):
         cloud = load(scan, units=args.units)
         t_read = time.perf_counter() - t0
+        if drawer is not None and len(cloud) >= cfg.clean.target_points:
+            drawer.start()  # its ~0.7 s start runs beside a skeleton that takes longer
         if len(cloud) >= LARGE_SCAN_POINTS:
             _say(
                 f"{shown(scan)}: {len(cloud):,} points; cleaning and downsampling them to about "
@@ -178,7 +181,7 @@ def _skeleton_one(scan: str, stem: str, out: Path, cfg: SkeletonConfig, args, ba
             )
         sk = skeletonize(cloud, cfg, debug=args.debug)
     sk.seconds = {"read": t_read, **sk.seconds}
-    write_skeleton_outputs(sk, out, stem, debug=args.debug)
+    write_skeleton_outputs(sk, out, stem, debug=args.debug, drawer=drawer)
     t = sk.traits
     return (
         f"{shown(scan)}: {plural(t.root_count, 'root')}, total length {t.total_length:.2f} {t.units}, "
@@ -201,30 +204,32 @@ def cmd_skeleton(args) -> int:
             for stale in stale_partials(out):  # left by a killed run; we hold the lock
                 shutil.rmtree(stale, ignore_errors=True)
             bar = _bar(len(scans), "skeleton")
-            try:
-                for scan, stem in zip(scans, stems, strict=True):
-                    line, problem = None, None
-                    with collected_warnings() as found:
-                        try:
-                            line = _skeleton_one(scan, stem, out, cfg, args, bar)
-                            written += 1
-                        except Exception as e:  # noqa: BLE001 - every failure becomes the scan's message
-                            problem = failure_message(shown(scan), e, args.timeout)
-                    for w in found:
-                        _say(f"warning: {w}", bar)
-                    if problem:
-                        failures.append((scan, problem))
-                    if line:
-                        bar.write(line, file=sys.stdout)
-                    bar.update(1)
-            except KeyboardInterrupt:
-                bar.close()
-                _say(
-                    f"interrupted: {plural(written, 'scan')} of {len(scans)} written (each complete), "
-                    f"{len(scans) - written - len(failures)} not written"
-                )
-                _report_failures(failures, len(scans))
-                return 130
+            # matplotlib imports and the pictures draw in a second process beside the skeletons
+            with Drawer() as drawer:
+                try:
+                    for scan, stem in zip(scans, stems, strict=True):
+                        line, problem = None, None
+                        with collected_warnings() as found:
+                            try:
+                                line = _skeleton_one(scan, stem, out, cfg, args, bar, drawer)
+                                written += 1
+                            except Exception as e:  # noqa: BLE001 - every failure becomes the scan's message
+                                problem = failure_message(shown(scan), e, args.timeout)
+                        for w in found:
+                            _say(f"warning: {w}", bar)
+                        if problem:
+                            failures.append((scan, problem))
+                        if line:
+                            bar.write(line, file=sys.stdout)
+                        bar.update(1)
+                except KeyboardInterrupt:
+                    bar.close()
+                    _say(
+                        f"interrupted: {plural(written, 'scan')} of {len(scans)} written (each complete), "
+                        f"{len(scans) - written - len(failures)} not written"
+                    )
+                    _report_failures(failures, len(scans))
+                    return 130
             bar.close()
     finally:
         if written == 0:

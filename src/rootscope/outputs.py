@@ -68,10 +68,12 @@ def write_skeleton_outputs(
     debug: bool = False,
     extra: dict | None = None,
     png: bool = True,
+    drawer=None,
 ) -> dict:
     """Write the five outputs of ``rootscope skeleton`` (plus a debug PNG) as one unit;
     return their paths. ``extra`` adds keys to traits.json (the CLI adds the read time);
-    ``png=False`` leaves out the picture (``rootscope batch --outputs`` without ``--png``)."""
+    ``png=False`` leaves out the picture (``rootscope batch --outputs`` without ``--png``);
+    a ``drawer.Drawer`` draws it in its second process while the other files are written."""
     out = check_writable_dir(out_dir)
     if stem is None:
         stem = Path(sk.cloud.source).stem if sk.cloud.source else "scan"
@@ -87,29 +89,38 @@ def write_skeleton_outputs(
         raise RootscopeError(f"cannot write: {e.strerror or e}", out) from None
     try:
         staged = {k: tmp / p.name for k, p in paths.items()}
-        _write_all(sk, staged, shown(stem), debug, extra)
+        _write_all(sk, staged, shown(stem), debug, extra, drawer)
         publish([(staged[k], paths[k]) for k in paths])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return paths
 
 
-def _write_all(sk: Skeleton, paths: dict, label: str, debug: bool, extra: dict | None) -> None:
+def _write_all(sk: Skeleton, paths: dict, label: str, debug: bool, extra: dict | None, drawer=None) -> None:
     units = sk.tree.units
-    method = {"wlbc": "W-LBC", "lbc": "LBC"}.get(sk.config.method, sk.config.method)
-    meta = {"source": shown(sk.cloud.source or ""), "method": f"rootscope {method}"}
-    meta["scanner-resolution"] = repr(float(sk.resolution))
-    write_rsml(sk.tree, paths["rsml"], plant_label=label, extra_metadata=meta)
-    write_skeleton_ply(sk.graph, paths["skeleton_ply"], units)
-    write_traits_json(sk.traits, paths["traits_json"], extra=run_record(sk, extra))
-    write_roots_csv(sk.tree, paths["roots_csv"])
-    if "png" not in paths and not debug:
+    title = f"{label}: total length {sk.traits.total_length:.1f} {units}"
+    picture = None
+    if "png" in paths and drawer is not None:  # drawn beside the four files below
+        picture = drawer.draw(sk.tree, paths["png"], points=sk.points, title=title)
+    try:
+        method = {"wlbc": "W-LBC", "lbc": "LBC"}.get(sk.config.method, sk.config.method)
+        meta = {"source": shown(sk.cloud.source or ""), "method": f"rootscope {method}"}
+        meta["scanner-resolution"] = repr(float(sk.resolution))
+        write_rsml(sk.tree, paths["rsml"], plant_label=label, extra_metadata=meta)
+        write_skeleton_ply(sk.graph, paths["skeleton_ply"], units)
+        write_traits_json(sk.traits, paths["traits_json"], extra=run_record(sk, extra))
+        write_roots_csv(sk.tree, paths["roots_csv"])
+        if picture is not None:
+            picture()
+    finally:
+        if drawer is not None:  # a file failed or Ctrl-C came before the picture was in:
+            drawer.abandon()  # stop the drawing before the staged folder is removed
+    if ("png" not in paths or picture is not None) and not debug:
         return
     # matplotlib costs ~0.3 s to import: only a run that draws a picture pays it
     from .render import render_debug_png, render_tree_png
 
-    if "png" in paths:
-        title = f"{label}: total length {sk.traits.total_length:.1f} {units}"
+    if "png" in paths and picture is None:
         render_tree_png(sk.tree, paths["png"], points=sk.points, title=title)
     if debug:
         render_debug_png(

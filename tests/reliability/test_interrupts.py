@@ -171,15 +171,24 @@ def one_scan(tmp_path):
     return I.write_cloud(tmp_path / "scan.ply", I.root_points())
 
 
-def test_ctrl_c_while_writing_leaves_no_file_of_the_scan(one_scan, tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("where", ["in this process", "in the drawing process"])
+def test_ctrl_c_while_writing_leaves_no_file_of_the_scan(where, one_scan, tmp_path, capsys, monkeypatch):
+    import rootscope.drawer as drawer
     import rootscope.render as render
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    # the last of the five; outputs.py imports it from render when it draws
-    monkeypatch.setattr(render, "render_tree_png", interrupted)
-    assert main(["skeleton", str(one_scan), "--out", str(tmp_path / "out")]) == 130
+    # the picture is the last of the five: drawn here, or waited for from the drawing process
+    # (which starts for a scan of at least the contraction's budget of points)
+    budget = []
+    if where == "in this process":
+        monkeypatch.setenv("ROOTSCOPE_DRAW_IN_PROCESS", "1")
+        monkeypatch.setattr(render, "render_tree_png", interrupted)
+    else:
+        monkeypatch.setattr(drawer.Drawer, "_wait", interrupted)
+        budget = ["--target-points", "1000"]
+    assert main(["skeleton", str(one_scan), "--out", str(tmp_path / "out"), *budget]) == 130
     err = capsys.readouterr().err
     assert "interrupted: 0 scans of 1 written" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
