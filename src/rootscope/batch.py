@@ -26,12 +26,12 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, as_completed, wait
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .api import skeletonize, traits
 from .errors import RootscopeError, collected_warnings, shown, warn
+from .failures import failure_message, time_limit
 from .inputs import dedupe, expand_inputs, output_stems
 from .io import atomic_open, read_rsml_plants
 from .io.writers import lock_path, make_output_dir, output_lock, write_table_csv
@@ -79,42 +79,6 @@ def traits_rows(path: str, units: str | None, config: SkeletonConfig | None) -> 
 def traits_row(path: str, units: str | None, config: SkeletonConfig | None) -> dict:
     """Return the traits CSV row of one scan or single-plant RSML file (the first plant's)."""
     return traits_rows(path, units, config)[0]
-
-
-class FileTimeout(Exception):
-    """A file took longer than the batch's ``timeout``."""
-
-
-@contextmanager
-def time_limit(seconds: float | None):
-    """Raise FileTimeout in the block after ``seconds`` (main thread, POSIX; else no limit)."""
-    if not seconds or not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def expire(signum, frame):
-        raise FileTimeout()
-
-    old = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, float(seconds))
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0.0)
-        signal.signal(signal.SIGALRM, old)
-
-
-def failure_message(name: str, e: Exception, timeout: float | None = None) -> str:
-    """The one line that reports why file ``name`` failed with ``e``: a RootscopeError's own
-    message, a --timeout, out of memory, or any other exception as an internal error (a bug
-    must not sink the other files; it is reported as such)."""
-    if isinstance(e, RootscopeError):
-        return str(e)
-    if isinstance(e, FileTimeout):
-        return f"{name}: gave up after {timeout:g} s (--timeout)"
-    if isinstance(e, MemoryError):
-        return f"{name}: out of memory"
-    return f"{name}: internal error ({type(e).__name__}: {e})"
 
 
 def _safe_rows(path, units, config, timeout=None):

@@ -17,10 +17,10 @@ from tqdm import tqdm
 
 from .api import load
 from .argtypes import nonnegative_int, positive_float, positive_int, vector
-from .batch import batch_traits, failure_message, time_limit
 from .dataset import read_manifest
 from .drawer import Drawer
 from .errors import RootscopeError, collected_warnings, shown
+from .failures import failure_message, time_limit
 from .inputs import dedupe, expand_inputs, output_stems
 from .io import atomic_open, write_traits_csv
 from .io.writers import (
@@ -278,6 +278,8 @@ def cmd_traits(args) -> int:
     cfg = _config(args)
     files = expand_inputs(args.scans, rsml=True)
     out = check_writable_file(args.out)
+    from .batch import batch_traits  # the process pool's modules: only the commands that use them
+
     with output_lock(out):
         bar = _bar(len(files), "traits")
         res = batch_traits(
