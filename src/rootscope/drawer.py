@@ -1,18 +1,23 @@
 """The skeleton PNGs of ``rootscope skeleton``, drawn in a second process on a second core.
 
-matplotlib costs about 0.3 s to import and a picture about 0.2 s to draw; in one process
-both add to every run of ``rootscope skeleton`` (2.1-2.2 s in all for a 30k-point scan).
-With two cores a :class:`Drawer` starts a Python process when the command starts, which
-imports matplotlib while this process computes the skeleton, then draws each picture
-while this one writes the other four files. A thread cannot do this: the import holds the
-GIL that the skeleton's Python parts need (tried: 0.1 s gained at most).
+matplotlib costs about 0.25 s to import and a picture about 0.2 s to draw; in one process
+both add to every run of ``rootscope skeleton`` (2.43 s in all for a 30k-point scan, median
+of ten). With two cores the command starts a :class:`Drawer`'s child process at the first
+scan with at least the contraction's budget of points (a skeleton of about a second): the
+child imports matplotlib while this process computes the skeleton, then draws the picture
+while this one writes the other four files (2.04 s, median of ten, the same PNG). Smaller
+scans skeletonize faster than the child starts (about 0.7 s), so they draw here. A thread
+cannot do this: the import holds the GIL that the skeleton's Python parts need (tried: 0.1
+s gained at most).
 
 The two processes speak over the child's stdin and stdout: one pickled request per
 picture, ``(tree, path, points, title)``, and one pickled reply, ``("ok", path)`` or
 ``("error", message)``. The child writes the picture to the path it was given (the
 scan's staged folder, so the five outputs are still published together) and exits when
-its stdin closes. If it cannot be started or dies, the pictures are drawn in this process
-as before, with the same code, so the output is the same PNG either way.
+its stdin closes. A picture not waited for (the scan's other files failed, or Ctrl-C) is
+given up by killing the child before the staged folder is removed. If the child cannot be
+started or dies, the pictures are drawn in this process, with the same code, so the output
+is the same PNG either way. ``ROOTSCOPE_DRAW_IN_PROCESS=1`` draws in this process always.
 """
 
 from __future__ import annotations
