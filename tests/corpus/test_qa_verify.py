@@ -178,3 +178,41 @@ def test_consistent_is_the_verifier_without_the_labels_checks(clean_items):
     it = next(it for it in clean_items if re.search(r"\]\] \(typical\)", it["answer"]))
     bad = it["answer"].replace("]] (typical)", "]] (very high)", 1)
     assert "level_contradiction" in verify(bad, it) and not consistent(bad, it)
+
+
+def test_a_citation_after_another_fields_label_is_caught(clean_items):
+    from rootscope.corpus.labels import LABELS
+
+    def relabel(it):
+        # the Evidence line's last field cited under another field's label
+        ev = it["answer"].split("\n")[0]
+        m = list(re.finditer(r"(?:, |: )([a-z][a-z -]*?) (\[\[(?:plant_\d+\.)?([a-z_0-9]+)\]\])", ev))
+        m = [x for x in m if x.group(3) in LABELS and not x.group(3).endswith("_read")]
+        if not m:
+            return None
+        x = m[-1]
+        other = "tortuosity" if x.group(3) != "tortuosity" else "asymmetry index"
+        return it["answer"].replace(x.group(1) + " " + x.group(2), other + " " + x.group(2), 1)
+
+    pairs = _corrupt_each(clean_items, relabel)
+    assert len({it["kind"] for it, _ in pairs}) >= 5
+    for it, bad in pairs:
+        assert "label_mismatch" in verify(bad, it), bad
+
+
+def test_prose_in_the_evidence_line_and_a_wrong_label_in_the_reasoning_are_caught(clean_items):
+    it = next(i for i in clean_items if i["kind"] == "mc_condition")
+    ev, rest = it["answer"].split("\n", 1)
+    prose = ev.replace("Evidence: ", "Evidence: the plant looks stressed, ")
+    assert "label_mismatch" in verify(prose + "\n" + rest, it)
+    ref = re.search(r"\[\[(?:plant_\d+\.)?([a-z_0-9]+)\]\]", rest.split("\nAnswer")[0])
+    wrong = "tortuosity" if ref.group(1) != "tortuosity" else "asymmetry index"
+    assert "label_mismatch" in verify(ev + "\n" + rest.replace(ref.group(0), f"the {wrong} {ref.group(0)}", 1), it)
+    # "plant k" alone names a plant's value only right after the same field of another plant
+    two = next(i for i in clean_items if i["kind"] == "compare")
+    ev2, rest2 = two["answer"].split("\n", 1)
+    first = re.search(r", [a-z][a-z -]*? of (plant \d+) \[\[", ev2)  # "hierarchical depth of plant 1 [[..."
+    assert verify(two["answer"], two) == []
+    assert "label_mismatch" in verify(ev2.replace(first.group(0), f", {first.group(1)} [[", 1) + "\n" + rest2, two)
+    # a citation after words that are no field's label is the reasoning's own business
+    assert verify(ev + "\n" + rest.replace(ref.group(0), f"so {ref.group(0)}", 1), it) == verify(it["answer"], it)

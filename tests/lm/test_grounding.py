@@ -42,21 +42,34 @@ def test_grammar_reads_fields_levels_reads_and_threshold():
     assert Grammar.from_prompt("[Question]\nHow deep is it?\n\n[Answer]\n") is None  # no evidence: free
 
 
+R = "Evidence: root count [[root_count]] (typical).\nReasoning: "
+
+
 @pytest.mark.parametrize(
     "text, ok",
     [
-        ("Evidence: depth ", True),
-        ("Evidence: depth [[de", True),
-        ("Evidence: depth [[dx", False),
-        ("Evidence: [[depth]]", True),
-        ("Evidence: [[width]]", False),  # not in the prompt
-        ("Evidence: [[depth]] (hi", True),
-        ("Evidence: [[depth]] (high)", True),
-        ("Evidence: [[depth]] (low)", False),
-        ("Evidence: [[depth]] (very", False),
-        ("Evidence: [[mean_radius]] (very", True),
-        ("Evidence: [[species_read]] (ranks", True),  # a read has no level
-        ("[[depth]] (high), then [[root_count]] (typical).", True),
+        ("Evidence: hierarchical depth ", True),
+        ("Evidence: hierarchical depth [[de", True),
+        ("Evidence: hierarchical depth [[dx", False),
+        ("Evidence: hierarchical depth [[depth]]", True),
+        ("Evidence: horizontal width [[width]]", False),  # not in the prompt
+        ("Evidence: hierarchical depth [[depth]] (hi", True),
+        ("Evidence: hierarchical depth [[depth]] (high)", True),
+        ("Evidence: hierarchical depth [[depth]] (low)", False),
+        ("Evidence: hierarchical depth [[depth]] (very", False),
+        ("Evidence: mean root radius [[mean_radius]] (very", True),
+        (R + "[[species_read]] (ranks", True),  # a read has no level
+        ("[[depth]] (high), then [[root_count]] (typical).", False),  # an answer opens with its evidence
+        ("Ev", True),
+        # each citation of the Evidence line after its own label (corpus.labels)
+        ("Evidence: depth ", False),  # no field's label
+        ("Evidence: root count [[de", False),  # another field's label
+        ("Evidence: the depth is [[depth]] (high)", False),  # prose in the Evidence line
+        ("Evidence: root count [[root_count]] (typical),", True),  # half the separator
+        ("Evidence: root count [[root_count]] (typical), and hierarchical depth [[depth]] (high).", True),
+        (R + "the root count [[root_count]] (typical)", True),
+        (R + "the root count [[de", False),  # after a label, that field
+        (R + "deeper than [[depth]] (high)", True),
     ],
 )
 def test_valid(text, ok):
@@ -66,11 +79,25 @@ def test_valid(text, ok):
 def test_several_plants_need_their_prefix():
     g = Grammar.from_prompt(TWO)
     o = g.opening() + ", "
-    assert not g.valid(o + "[[depth")
-    assert g.valid(o + "[[plant_2.de")
-    assert g.forced(o + "[[plant_2.de") == "pth]]"
-    assert g.forced(o + "[[plant_") is None  # two ways on
-    assert g.forced(o + "[[plant_2.depth]] (") == "typical)"
+    assert not g.valid(o + "hierarchical depth [[depth")
+    assert g.valid(o + "hierarchical depth of plant 2 [[plant_2.de")
+    one = o + "hierarchical depth of plant 1 [[plant_1.depth]] (high), "
+    assert g.valid(one + "plant 2 [[plant_2.de") and not g.valid(one + "plant 2 [[plant_1")
+    assert not g.valid(o + "plant 2 [[plant_2.de")  # "plant 2" alone goes on with the field before it
+    assert not g.valid(one + "hierarchical depth of plant 1 [[plant_1")  # each field once
+    assert g.forced(o + "hierarchical depth [[plant_2.de") == "pth]] (typical)"
+    assert g.forced(o + "hierarchical depth [[plant_") is None  # two ways on
+    assert g.forced(one + "plant 2 [[plant_2.depth]] (") == "typical)"
+    assert g.forced(one + "pl") == "ant 2 [[plant_2.depth]] (typical)"
+
+
+def test_an_evidence_line_that_fits_no_citation_goes_on_with_the_nearest_one():
+    g = Grammar.from_prompt(ONE)
+    t = "Evidence: root count [[root_count]] (typical), "
+    assert g.nearest_part(t, " radius") == "mean root radius [[mean_radius]] (very low)"
+    assert g.nearest_part(t, "xyz") == "hierarchical depth [[depth]] (high)"  # the first not cited yet
+    assert g.nearest_part(t[:-1], " radius") == " mean root radius [[mean_radius]] (very low)"  # after ","
+    assert g.nearest_part(t + "mean root radius [[mean_radius]] (very low).\n", "x") is None  # past the line
 
 
 JUDGE = ONE.replace(
@@ -158,11 +185,11 @@ class Scripted(torch.nn.Module):
         return SimpleNamespace(logits=logits.view(1, 1, -1), cache=True)
 
 
-def _answer(tokenizer, script, grounded):
+def _answer(tokenizer, script, grounded, max_new_tokens=80):
     be = LocalBackend(None, device="cpu", model=Scripted(tokenizer, script, 0), tokenizer=tokenizer, grounded=grounded)
     prompt_len = len(be._ids(be.format(ONE)))
     be.model.prompt_len = prompt_len
-    return be.complete(ONE, max_new_tokens=80)
+    return be.complete(ONE, max_new_tokens=max_new_tokens)
 
 
 def test_generate_copies_the_level_and_refuses_unknown_fields(tokenizer):
@@ -181,9 +208,10 @@ def test_generate_copies_the_level_and_refuses_unknown_fields(tokenizer):
 
 def test_a_loop_is_ended_with_the_answer(tokenizer):
     loop = "the roots are long and thin, with many roots near the top of the system. " * 8
-    out = _answer(tokenizer, "Evidence: [[depth]] (high).\nReasoning: " + loop, grounded=True)
+    start = "Evidence: hierarchical depth [[depth]] (high).\nReasoning: "
+    out = _answer(tokenizer, start + loop, grounded=True, max_new_tokens=120)
     assert "Answer:" in out
-    assert len(out) < len("Evidence: [[depth]] (high).\nReasoning: " + loop)
+    assert len(out) < len(start + loop)
 
 
 def test_batch_processor_masks_all_but_the_grounded_token(tokenizer):
@@ -204,7 +232,7 @@ def test_batch_processor_masks_all_but_the_grounded_token(tokenizer):
 
 def test_no_number_outside_references_and_plant_names():
     g = Grammar.from_prompt(TWO)
-    o = g.opening() + ", "
+    o = g.opening() + ".\nReasoning: "
     assert g.valid(o + "[[plant_2.depth]] (typical); plant 2 is")
     assert g.valid(o + "[[plant_2.de")
     assert not g.valid(o + "depth 4")
@@ -215,7 +243,7 @@ def test_a_loop_inside_a_reference_finishes_it_first(tokenizer):
     g = Grammar.from_prompt(ONE)
     state = Grounding(g, tokenizer)
     state.concluding = True
-    pick = state.pick("Evidence: [[mean_rad", [], [tokenizer.eos_token_id])
+    pick = state.pick("Evidence: mean root radius [[mean_rad", [], [tokenizer.eos_token_id])
     assert "ius]]".startswith(tokenizer.decode([pick]))  # the name is completed before Answer:
-    pick = state.pick("Evidence: [[mean_radius]] (very low).", [], [tokenizer.eos_token_id])
+    pick = state.pick("Evidence: mean root radius [[mean_radius]] (very low).", [], [tokenizer.eos_token_id])
     assert "\nAnswer:".startswith(tokenizer.decode([pick]))

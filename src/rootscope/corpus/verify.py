@@ -10,6 +10,9 @@ most basic first (empty list: consistent). Reasons:
 - ``unknown_reference``: a ``[[...]]`` that names no field of the evidence (a typo, a
   field without a value, ``[[field]]`` in a several-plant prompt, a plant that is not
   there, ``[[threshold]]`` without a threshold).
+- ``label_mismatch``: a citation after another field's label (``the root count
+  [[total_length]]``), or an Evidence line whose parts are not each one citation after
+  its own label (``maximum root radius [[max_depth]]``; ``corpus.labels``).
 - ``number_outside_reference``: a digit outside references and plant names.
 - ``level_contradiction``: a level word after a reference, ``[[f]] (high)``, that is not
   the level the evidence gives that field (or is not a level word).
@@ -39,6 +42,7 @@ import re
 from collections import Counter
 
 from .evidence import LEVELS
+from .labels import mismatched
 from .render import REF_RE, lookup, parse_ref
 from .templates import (
     CONCLUSION_KEYWORDS,
@@ -51,6 +55,7 @@ REASONS = (
     "bad_format",
     "missing_conclusion",
     "unknown_reference",
+    "label_mismatch",
     "number_outside_reference",
     "level_contradiction",
     "comparison_false",
@@ -180,6 +185,9 @@ def verify(answer: str, item: dict) -> list:
             add("unknown_reference")
     if re.search(r"\[\[(?!(?:plant_\d+\.)?[a-z][a-z0-9_]*\]\])", text):
         add("unknown_reference")  # a malformed reference
+    known = {m.group(0)[2:-2] for m in REF_RE.finditer(text) if lookup(item, *parse_ref(m)) is not None}
+    if mismatched(text, known):
+        add("label_mismatch")
     stripped = REF_RE.sub(" ", text)
     stripped = re.sub(r"(?i)\bplants?\s+\d+\b", " ", stripped)
     if re.search(r"\d", stripped):

@@ -12,6 +12,14 @@ constrained decoding keeps a model's JSON valid:
   ``threshold`` when the question states a number;
 - after a cited field that has a level, ``[[depth]] (`` can only go on with that level
   and ``)``: ``[[depth]] (typical)``;
+- every citation is named by its own label (``corpus.labels``): the answer opens with
+  ``Evidence: `` and that line holds only citations, each after its label (``maximum
+  depth [[max_depth]] (low)``), and anywhere a citation right after a field's label is
+  that field's (``the root count [[`` goes on with ``root_count``). Where the model's words
+  fit no citation of the line, it goes on with the nearest one not cited yet (the label
+  with the word the model wanted: ``radius`` -> ``mean root radius``). On the 210 test
+  items the shipped analyst had misnamed what it cited in 64 answers (``maximum root
+  radius`` before the maximum depth), which the verifier did not check then;
 - a loop (the same run of tokens written twice) ends the reasoning: the decoder writes
   ``Answer:`` so that the model concludes instead of repeating itself to the token limit.
 
@@ -50,6 +58,7 @@ import re
 from bisect import bisect_left
 from dataclasses import dataclass, field
 
+from ..corpus.labels import base_name, forms, named_before
 from ..corpus.templates import READ_LABELS
 
 _NAME = r"(?:plant_\d+\.)?[a-z][a-z0-9_]*"
@@ -63,11 +72,14 @@ _LENGTH_UNIT = re.compile(r"(?m)^- (?:plant_\d+\.)?depth = \S+ (mm|cm|m)\b")
 _COMPARISON = re.compile(rf"\[\[({_NAME})\]\]\s*(>=|<=|>|<|=)\s*(?:\[\[([a-z0-9_.]*)(\]\][^\[\n]*)?)?\Z")
 _RANKS = re.compile(r"\bthe (" + "|".join(map(re.escape, READ_LABELS.values())) + r") ranks ([^;\n]*)\Z")
 _ANY_REF = re.compile(r"\[\[[^\[\]\n]*\]\]")
+_REF_NAME = re.compile(r"\[\[([^\[\]\n]*)\]\]")
 _EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
 _READ_OF_LABEL = {label: name for name, label in READ_LABELS.items()}
 _TOPIC_READ = {"condition": "condition_read", "species": "species_read", "system_type": "system_read"}
 #: the line that holds the conclusion
 ANSWER_MARKER = "Answer:"
+#: the line every answer opens with: only citations, each after its label
+EVIDENCE_MARKER = "Evidence: "
 #: the likeliest tokens tried, in order, before a step is left free
 TOP_K = 64
 #: a run of this many tokens written a second time is a loop
@@ -134,11 +146,93 @@ class Grammar:
                 if not any((" " + a).startswith(tail) for a in forms):
                     return False
         return (
-            self._ref_valid(text)
+            self._evidence_valid(text)
+            and self._ref_valid(text)
             and self._comparison_valid(text)
             and self._rank_valid(text)
             and not _number_outside(text)
         )
+
+    def _evidence_line(self, text: str):
+        """Split the Evidence line written so far: (its finished parts, the part being
+        written or None once the line has ended, the text before that part); None when
+        ``text`` is not inside an answer's opening Evidence line."""
+        if not text.startswith(EVIDENCE_MARKER):
+            return None
+        line, ended = text[len(EVIDENCE_MARKER) :], False
+        if "\n" in line:
+            line, ended = line[: line.index("\n")], True
+        *done, last = line.split(", ")
+        if ended:
+            return [*done, last.removesuffix(".")], None, ""
+        if last.endswith((",", ".")):  # half the separator, or the line's end before its newline
+            return [*done, last[:-1]], "", last[-1]
+        return done, last, ""
+
+    def _ways(self, done: list, part: str) -> list:
+        """The whole parts that ``part`` (the start of the next one) may become after the
+        finished parts ``done``: a field not cited yet, after its label, or ``plant k
+        [[plant_k.f]]`` right after a part that cited f (``corpus.labels.forms``)."""
+        cited, prev = set(), None
+        for p in done:
+            names = _REF_NAME.findall(p)
+            cited.update(names)
+            prev = base_name(names[0])[1] if len(names) == 1 else None
+        part = part.removeprefix("and ")
+        ways = []
+        for n in self.names:
+            if n in cited:
+                continue
+            after = prev if prev == base_name(n)[1] else None
+            ways += [f for f in forms(n, self.levels[n], after=after) if f.startswith(part)]
+        return ways
+
+    def _evidence_valid(self, text: str) -> bool:
+        """Does the answer open with "Evidence: " and its Evidence line so far consist of
+        citations after their own labels (``corpus.labels``), each field once, separated
+        by ", "?"""
+        if not text.startswith(EVIDENCE_MARKER):
+            return EVIDENCE_MARKER.startswith(text)
+        done, last, _ = self._evidence_line(text)
+        for k, p in enumerate(done):
+            if p.removeprefix("and ") not in self._ways(done[:k], p):
+                return False
+        return last is None or "and ".startswith(last) or bool(self._ways(done, last))
+
+    def _evidence_rest(self, text: str) -> str | None:
+        """The rest of the Evidence line's part being written, when only one part fits."""
+        split = self._evidence_line(text)
+        if split is None or not split[1] or split[2]:
+            return None
+        done, part, _ = split
+        ways = self._ways(done, part)
+        part = part.removeprefix("and ")
+        return ways[0][len(part) :] if len(ways) == 1 and ways[0] != part else None
+
+    def nearest_part(self, text: str, wanted: str) -> str | None:
+        """The citation an Evidence line goes on with when the model's words fit none: of
+        the parts that continue it (fields not cited yet), the first whose label has the
+        word the model wanted to write (``radius`` -> ``mean root radius [[mean_radius]]``),
+        else the first of them; None outside the Evidence line or when nothing continues."""
+        split = self._evidence_line(text)
+        if split is None or split[1] is None or split[2] == ".":
+            return None
+        done, part, half = split
+        lead = " " if half == "," else ""
+        ways = [w for w in self._ways(done, part) if w != part.removeprefix("and ")]
+        if not ways:
+            return None
+        part = part.removeprefix("and ")
+        word = (part + wanted).split(" ")[-1].strip().lower() if wanted.strip() else ""
+        near = [w for w in ways if word and re.search(rf"\b{re.escape(word)}", w.split(" [[")[0])]
+        return lead + (near or ways)[0][len(part) :]
+
+    def _names_after(self, before: str) -> list:
+        """The names a reference may take after ``before``: those of the field whose label
+        ``before`` ends with (``the root count [[`` -> root_count), else every name."""
+        said = named_before(before)
+        named = [n for n in self.names if base_name(n)[1] == said] if said else []
+        return named or self.names
 
     def _ref_valid(self, text: str) -> bool:
         i = text.rfind("[[")
@@ -147,9 +241,9 @@ class Grammar:
         rest = text[i + 2 :]
         j = rest.find("]]")
         if j < 0:  # inside a reference
-            return any((n + "]]").startswith(rest) for n in self.names)
+            return any((n + "]]").startswith(rest) for n in self._names_after(text[:i]))
         name = rest[:j]
-        if name not in self.levels:
+        if name not in self.levels or name not in self._names_after(text[:i]):
             return False
         level = self.levels[name]
         m = _LEVEL_TAIL.match(rest[j + 2 :])
@@ -237,15 +331,15 @@ class Grammar:
         return forms
 
     def can_end(self, text: str) -> bool:
-        """May the answer end after ``text``? Only after a whole answer form, where the
-        question has them, and never inside a reference."""
+        """May the answer end after ``text``? Only after its ``Answer:`` line has begun
+        (a whole answer form, where the question has them), and never inside a reference."""
         if text.rfind("[[") > text.rfind("]]"):
             return False
         k = text.find(ANSWER_MARKER)
-        forms = self.answers(text[:k] if k >= 0 else text)
-        if forms is None:
-            return True
-        return k >= 0 and text[k + len(ANSWER_MARKER) :].strip() in forms
+        if k < 0 or not text[k + len(ANSWER_MARKER) :].strip():
+            return False  # every answer ends with its conclusion: the decoder writes "Answer:"
+        forms = self.answers(text[:k])
+        return forms is None or text[k + len(ANSWER_MARKER) :].strip() in forms
 
     def forced(self, text: str) -> str | None:
         """The text that must follow ``text`` when there is exactly one way on (the rest
@@ -270,13 +364,18 @@ class Grammar:
             said = self.rank_words(_READ_OF_LABEL[m.group(1)])
             if said and said.startswith(m.group(2)) and said != m.group(2):
                 return said[len(m.group(2)) :]
+        if not text.startswith(EVIDENCE_MARKER) and EVIDENCE_MARKER.startswith(text):
+            return EVIDENCE_MARKER[len(text) :]
+        rest_of_part = self._evidence_rest(text)
+        if rest_of_part:
+            return rest_of_part
         i = text.rfind("[[")
         if i < 0:
             return None
         rest = text[i + 2 :]
         j = rest.find("]]")
         if j < 0:
-            ends = [n + "]]" for n in self.names if (n + "]]").startswith(rest)]
+            ends = [n + "]]" for n in self._names_after(text[:i]) if (n + "]]").startswith(rest)]
             return ends[0][len(rest) :] if len(ends) == 1 else None
         level = self.levels.get(rest[:j])
         m = _LEVEL_TAIL.match(rest[j + 2 :])
@@ -408,6 +507,8 @@ class Grounding:
         rest = self.grammar.forced(text)
         if rest == END:
             return self.eos
+        if not rest and ranked:  # an Evidence line citing what it may not: its nearest part
+            rest = self.grammar.nearest_part(text, self.pieces.pieces[ranked[0]])
         return self._first(rest) if rest else None
 
     def _first(self, text: str) -> int | None:
