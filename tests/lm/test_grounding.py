@@ -85,8 +85,9 @@ def test_several_plants_need_their_prefix():
     assert g.valid(one + "plant 2 [[plant_2.de") and not g.valid(one + "plant 2 [[plant_1")
     assert not g.valid(o + "plant 2 [[plant_2.de")  # "plant 2" alone goes on with the field before it
     assert not g.valid(one + "hierarchical depth of plant 1 [[plant_1")  # each field once
-    assert g.forced(o + "hierarchical depth [[plant_2.de") == "pth]] (typical)"
-    assert g.forced(o + "hierarchical depth [[plant_") is None  # two ways on
+    assert not g.valid(o + "hierarchical depth [[plant_2")  # whose depth: "of plant k" says
+    assert g.forced(o + "hierarchical depth of plant 2 [[plant_2.de") == "pth]] (typical)"
+    assert g.forced(o + "hierarchical depth of plant ") is None  # two ways on
     assert g.forced(one + "plant 2 [[plant_2.depth]] (") == "typical)"
     assert g.forced(one + "pl") == "ant 2 [[plant_2.depth]] (typical)"
 

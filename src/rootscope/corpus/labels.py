@@ -36,9 +36,11 @@ def base_name(name: str) -> tuple:
     return (int(m.group(1)), name[m.end() :]) if m else (None, name)
 
 
-def forms(name: str, level: str | None = None, after: str | None = None) -> list:
+def forms(name: str, level: str | None = None, after: str | None = None, plain: bool = True) -> list:
     """The ways an Evidence line may cite ``name`` (with its level, if it has one);
-    ``after``: the field the part before cited (``plant k [[plant_k.f]]`` goes on with f)."""
+    ``after``: the field the part before cited (``plant k [[plant_k.f]]`` goes on with f);
+    ``plain``: a plant's field may be named without "of plant k", as the corpus's value
+    answers do (``hierarchical depth [[plant_2.depth]]``; grounded decoding does not)."""
     plant, base = base_name(name)
     label = LABELS.get(base)
     tail = f"[[{name}]]" + (f" ({level})" if level else "")
@@ -46,7 +48,7 @@ def forms(name: str, level: str | None = None, after: str | None = None) -> list
         return []
     if plant is None:
         return [f"{label} {tail}"]
-    own = [f"{label} of plant {plant} {tail}", f"{label} {tail}"]
+    own = [f"{label} of plant {plant} {tail}"] + ([f"{label} {tail}"] if plain else [])
     return [*own, f"plant {plant} {tail}"] if after == base else own
 
 

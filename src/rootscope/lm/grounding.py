@@ -171,8 +171,9 @@ class Grammar:
 
     def _ways(self, done: list, part: str) -> list:
         """The whole parts that ``part`` (the start of the next one) may become after the
-        finished parts ``done``: a field not cited yet, after its label, or ``plant k
-        [[plant_k.f]]`` right after a part that cited f (``corpus.labels.forms``)."""
+        finished parts ``done``: a field not cited yet, after its label (a plant's field
+        with "of plant k"), or ``plant k [[plant_k.f]]`` right after a part that cited f
+        (``corpus.labels.forms``)."""
         cited, prev = set(), None
         for p in done:
             names = _REF_NAME.findall(p)
@@ -184,7 +185,7 @@ class Grammar:
             if n in cited:
                 continue
             after = prev if prev == base_name(n)[1] else None
-            ways += [f for f in forms(n, self.levels[n], after=after) if f.startswith(part)]
+            ways += [f for f in forms(n, self.levels[n], after=after, plain=False) if f.startswith(part)]
         return ways
 
     def _evidence_valid(self, text: str) -> bool:
