@@ -153,6 +153,14 @@ def test_the_answer_is_a_form_of_the_question_and_follows_its_cited_read():
     assert g.can_end(OPEN + "x.\nAnswer: False") and not g.can_end(OPEN + "x.")
 
 
+def test_an_answer_without_forms_ends_with_its_answer_line():
+    g = Grammar.from_prompt(ONE)  # no read of the question: any conclusion, but one line of it
+    done = "Evidence: hierarchical depth [[depth]] (high).\nReasoning: deep.\nAnswer: deep"
+    assert g.valid(done) and g.can_end(done)
+    assert not g.valid(done + "\nReasoning: again")
+    assert not g.can_end("Evidence: hierarchical depth [[depth]] (high).\nReasoning: deep.\nAnswer:")
+
+
 def test_has_loop():
     assert not has_loop(list(range(60)))
     assert has_loop(list(range(30)) + list(range(6, 30)), window=24)

@@ -43,7 +43,8 @@ the prompt states the fact (docs/vqa.md, "Grounded decoding"):
   comparison or value read, else the read of the question's topic) is cited first: the
   answer opens with ``Evidence: <its label> [[<it>]]`` as the corpus answers do;
 - the ``Answer:`` line is one of the question's answer forms (an option letter, True or
-  False, ``plant k``, a condition the read lists, a field reference) and ends the answer;
+  False, ``plant k``, a condition the read lists, a field reference) and ends the answer
+  (where the question has no forms, the line's end is the answer's end);
   when the answer cites the key read and its reasoning gives no reason to differ
   ("despite / although ... the read"), the form is the one the read ranks first.
 
@@ -141,10 +142,12 @@ class Grammar:
         k = text.find(ANSWER_MARKER)
         if k >= 0:
             forms = self.answers(text[:k])
+            tail = text[k + len(ANSWER_MARKER) :]
             if forms is not None:
-                tail = text[k + len(ANSWER_MARKER) :]
                 if not any((" " + a).startswith(tail) for a in forms):
                     return False
+            elif "\n" in tail.lstrip():  # the Answer line is the answer's last
+                return False
         return (
             self._evidence_valid(text)
             and self._ref_valid(text)
@@ -502,6 +505,9 @@ class Grounding:
                 self.concluding = False
             else:
                 return self._first(tail[done:])
+        k = text.find(ANSWER_MARKER)
+        if k >= 0 and ranked and "\n" in self.pieces.pieces[ranked[0]] and self.grammar.can_end(text):
+            return self.eos  # the model ends its Answer line: the answer ends there
         for k, t in enumerate(ranked):
             if self.allows(text, t):
                 return None if k == 0 else t
