@@ -1,11 +1,11 @@
 """The skeleton PNGs of ``rootscope skeleton``, drawn in a second process on a second core.
 
 matplotlib costs about 0.25 s to import and a picture about 0.2 s to draw; in one process
-both add to every run of ``rootscope skeleton`` (2.43 s in all for a 30k-point scan, median
-of ten). With two cores the command starts a :class:`Drawer`'s child process at the first
+both add to every run of ``rootscope skeleton`` (2.12 s in all for a 30k-point scan, median
+of ten on a quiet machine). With two cores the command starts a :class:`Drawer`'s child process at the first
 scan with at least the contraction's budget of points (a skeleton of about a second): the
 child imports matplotlib while this process computes the skeleton, then draws the picture
-while this one writes the other four files (2.04 s, median of ten, the same PNG). Smaller
+while this one writes the other four files (1.79 s, median of ten, the same PNG). Smaller
 scans skeletonize faster than the child starts (about 0.7 s), so they draw here. A thread
 cannot do this: the import holds the GIL that the skeleton's Python parts need (tried: 0.1
 s gained at most).
