@@ -505,8 +505,7 @@ class Grounding:
                 self.concluding = False
             else:
                 return self._first(tail[done:])
-        k = text.find(ANSWER_MARKER)
-        if k >= 0 and ranked and "\n" in self.pieces.pieces[ranked[0]] and self.grammar.can_end(text):
+        if ranked and "\n" in self.pieces.pieces[ranked[0]] and self.grammar.can_end(text):
             return self.eos  # the model ends its Answer line: the answer ends there
         for k, t in enumerate(ranked):
             if self.allows(text, t):
