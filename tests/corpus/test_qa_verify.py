@@ -208,6 +208,9 @@ def test_prose_in_the_evidence_line_and_a_wrong_label_in_the_reasoning_are_caugh
     ref = re.search(r"\[\[(?:plant_\d+\.)?([a-z_0-9]+)\]\]", rest.split("\nAnswer")[0])
     wrong = "tortuosity" if ref.group(1) != "tortuosity" else "asymmetry index"
     assert "label_mismatch" in verify(ev + "\n" + rest.replace(ref.group(0), f"the {wrong} {ref.group(0)}", 1), it)
+    # a synonym names its field too: "root radii" before another field's citation
+    synonym = "the root radii" if ref.group(1) != "mean_radius" else "the rooting depth"
+    assert "label_mismatch" in verify(ev + "\n" + rest.replace(ref.group(0), f"{synonym} {ref.group(0)}", 1), it)
     # "plant k" alone names a plant's value only right after the same field of another plant
     two = next(i for i in clean_items if i["kind"] == "compare")
     ev2, rest2 = two["answer"].split("\n", 1)

@@ -70,6 +70,8 @@ R = "Evidence: root count [[root_count]] (typical).\nReasoning: "
         (R + "the root count [[root_count]] (typical)", True),
         (R + "the root count [[de", False),  # after a label, that field
         (R + "deeper than [[depth]] (high)", True),
+        (R + "the root radii [[de", False),  # a synonym binds too (corpus.labels.SYNONYMS)
+        (R + "the root radii [[mean_radius]] (very low)", True),
     ],
 )
 def test_valid(text, ok):

@@ -10,8 +10,8 @@ verifier rejects it (``label_mismatch``) and grounded decoding cannot write it:
 - in the Evidence line each citation is ``LABEL [[name]]``, ``LABEL of plant k
   [[plant_k.name]]``, ``LABEL [[plant_k.name]]``, or ``plant k [[plant_k.name]]`` right
   after a citation of the same field, optionally after "and ";
-- anywhere, a citation right after another field's label (``the root count
-  [[total_length]]``) is a mismatch.
+- anywhere, a citation right after another field's label or one of its synonyms (``the
+  root count [[total_length]]``, ``the root radii [[max_depth]]``) is a mismatch.
 """
 
 from __future__ import annotations
@@ -24,7 +24,22 @@ from .templates import READ_LABELS
 
 #: field or read name -> the words an answer writes before citing it
 LABELS: dict = {**{n: f.label for n, f in FIELD_BY_NAME.items()}, **READ_LABELS, THRESHOLD: "threshold"}
-_BY_LENGTH = sorted(LABELS.items(), key=lambda kv: -len(kv[1]))
+#: other words that name one field only (a citation right after them is that field's);
+#: the Evidence line still takes the label itself
+SYNONYMS: dict = {
+    "root_count": ("number of roots", "root number"),
+    "total_length": ("total length",),
+    "longest_root_length": ("longest root",),
+    "max_depth": ("maximum root depth", "rooting depth", "max depth"),
+    "width": ("root width", "horizontal extent"),
+    "mean_branching_angle_deg": ("branching angle",),
+    "mean_radius": ("root radius", "root radii", "mean radius"),
+    "convex_hull_volume": ("hull volume",),
+    "root_density": ("root length density",),
+}
+_BY_LENGTH = sorted(
+    [*LABELS.items(), *((n, w) for n, words in SYNONYMS.items() for w in words)], key=lambda kv: -len(kv[1])
+)
 _PLANT = re.compile(r"\Aplant_(\d+)\.")
 _REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")
 _LEVEL_TAIL = re.compile(r"\s*\([^()]*\)\s*\Z")
@@ -53,7 +68,8 @@ def forms(name: str, level: str | None = None, after: str | None = None, plain: 
 
 
 def named_before(text: str) -> str | None:
-    """The field whose label ``text`` ends with (then a space, or " of plant k "), else None."""
+    """The field whose label (or one of its ``SYNONYMS``) ``text`` ends with, then a space
+    or " of plant k ", else None."""
     t = re.sub(r" of plant \d+ \Z", " ", text)
     if not t.endswith(" "):
         return None
