@@ -72,8 +72,7 @@ _VALUE = re.compile(r"= (-?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?)")
 _LENGTH_UNIT = re.compile(r"(?m)^- (?:plant_\d+\.)?depth = \S+ (mm|cm|m)\b")
 _COMPARISON = re.compile(rf"\[\[({_NAME})\]\]\s*(>=|<=|>|<|=)\s*(?:\[\[([a-z0-9_.]*)(\]\][^\[\n]*)?)?\Z")
 _RANKS = re.compile(r"\bthe (" + "|".join(map(re.escape, READ_LABELS.values())) + r") ranks ([^;\n]*)\Z")
-_ANY_REF = re.compile(r"\[\[[^\[\]\n]*\]\]")
-_REF_NAME = re.compile(r"\[\[([^\[\]\n]*)\]\]")
+_ANY_REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")  # group 1: the name
 _EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
 _READ_OF_LABEL = {label: name for name, label in READ_LABELS.items()}
 _TOPIC_READ = {"condition": "condition_read", "species": "species_read", "system_type": "system_read"}
@@ -179,7 +178,7 @@ class Grammar:
         (``corpus.labels.forms``)."""
         cited, prev = set(), None
         for p in done:
-            names = _REF_NAME.findall(p)
+            names = _ANY_REF.findall(p)
             cited.update(names)
             prev = base_name(names[0])[1] if len(names) == 1 else None
         part = part.removeprefix("and ")

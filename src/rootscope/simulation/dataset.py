@@ -38,6 +38,7 @@ from ..dataset import (
 from ..errors import RootscopeError
 from ..io import write_point_cloud_ply, write_rsml, write_traits_json
 from ..io.writers import atomic_write
+from ..skeleton.threads import cores
 from ..skeleton.traits import compute_traits, visible_tree
 from .conditions import CONDITIONS, apply_condition, get_condition, parse_conditions
 from .containers import CONTAINERS, get_container
@@ -396,10 +397,8 @@ def _prepare_out(out_dir: Path, config: dict) -> None:
 
 
 def default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """Return the number of worker processes to use: the cores this process may run on."""
+    return cores()
 
 
 def generate_dataset(
