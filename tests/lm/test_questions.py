@@ -492,6 +492,11 @@ FREE = [
         2,
         dict(kind="compare", field="mean_radius", sup="max"),
     ),
+    # a class topic, but the question asks which plant
+    ("Which of the two plants would cope better with drought, and why?", 2, dict(kind="compare")),
+    ("Which plant was drought-stressed?", 2, dict(kind="compare")),
+    ("Which plant is tap-rooted?", 2, dict(kind="compare")),
+    ("Was plant 1 drought-stressed?", 2, dict(kind="inference")),
     # ---- species
     ("What species could this be?", 1, dict(kind="mc_species", topic="species")),
     ("Which species is this?", 1, dict(kind="mc_species", topic="species")),

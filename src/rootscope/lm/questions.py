@@ -1206,6 +1206,8 @@ def guess_kind(question: str, n_plants: int = 1, options=None, threshold=None) -
     - options: by ``option_classes`` -> ``mc_species``, ``mc_system_type``,
       ``mc_condition``, else ``mc_choice`` (True/False options too: the verifier reads
       the letter);
+    - several plants and a question that asks which of them ("which plant", "which of
+      the two"), whatever its topic -> ``compare``;
     - a topic (``question_topic``), without options: species -> ``mc_species``, system
       type -> ``mc_system_type``, condition -> ``inference`` for an open or yes/no
       question about the environment ("What does this suggest about the soil?", "Was it
@@ -1226,6 +1228,8 @@ def guess_kind(question: str, n_plants: int = 1, options=None, threshold=None) -
     if options:
         what, _ = option_classes(options, topic)
         return _MC_KIND.get(what, "mc_choice")
+    if topic is not None and n_plants > 1 and _any(COMPARE_CUES[:1], question):
+        return "compare"  # "Which of the two plants would cope better with drought?"
     if topic == "condition":
         if _any(INFERENCE_CUES, question) or _is_yes_no(question):
             return "inference"
