@@ -140,6 +140,10 @@ def test_numbers_outside_references_and_missing_parts_are_caught(clean_items):
     it = clean_items[0]
     assert "number_outside_reference" in verify(it["answer"].replace("Reasoning: ", "Reasoning: about 42 cm; "), it)
     assert "missing_conclusion" in verify(it["answer"].split("\nAnswer:")[0], it)
+    two = next(i for i in clean_items if len(i["plants"]) == 2)
+    assert "number_outside_reference" not in verify(two["answer"].replace("Reasoning: ", "Reasoning: plant 2; "), two)
+    for bad in ("plant 3", "plants 20"):  # a plant the item does not have is a number
+        assert "number_outside_reference" in verify(two["answer"].replace("Reasoning: ", f"Reasoning: {bad}; "), two)
     assert "bad_format" in verify("Reasoning: nothing.\nAnswer: A", it)
 
 

@@ -257,6 +257,26 @@ def test_levels_come_from_the_reference_and_are_left_out_without_one(files, tmp_
     assert not any("(" in line for line in bare.evidence_text().splitlines()[1:])
 
 
+def test_a_level_question_without_a_threshold_read_states_the_reference_median(files):
+    from rootscope.lm.grounding import Grammar
+
+    rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20), strict=True)]
+    a = analyst(reference=ReferenceSet(Reference.from_values("all", "twenty test plants", rows)))
+    a.add(files["traits_json"])
+    item = a.item("Would you say the root count is large?")  # no read model here: no threshold read
+    t = item["threshold"]
+    assert item["kind"] == "judgment" and "threshold_read" not in item["reads"]
+    assert item["question"].startswith("Would you say the root count is large? Is the measured root count above ")
+    assert item["question"].endswith(", the reference median?") and t["field"] == "root_count" and t["op"] == ">"
+    assert format_value("root_count", t["value"], "cm") in item["prompt"].split("[Question]")[1]
+    g = Grammar.from_prompt(item["prompt"])  # the decoder reads the same number and test as the verifier
+    truth = files["sk"].traits.root_count > t["value"]
+    assert g.test == ("root_count", ">") and g.values["threshold"] == t["value"] and g.answers() == [str(truth)]
+    answer = "Evidence: root count [[root_count]], threshold [[threshold]].\nReasoning: r.\nAnswer: {}"
+    assert verify(answer.format(truth), item) == []
+    assert verify(answer.format(not truth), item) == ["comparison_false"]
+
+
 def test_a_plant_in_mm_is_levelled_against_a_reference_in_cm(files, tmp_path):
     rows = [{"total_length": v, "root_count": n} for v, n in zip(np.linspace(10, 1000, 20), range(20), strict=True)]
     refs = ReferenceSet(Reference.from_values("all", "twenty test plants", rows), units="cm")

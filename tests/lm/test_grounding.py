@@ -155,8 +155,59 @@ def test_the_answer_is_a_form_of_the_question_and_follows_its_cited_read():
     assert g.can_end(OPEN + "x.\nAnswer: False") and not g.can_end(OPEN + "x.")
 
 
+def test_a_question_without_its_read_takes_the_forms_of_its_kind():
+    # what the verifier reads as the conclusion of the question's kind (verify.read_conclusion)
+    g = Grammar.from_prompt(ONE)  # a judgment whose threshold read is missing: the evidence decides
+    assert g.key_read is None and g.kind == "judgment" and g.test == ("root_count", "<")
+    assert g.answers() == ["False"]  # 60 roots do not stay below 35
+    assert not g.valid("Evidence: hierarchical depth [[depth]] (high).\nReasoning: deep.\nAnswer: deep")
+    assert g.forced("Evidence: hierarchical depth [[depth]] (high).\nReasoning: deep.\nAnswer:") == " False"
+    above = Grammar.from_prompt(ONE.replace("stays below 35", "is above 35"))
+    assert above.test == ("root_count", ">") and above.answers() == ["True"]
+    asked = "Would you say the root count of this plant stays below 35?"
+    open_ = Grammar.from_prompt(ONE.replace(asked, "Would you say so?"))
+    assert open_.kind == "judgment" and open_.test is None and open_.answers() == ["True", "False"]
+    value = Grammar.from_prompt(ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nSummarize the evidence.\n"))
+    assert value.kind == "value" and value.answers() == ["[[root_count]]", "[[depth]]", "[[mean_radius]]"]
+    two = Grammar.from_prompt(TWO.replace("compare_read: plant 1 0.90, then plant 2 0.10\n", ""))
+    assert two.key_read is None and two.kind == "compare" and two.answers() == ["plant 1", "plant 2"]
+    bare = TWO.replace("compare_read: plant 1 0.90, then plant 2 0.10\n", "")
+    which = "Which of the two plants was drought-stressed?"
+    drought = Grammar.from_prompt(bare.replace("Which plant is deeper?", which))
+    assert drought.kind == "compare" and drought.answers() == ["plant 1", "plant 2"]
+    soil = Grammar.from_prompt(bare.replace("Which plant is deeper?", "Was plant 1 drought-stressed?"))
+    assert soil.kind == "inference" and "drought" in soil.answers() and "soil compaction" in soil.answers()
+    done = "Evidence: hierarchical depth of plant 1 [[plant_1.depth]] (high).\nReasoning: deep.\nAnswer: plant 1"
+    assert two.valid(done) and two.can_end(done) and not two.can_end(done[:-2])
+
+
+def test_an_answer_line_that_no_likely_token_fits_goes_on_with_the_form_it_named_last():
+    value = Grammar.from_prompt(ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nSummarize the evidence.\n"))
+    text = "Evidence: hierarchical depth [[depth]] (high).\nReasoning: [[mean_radius]] (very low), [[depth]] (high)."
+    text += "\nAnswer:"
+    assert value.nearest_answer(text) == " [[depth]]"  # the form the answer mentioned last
+    assert value.nearest_answer(text + " [[") == "depth]]"
+    assert value.nearest_answer(text + " [[ro") == "ot_count]]"  # what the line has begun decides
+    assert value.nearest_answer("Evidence: [[depth]] (high).\nReasoning: r.\nAnswer:") == " [[depth]]"
+    assert value.nearest_answer("Evidence: [[depth]] (high).\nReasoning: r.") is None  # not on the Answer line
+    two = Grammar.from_prompt(TWO.replace("compare_read: plant 1 0.90, then plant 2 0.10\n", ""))
+    assert two.nearest_answer("Evidence: x.\nReasoning: r.\nAnswer:") == " plant 1"  # none named: the first
+
+
+def test_only_the_prompts_plants_can_be_named():
+    g = Grammar.from_prompt(TWO)
+    o = g.opening() + ", hierarchical depth of plant 1 [[plant_1.depth]] (high).\nReasoning: "
+    assert g.valid(o + "plant 2 is shallower than plant 1") and g.valid(o + "plant 1")
+    assert not g.valid(o + "plant 3") and not g.valid(o + "plant 20 has") and not g.valid(o + "plants 1 and plant 12 ")
+    assert not g.valid(o + "plant 1 and plant 3 have")
+    one = Grammar.from_prompt(ONE)
+    assert one.plants == [1] and not one.valid("Evidence: hierarchical depth [[depth]] (high).\nReasoning: plant 2")
+
+
 def test_an_answer_without_forms_ends_with_its_answer_line():
-    g = Grammar.from_prompt(ONE)  # no read of the question: any conclusion, but one line of it
+    # a system-type question with no system read and no options: any conclusion, but one line of it
+    g = Grammar.from_prompt(ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nWhat root-system type is it?\n"))
+    assert g.kind == "mc_system_type" and g.answers() is None
     done = "Evidence: hierarchical depth [[depth]] (high).\nReasoning: deep.\nAnswer: deep"
     assert g.valid(done) and g.can_end(done)
     assert not g.valid(done + "\nReasoning: again")

@@ -13,7 +13,8 @@ most basic first (empty list: consistent). Reasons:
 - ``label_mismatch``: a citation after another field's label (``the root count
   [[total_length]]``), or an Evidence line whose parts are not each one citation after
   its own label (``maximum root radius [[max_depth]]``; ``corpus.labels``).
-- ``number_outside_reference``: a digit outside references and plant names.
+- ``number_outside_reference``: a digit outside references and the names of the
+  item's plants (``plant 7`` in an item of two plants is a number).
 - ``level_contradiction``: a level word after a reference, ``[[f]] (high)``, that is not
   the level the evidence gives that field (or is not a level word).
 - ``comparison_false``: a stated comparison ``[[a]] > [[b]]`` (also <, >=, <=, =; chains)
@@ -189,7 +190,10 @@ def verify(answer: str, item: dict) -> list:
     if mismatched(text, known):
         add("label_mismatch")
     stripped = REF_RE.sub(" ", text)
-    stripped = re.sub(r"(?i)\bplants?\s+\d+\b", " ", stripped)
+    n_plants = len(item["plants"])
+    stripped = re.sub(  # "plant k" names a plant of the item; "plant 7" of two plants is a number
+        r"(?i)\bplants?\s+(\d+)\b", lambda m: " " if 1 <= int(m.group(1)) <= n_plants else m.group(0), stripped
+    )
     if re.search(r"\d", stripped):
         add("number_outside_reference")
     # level claims

@@ -40,14 +40,14 @@ from ..corpus.build import prompt_text
 from ..corpus.evidence import Reference, ReferenceSet, evidence_block
 from ..corpus.fields import FIELD_BY_NAME, FIELD_NAMES, in_units, length_unit
 from ..corpus.reads import CONDITION_NAMES, LENGTH_FEATURES, SYSTEM_NAMES, ReadModel, item_reads, plant_features
-from ..corpus.render import render
+from ..corpus.render import format_value, render
 from ..corpus.verify import verify
 from ..errors import RootscopeError
 from ..units import Units
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import corpus_kind, read_question
+from .questions import corpus_kind, parse_threshold, read_question
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -147,6 +147,21 @@ _LOW_WORDS = re.compile(r"\b(shallow|short|narrow|small|few|low|thin|fine|sparse
 def level_polarity(question: str) -> str:
     """Return "<" for a level question about a low value ("Are the roots thin?"), else ">"."""
     return "<" if _LOW_WORDS.search(question) else ">"
+
+
+def _state_threshold(item: dict) -> None:
+    """A level question without a threshold read ("Is the branching concentrated near the
+    surface?") is judged against the reference median: say so in the question, in the
+    corpus's words, so that the model and the decoder see the number the verifier checks
+    (``[[threshold]]``), and keep the threshold as it is written."""
+    t = item["threshold"]
+    words = "above" if t["op"] == ">" else "below"
+    stated = format_value(t["field"], t["value"], item["units"])
+    label = FIELD_BY_NAME[t["field"]].label
+    question = f"{item['question']} Is the measured {label} {words} {stated}, the reference median?"
+    parsed = parse_threshold(question, item["units"])
+    if parsed is not None and parsed["field"] == t["field"] and parsed["op"] == t["op"]:
+        item["question"], item["threshold"] = question, {**t, "value": float(parsed["value"])}
 
 
 def _plant_number(question: str, n_plants: int) -> int | None:
@@ -385,6 +400,8 @@ class Analyst:
             else None,
         }
         item["reads"] = item_reads(item, model) if model is not None else {}
+        if threshold is not None and q["threshold"] is None and "threshold_read" not in item["reads"]:
+            _state_threshold(item)
         item["prompt"] = _prompt(item)
         return item
 

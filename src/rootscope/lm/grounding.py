@@ -60,6 +60,7 @@ from bisect import bisect_left
 from dataclasses import dataclass, field
 
 from ..corpus.labels import base_name, forms, named_before
+from ..corpus.reads import CONDITION_NAMES
 from ..corpus.templates import READ_LABELS
 
 _NAME = r"(?:plant_\d+\.)?[a-z][a-z0-9_]*"
@@ -74,6 +75,8 @@ _COMPARISON = re.compile(rf"\[\[({_NAME})\]\]\s*(>=|<=|>|<|=)\s*(?:\[\[([a-z0-9_
 _RANKS = re.compile(r"\bthe (" + "|".join(map(re.escape, READ_LABELS.values())) + r") ranks ([^;\n]*)\Z")
 _ANY_REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")  # group 1: the name
 _EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
+_PLANT_PREFIX = re.compile(r"\bplant_(\d+)\.")
+_PLANT_NAME = re.compile(r"(?i)\bplants?\s+(\d+)")  # "plant 2": which plant the text names
 _READ_OF_LABEL = {label: name for name, label in READ_LABELS.items()}
 _TOPIC_READ = {"condition": "condition_read", "species": "species_read", "system_type": "system_read"}
 #: the line that holds the conclusion
@@ -96,12 +99,18 @@ class Grammar:
     values: dict = field(default_factory=dict)
     #: read name -> its entries, likeliest first: (option letter or None, label)
     reads: dict = field(default_factory=dict)
-    #: the read the question asks for (None: none, no answer form is enforced)
+    #: the read the question asks for (None: none; the forms then come from ``kind``)
     key_read: str | None = None
+    #: the corpus kind the verifier reads the question as (``questions.corpus_kind``)
+    kind: str | None = None
+    #: the question's threshold test: (field, comparator), its value in ``values["threshold"]``
+    test: tuple | None = None
     names: list = field(init=False)
+    plants: list = field(init=False)  # the plant numbers the prompt has ([1] for one plant)
 
     def __post_init__(self):
         self.names = sorted(self.levels)
+        self.plants = sorted({int(k) for k in _PLANT_PREFIX.findall(" ".join(self.levels))}) or [1]
 
     @classmethod
     def from_prompt(cls, prompt: str) -> Grammar | None:
@@ -122,12 +131,15 @@ class Grammar:
             return None
         q = _QUESTION.search(prompt)
         question = q.group(1).strip() if q else ""
+        test = None
         if re.search(r"\d", question):
             levels["threshold"] = None
             t = _threshold(question, prompt)
             if t is not None:
-                values["threshold"] = t
-        return cls(levels, values, reads, _key_read(reads, question))
+                values["threshold"] = float(t["value"])
+                test = (t["field"], t["op"])
+        kind = _question_kind(question, levels)
+        return cls(levels, values, reads, _key_read(reads, question), kind, test)
 
     # ------------------------------------------------------------------ validity
     def valid(self, text: str) -> bool:
@@ -153,7 +165,21 @@ class Grammar:
             and self._comparison_valid(text)
             and self._rank_valid(text)
             and not _number_outside(text)
+            and self._plants_valid(text)
         )
+
+    def _plants_valid(self, text: str) -> bool:
+        """Does every "plant k" of ``text`` name a plant of the prompt (a number still
+        being written at the end: the start of one)?"""
+        plants = self.plants
+        for m in _PLANT_NAME.finditer(text):
+            k = m.group(1)
+            if m.end() == len(text):
+                if not any(str(p).startswith(k) for p in plants):
+                    return False
+            elif int(k) not in plants:
+                return False
+        return True
 
     def _evidence_line(self, text: str):
         """Split the Evidence line written so far: (its finished parts, the part being
@@ -314,7 +340,7 @@ class Grammar:
         gives no reason to differ."""
         key = self.key_read
         if key is None:
-            return None
+            return self._kind_forms()
         entries = self.reads.get(key) or []
         top: str | None
         if key == "value_read":
@@ -332,6 +358,39 @@ class Grammar:
         if f"[[{key}]]" in before and top in forms and not _EXCUSE.search(before):
             return [top]
         return forms
+
+    def _kind_forms(self) -> list | None:
+        """The answer forms of a question without a key read: what the verifier reads as
+        a conclusion of the question's kind (``verify.read_conclusion``): a field
+        reference for a value, True or False for a judgment, ``plant k`` for a
+        comparison, a condition for an inference; None for a choice without options."""
+        if self.kind == "value":
+            return [f"[[{n}]]" for n in self.values if n != "threshold"] or None
+        if self.kind == "judgment":
+            name, op = self.test or (None, None)
+            if name in self.values and "threshold" in self.values:  # the evidence decides it
+                return [str(_holds(self.values[name], op, self.values["threshold"]))]
+            return ["True", "False"]
+        if self.kind == "compare":
+            return [f"plant {k}" for k in self.plants] if len(self.plants) > 1 else None
+        if self.kind == "inference":
+            return list(CONDITION_NAMES.values())
+        return None
+
+    def nearest_answer(self, text: str) -> str | None:
+        """Where the ``Answer:`` line has begun and still fits several forms: the rest of
+        the form the answer mentioned last before it (else the first form); None
+        outside that line."""
+        k = text.find(ANSWER_MARKER)
+        forms = self.answers(text[:k]) if k >= 0 else None
+        if not forms:
+            return None
+        tail = text[k + len(ANSWER_MARKER) :]
+        ways = [a for a in forms if (" " + a).startswith(tail)]
+        if not ways:
+            return None
+        best = max(ways, key=lambda a: (text.rfind(a, 0, k), -ways.index(a)))
+        return (" " + best)[len(tail) :] or None
 
     def can_end(self, text: str) -> bool:
         """May the answer end after ``text``? Only after its ``Answer:`` line has begun
@@ -405,13 +464,22 @@ def _holds(a: float, op: str, b: float) -> bool:
     return {">": a > b, "<": a < b, ">=": a >= b, "<=": a <= b, "=": a == b}[op]
 
 
-def _threshold(question: str, prompt: str) -> float | None:
+def _threshold(question: str, prompt: str) -> dict | None:
     """The question's threshold in the prompt's units (``questions.parse_threshold``)."""
     from .questions import parse_threshold
 
     unit = _LENGTH_UNIT.search(prompt)
-    t = parse_threshold(question, unit.group(1) if unit else "cm")
-    return None if t is None else float(t["value"])
+    return parse_threshold(question, unit.group(1) if unit else "cm")
+
+
+def _question_kind(question: str, levels: dict) -> str | None:
+    """The corpus kind of the question, as ``Analyst.item`` reads it (None: no question)."""
+    if not question:
+        return None
+    from .questions import corpus_kind, read_question
+
+    n_plants = len({m for m in _PLANT_PREFIX.findall(" ".join(levels))}) or 1
+    return corpus_kind(read_question(question, n_plants)["kind"], question)
 
 
 def _key_read(reads: dict, question: str) -> str | None:
@@ -514,6 +582,8 @@ class Grounding:
             return self.eos
         if not rest and ranked:  # an Evidence line citing what it may not: its nearest part
             rest = self.grammar.nearest_part(text, self.pieces.pieces[ranked[0]])
+        if not rest:  # an Answer line that no likely token goes on with: its nearest form
+            rest = self.grammar.nearest_answer(text)
         return self._first(rest) if rest else None
 
     def _first(self, text: str) -> int | None:
