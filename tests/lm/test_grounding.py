@@ -169,6 +169,8 @@ def test_a_question_without_its_read_takes_the_forms_of_its_kind():
     assert open_.kind == "judgment" and open_.test is None and open_.answers() == ["True", "False"]
     value = Grammar.from_prompt(ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nSummarize the evidence.\n"))
     assert value.kind == "value" and value.answers() == ["[[root_count]]", "[[depth]]", "[[mean_radius]]"]
+    radius = Grammar.from_prompt(ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nHow thick are the roots?\n"))
+    assert radius.asked == "mean_radius" and radius.answers() == ["[[mean_radius]]"]  # the field it names
     two = Grammar.from_prompt(TWO.replace("compare_read: plant 1 0.90, then plant 2 0.10\n", ""))
     assert two.key_read is None and two.kind == "compare" and two.answers() == ["plant 1", "plant 2"]
     bare = TWO.replace("compare_read: plant 1 0.90, then plant 2 0.10\n", "")

@@ -43,8 +43,12 @@ the prompt states the fact (docs/vqa.md, "Grounded decoding"):
   comparison or value read, else the read of the question's topic) is cited first: the
   answer opens with ``Evidence: <its label> [[<it>]]`` as the corpus answers do;
 - the ``Answer:`` line is one of the question's answer forms (an option letter, True or
-  False, ``plant k``, a condition the read lists, a field reference) and ends the answer
-  (where the question has no forms, the line's end is the answer's end);
+  False, ``plant k``, a condition the read lists, a field reference) and ends the answer;
+  a question without its read takes the forms of its kind as the verifier reads it (a
+  field, the one it names if any; True or False, the one the evidence decides where the
+  question states a threshold; ``plant k``; a condition), and where it has no forms (a
+  choice without options) the line's end is the answer's end;
+- only the prompt's plants can be named ("plant 3" of two plants is refused);
   when the answer cites the key read and its reasoning gives no reason to differ
   ("despite / although ... the read"), the form is the one the read ranks first.
 
@@ -105,12 +109,14 @@ class Grammar:
     kind: str | None = None
     #: the question's threshold test: (field, comparator), its value in ``values["threshold"]``
     test: tuple | None = None
+    #: the field the question names (``questions.field_mention``), None if none
+    asked: str | None = None
     names: list = field(init=False)
     plants: list = field(init=False)  # the plant numbers the prompt has ([1] for one plant)
 
     def __post_init__(self):
         self.names = sorted(self.levels)
-        self.plants = sorted({int(k) for k in _PLANT_PREFIX.findall(" ".join(self.levels))}) or [1]
+        self.plants = _plant_numbers(self.levels)
 
     @classmethod
     def from_prompt(cls, prompt: str) -> Grammar | None:
@@ -138,8 +144,8 @@ class Grammar:
             if t is not None:
                 values["threshold"] = float(t["value"])
                 test = (t["field"], t["op"])
-        kind = _question_kind(question, levels)
-        return cls(levels, values, reads, _key_read(reads, question), kind, test)
+        kind, asked = _question_kind(question, levels)
+        return cls(levels, values, reads, _key_read(reads, question), kind, test, asked)
 
     # ------------------------------------------------------------------ validity
     def valid(self, text: str) -> bool:
@@ -365,7 +371,9 @@ class Grammar:
         reference for a value, True or False for a judgment, ``plant k`` for a
         comparison, a condition for an inference; None for a choice without options."""
         if self.kind == "value":
-            return [f"[[{n}]]" for n in self.values if n != "threshold"] or None
+            fields = [n for n in self.values if n != "threshold"]
+            named = [n for n in fields if self.asked and base_name(n)[1] == self.asked]
+            return [f"[[{n}]]" for n in named or fields] or None  # the field the question names
         if self.kind == "judgment":
             name, op = self.test or (None, None)
             if name in self.values and "threshold" in self.values:  # the evidence decides it
@@ -472,14 +480,20 @@ def _threshold(question: str, prompt: str) -> dict | None:
     return parse_threshold(question, unit.group(1) if unit else "cm")
 
 
-def _question_kind(question: str, levels: dict) -> str | None:
-    """The corpus kind of the question, as ``Analyst.item`` reads it (None: no question)."""
+def _plant_numbers(levels: dict) -> list:
+    """The plant numbers of a prompt's names (``plant_2.depth``); [1] for one plant."""
+    return sorted({int(k) for k in _PLANT_PREFIX.findall(" ".join(levels))}) or [1]
+
+
+def _question_kind(question: str, levels: dict) -> tuple:
+    """(the corpus kind of the question as ``Analyst.item`` reads it, the field it names);
+    (None, None) without a question."""
     if not question:
-        return None
+        return None, None
     from .questions import corpus_kind, read_question
 
-    n_plants = len({m for m in _PLANT_PREFIX.findall(" ".join(levels))}) or 1
-    return corpus_kind(read_question(question, n_plants)["kind"], question)
+    q = read_question(question, len(_plant_numbers(levels)))
+    return corpus_kind(q["kind"], question), q["field"]
 
 
 def _key_read(reads: dict, question: str) -> str | None:
