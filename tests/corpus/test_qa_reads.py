@@ -163,6 +163,36 @@ def test_an_answer_that_contradicts_its_read_fails_the_verifier_unless_it_says_w
     assert "(B) Species B (p = " in render(good, it)
 
 
+def test_a_class_asked_of_one_of_several_plants_is_a_compare_read(model):
+    rng = np.random.default_rng(12)
+    fields = {n: {"value": 12.0, "level": "typical"} for n in FIELD_NAMES}
+
+    def plant(k, condition):
+        feats = _plant(rng, "a", condition)
+        return {"index": k, "fields": fields, "read_features": feats, "species": "a", "species_label": "Species A"}
+
+    item = {
+        "kind": "compare",
+        "units": "cm",
+        "question": "Which plant was drought-stressed?",
+        "label": None,
+        "profile": None,
+        "plants": [plant(1, "control"), plant(2, "drought")],
+        "compare_class": ("condition", "drought"),
+    }
+    item["reads"] = item_reads(item, model)
+    r = item["reads"]["compare_read"]
+    assert [e["key"] for e in r["ranked"]] == [2, 1] and r["ranked"][0]["p"] > 0.5 > r["ranked"][1]["p"]
+    assert read_text(r).startswith("plant 2 ")
+    for k in (1, 2):  # each plant's entry is its own condition read's drought probability
+        alone = {**item, "plants": [item["plants"][k - 1]], "compare_class": None}
+        own = {e["key"]: e["p"] for e in item_reads(alone, model)["condition_read"]["ranked"]}.get("drought")
+        assert own is None or next(e["p"] for e in r["ranked"] if e["key"] == k) == pytest.approx(own)
+    answer = "Evidence: comparison read [[compare_read]].\nReasoning: the comparison read ranks plant 2 first.\n"
+    assert verify(answer + "Answer: plant 2", item) == []
+    assert "read_contradiction" in verify(answer + "Answer: plant 1", item)
+
+
 def test_no_reads_strips_the_reads_block():
     p = "[Evidence]\nPlant.\n\n[Reads]\nspecies_read: (A) x 0.90\n\n[Observation]\nobs\n\n[Question]\nq"
     assert strip_reads(p) == "[Evidence]\nPlant.\n\n[Observation]\nobs\n\n[Question]\nq"

@@ -124,3 +124,18 @@ def test_default_analyst_finds_the_plant_with_the_most_roots(plants):
     counts = [lookup(item, k, "root_count")["value"] for k in range(1, len(item["plants"]) + 1)]
     m = re.search(r"(?im)^answer:.*plant\s*(\d+)", r.raw)
     assert m and int(m.group(1)) == int(np.argmax(counts)) + 1
+
+
+@pytest.mark.parametrize("q", ["Which plant was drought-stressed?", "Which plant is the control?"])
+def test_default_analyst_names_the_plant_of_a_class_by_its_reads(plants, q):
+    a = _analyst()
+    a.add(DEMO)
+    a.add(plants[0])  # a carrot grown as the control
+    r = a.ask(q)
+    _check_first_time(r)
+    item = a.item(q)
+    read = item["reads"]["compare_read"]
+    assert item["kind"] == "compare" and read["class"][0] == "condition"
+    assert _cites(r.raw, "compare_read")
+    m = re.search(r"(?im)^answer:.*plant\s*(\d+)", r.raw)
+    assert m and int(m.group(1)) == read["ranked"][0]["key"]

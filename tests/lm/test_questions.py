@@ -18,6 +18,7 @@ from rootscope.corpus.build import _species_label
 from rootscope.corpus.fields import FIELD_BY_NAME, FIELDS
 from rootscope.corpus.render import format_value
 from rootscope.lm.questions import (
+    asked_class,
     comparison_of,
     corpus_kind,
     field_mention,
@@ -44,6 +45,22 @@ SAMPLE = {
     "per_length": 2.5,
     "index": 0.31,
 }
+
+
+@pytest.mark.parametrize(
+    "q, asked",
+    [
+        ("Which plant was drought-stressed?", ("condition", "drought")),
+        ("Which plant got less nitrogen?", ("condition", "nitrogen_deficit")),
+        ("Which one is tap-rooted?", ("system", "tap")),
+        ("Which of the two plants is a lupin?", ("species", "lupinus_albus")),
+        ("Which of the two plants would cope better with drought?", None),  # about the roots
+        ("Are both plants tap-rooted?", None),
+        ("Which plant has the most roots?", None),
+    ],
+)
+def test_asked_class_is_a_class_asked_of_one_plant(q, asked):
+    assert asked_class(q, question_topic(q)) == asked
 
 
 def kind(q, n=1, options=None, units="cm"):

@@ -623,7 +623,11 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
     - a threshold (``item["threshold"]``: field, op, value): the threshold read;
     - a value question (``item["value_of"]``: (field, plant index or None)): the value
       read, the measured value corrected by the skeleton's median error;
-    - several plants compared (``item["compare"]``: (field, "max" | "min")): the compare read.
+    - several plants compared (``item["compare"]``: (field, "max" | "min")): the compare read;
+    - several plants and a class asked of one of them (``item["compare_class"]``: (what,
+      class key), "Which plant was drought-stressed?"): the compare read is each plant's
+      probability of that class (its class read's), likeliest first; they need not sum to
+      one (two plants can both be tap-rooted, and the read then says so).
 
     Errors are those of each plant's species: the one the prompt names (``species`` with
     ``species_label``), else the species read's best guess, else every training plant's.
@@ -684,6 +688,18 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
                 "species": guess[k],
                 "ranked": [],
             }
+    cls_ = item.get("compare_class")
+    known = [z for z in zs if z is not None]
+    if cls_ and len(plants) > 1 and len(known) == len(zs):
+        what, key = cls_
+        p = [model.class_probabilities(z, what, n).get(key, 0.0) for z, n in zip(known, named, strict=True)]
+        reads["compare_read"] = {
+            "what": "plant",
+            "class": [what, key],
+            "ranked": _ranked(
+                [{"letter": None, "key": i + 1, "label": f"plant {i + 1}", "p": x} for i, x in enumerate(p)]
+            ),
+        }
     cmp_ = item.get("compare")
     if cmp_ and len(plants) > 1:
         name, direction = cmp_

@@ -47,7 +47,7 @@ from ..units import Units
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import corpus_kind, parse_threshold, read_question
+from .questions import asked_class, corpus_kind, parse_threshold, read_question
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -355,7 +355,11 @@ class Analyst:
         threshold and superlative decide which reads the prompt carries. A yes/no question
         about a level ("Is this root system deep?") is a judgment against the reference's
         median; a question about the species, root-system type or condition without
-        options gets the read's likeliest classes as its options.
+        options gets the read's likeliest classes as its options; with several plants,
+        "which plant was drought-stressed?" (a class asked of one of them,
+        ``questions.asked_class``) gets a comparison read of each plant's probability of
+        that class. A level question without a threshold read states the reference median
+        it is judged against (``_state_threshold``).
         """
         if not self._plants:
             raise RootscopeError(NO_PLANTS_HINT)
@@ -398,6 +402,7 @@ class Analyst:
             "compare": (q["field"], q["superlative"])
             if kind == "compare" and q["field"] and q["superlative"]
             else None,
+            "compare_class": asked_class(question, q["topic"]) if kind == "compare" and len(plants) > 1 else None,
         }
         item["reads"] = item_reads(item, model) if model is not None else {}
         if threshold is not None and q["threshold"] is None and "threshold_read" not in item["reads"]:

@@ -1070,6 +1070,26 @@ _ABBREV = {
 }
 
 
+#: "which plant is / was / got ...": a question that asks which plant is of a class
+_WHICH_IS = re.compile(
+    r"\bwhich\s+(?:(?:of\s+(?:the|these)\s+(?:\w+\s+)?)?(?:plants?|ones?|root[\s-]*systems?)\s+|one\s+)?"
+    r"(?:is|was|were|has\s+been|got|grew|received|looks|seems)\b",
+    re.IGNORECASE,
+)
+
+
+def asked_class(question: str, topic: str | None) -> tuple | None:
+    """(what, class key) of a question that asks which plant is of a class ("Which plant
+    was drought-stressed?" -> ("condition", "drought"); "Which one is tap-rooted?" ->
+    ("system", "tap")); None for any other question ("Which plant would cope better with
+    drought?" asks about the roots, not the treatment)."""
+    what = {"species": "species", "system_type": "system", "condition": "condition"}.get(topic or "")
+    if what is None or not _WHICH_IS.search(question or ""):
+        return None
+    key = _class_key(what, question)
+    return None if key is None else (what, key)
+
+
 def _class_key(what: str, text: str):
     """The class key an option text denotes (its earliest, then longest, class word)."""
     if what == "boolean":
