@@ -193,6 +193,38 @@ def test_a_class_asked_of_one_of_several_plants_is_a_compare_read(model):
     assert "read_contradiction" in verify(answer + "Answer: plant 1", item)
 
 
+def test_a_yes_no_class_question_about_several_plants_is_a_class_read(model):
+    rng = np.random.default_rng(13)
+    fields = {n: {"value": 12.0, "level": "typical"} for n in FIELD_NAMES}
+
+    def plant(k, species):
+        feats = _plant(rng, species, "control")
+        return {"index": k, "fields": fields, "read_features": feats, "species": None, "species_label": None}
+
+    def item(plants, test):
+        it = {"kind": "judgment", "units": "cm", "question": "Are both plants tap-rooted?", "label": None}
+        it.update(profile=None, threshold=None, plants=plants, class_test=test)
+        it["reads"] = item_reads(it, model)
+        return it
+
+    tap = [plant(1, "a"), plant(2, "b")]  # species a and b are tap-rooted, c fibrous
+    both = item(tap, ("system", "tap", "all", [1, 2]))
+    r = both["reads"]["class_read"]
+    assert (
+        r["ranked"][0]["key"] is True
+        and r["ranked"][0]["p"] > 0.5
+        and "class_read: True " in reads_block(both["reads"])
+    )
+    mixed = item([tap[0], plant(2, "c")], ("system", "tap", "all", [1, 2]))
+    assert mixed["reads"]["class_read"]["ranked"][0]["key"] is False
+    either = item([tap[0], plant(2, "c")], ("system", "tap", "any", [1, 2]))
+    assert either["reads"]["class_read"]["ranked"][0]["key"] is True
+    answer = "Evidence: class read [[class_read]].\nReasoning: the class read ranks False first.\nAnswer: {}"
+    assert verify(answer.format("False"), mixed) == []
+    assert "read_contradiction" in verify(answer.format("True"), mixed)
+    assert "class read False (p = " in render(answer.format("False"), mixed)
+
+
 def test_no_reads_strips_the_reads_block():
     p = "[Evidence]\nPlant.\n\n[Reads]\nspecies_read: (A) x 0.90\n\n[Observation]\nobs\n\n[Question]\nq"
     assert strip_reads(p) == "[Evidence]\nPlant.\n\n[Observation]\nobs\n\n[Question]\nq"

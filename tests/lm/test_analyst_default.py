@@ -139,3 +139,16 @@ def test_default_analyst_names_the_plant_of_a_class_by_its_reads(plants, q):
     assert _cites(r.raw, "compare_read")
     m = re.search(r"(?im)^answer:.*plant\s*(\d+)", r.raw)
     assert m and int(m.group(1)) == read["ranked"][0]["key"]
+
+
+def test_default_analyst_answers_a_class_question_about_both_plants_by_its_class_read(plants):
+    a = _analyst()
+    a.add(DEMO)
+    a.add(plants[0])
+    q = "Are both plants tap-rooted?"
+    r = a.ask(q)
+    _check_first_time(r)
+    item = a.item(q)
+    assert item["kind"] == "judgment" and _cites(r.raw, "class_read")
+    got = read_conclusion("judgment", r.raw.splitlines()[-1].split(":", 1)[-1], item)
+    assert got == item["reads"]["class_read"]["ranked"][0]["key"]

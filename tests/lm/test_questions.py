@@ -19,6 +19,7 @@ from rootscope.corpus.fields import FIELD_BY_NAME, FIELDS
 from rootscope.corpus.render import format_value
 from rootscope.lm.questions import (
     asked_class,
+    class_test,
     comparison_of,
     corpus_kind,
     field_mention,
@@ -61,6 +62,22 @@ SAMPLE = {
 )
 def test_asked_class_is_a_class_asked_of_one_plant(q, asked):
     assert asked_class(q, question_topic(q)) == asked
+
+
+@pytest.mark.parametrize(
+    "q, n, test",
+    [
+        ("Are both plants tap-rooted?", 2, ("system", "tap", "all", [1, 2])),
+        ("Are all three plants fibrous?", 3, ("system", "fibrous", "all", [1, 2, 3])),
+        ("Was plant 2 drought-stressed?", 2, ("condition", "drought", "all", [2])),
+        ("Is either of them a lupin?", 2, ("species", "lupinus_albus", "any", [1, 2])),
+        ("Are both plants tap-rooted?", 1, None),  # one plant: its own class read answers
+        ("Which plant was drought-stressed?", 2, None),  # not yes/no: a comparison
+        ("Are both plants deep?", 2, None),  # no class
+    ],
+)
+def test_class_test_is_a_yes_no_class_question_about_several_plants(q, n, test):
+    assert class_test(q, question_topic(q), n) == test
 
 
 def kind(q, n=1, options=None, units="cm"):

@@ -53,7 +53,15 @@ from .fields import FIELDS
 
 READS_VERSION = 1
 #: names of the reads, cited like fields (``[[species_read]]``)
-READ_NAMES = ("species_read", "system_read", "condition_read", "threshold_read", "value_read", "compare_read")
+READ_NAMES = (
+    "species_read",
+    "system_read",
+    "condition_read",
+    "threshold_read",
+    "value_read",
+    "compare_read",
+    "class_read",
+)
 SYSTEMS = ("tap", "fibrous")
 CONDITIONS = ("control", "drought", "nitrogen_deficit", "phosphorus_deficit", "compaction")
 #: fields whose values are positive quantities read on a log scale
@@ -627,7 +635,11 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
     - several plants and a class asked of one of them (``item["compare_class"]``: (what,
       class key), "Which plant was drought-stressed?"): the compare read is each plant's
       probability of that class (its class read's), likeliest first; they need not sum to
-      one (two plants can both be tap-rooted, and the read then says so).
+      one (two plants can both be tap-rooted, and the read then says so);
+    - a yes/no question whether several plants are of a class (``item["class_test"]``:
+      (what, class key, "all" | "any", plant numbers), "Are both plants tap-rooted?"): the
+      class read, the probability that it holds, from each plant's class read taken as
+      independent.
 
     Errors are those of each plant's species: the one the prompt names (``species`` with
     ``species_label``), else the species read's best guess, else every training plant's.
@@ -698,6 +710,23 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
             "class": [what, key],
             "ranked": _ranked(
                 [{"letter": None, "key": i + 1, "label": f"plant {i + 1}", "p": x} for i, x in enumerate(p)]
+            ),
+        }
+    test = item.get("class_test")
+    if test and len(plants) > 1 and len(known) == len(zs):
+        what, key, how, which = test
+        p = [model.class_probabilities(known[k - 1], what, named[k - 1]).get(key, 0.0) for k in which]
+        holds = math.prod(p) if how == "all" else 1.0 - math.prod(1.0 - x for x in p)
+        reads["class_read"] = {
+            "what": "boolean",
+            "class": [what, key],
+            "plants": list(which),
+            "how": how,
+            "ranked": _ranked(
+                [
+                    {"letter": None, "key": True, "label": "True", "p": holds},
+                    {"letter": None, "key": False, "label": "False", "p": 1.0 - holds},
+                ]
             ),
         }
     cmp_ = item.get("compare")

@@ -462,6 +462,7 @@ READ_LABELS = {
     "condition_read": "condition read",
     "threshold_read": "threshold read",
     "compare_read": "comparison read",
+    "class_read": "class read",
 }
 
 

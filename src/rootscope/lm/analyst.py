@@ -47,7 +47,7 @@ from ..units import Units
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import asked_class, corpus_kind, parse_threshold, read_question
+from .questions import asked_class, class_test, corpus_kind, parse_threshold, read_question
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -358,8 +358,9 @@ class Analyst:
         options gets the read's likeliest classes as its options; with several plants,
         "which plant was drought-stressed?" (a class asked of one of them,
         ``questions.asked_class``) gets a comparison read of each plant's probability of
-        that class. A level question without a threshold read states the reference median
-        it is judged against (``_state_threshold``).
+        that class, and "are both plants tap-rooted?" (``questions.class_test``) a judgment
+        with a class read of the chance that it holds. A level question without a threshold
+        read states the reference median it is judged against (``_state_threshold``).
         """
         if not self._plants:
             raise RootscopeError(NO_PLANTS_HINT)
@@ -385,6 +386,9 @@ class Analyst:
         if not options and q["topic"] in _TOPIC_READ and model is not None and len(plants) == 1:
             options, option_classes = _read_options(model, plants[0], _TOPIC_READ[q["topic"]])
             kind = f"mc_{q['topic']}"
+        asked_of_all = class_test(question, q["topic"], len(plants)) if not options and model is not None else None
+        if asked_of_all is not None:
+            kind = "judgment"  # "Are both plants tap-rooted?": True or False, by the class read
         kind = corpus_kind(kind, question)
         plant_k = _plant_number(question, len(plants))
         item = {
@@ -403,6 +407,7 @@ class Analyst:
             if kind == "compare" and q["field"] and q["superlative"]
             else None,
             "compare_class": asked_class(question, q["topic"]) if kind == "compare" and len(plants) > 1 else None,
+            "class_test": asked_of_all,
         }
         item["reads"] = item_reads(item, model) if model is not None else {}
         if threshold is not None and q["threshold"] is None and "threshold_read" not in item["reads"]:

@@ -502,7 +502,7 @@ def _key_read(reads: dict, question: str) -> str | None:
     for name, entries in reads.items():
         if entries and entries[0][0]:
             return name
-    for name in ("threshold_read", "compare_read", "value_read"):
+    for name in ("threshold_read", "class_read", "compare_read", "value_read"):
         if name in reads:
             return name
     if not question:

@@ -1090,6 +1090,31 @@ def asked_class(question: str, topic: str | None) -> tuple | None:
     return None if key is None else (what, key)
 
 
+_ALL_PLANTS = re.compile(r"\b(?:both|all|each|every|the\s+two|these\s+two|these)\b", re.IGNORECASE)
+_ANY_PLANT = re.compile(r"\b(?:either|any|one\s+of)\b", re.IGNORECASE)
+
+
+def class_test(question: str, topic: str | None, n_plants: int) -> tuple | None:
+    """(what, class key, "all" | "any", plant numbers) of a yes/no question whether
+    several plants are of a class ("Are both plants tap-rooted?" -> ("system", "tap",
+    "all", [1, 2]); "Was plant 2 drought-stressed?" -> (..., "all", [2]); "Is either of
+    them a lupin?" -> "any"); None for any other question."""
+    what = {"species": "species", "system_type": "system", "condition": "condition"}.get(topic or "")
+    if what is None or n_plants < 2 or not _is_yes_no(question or ""):
+        return None
+    key = _class_key(what, question)
+    if key is None:
+        return None
+    named = sorted({int(m.group(1)) for m in _PLANT.finditer(question)} & set(range(1, n_plants + 1)))
+    if named:
+        return what, key, "all", named
+    if _ANY_PLANT.search(question):
+        return what, key, "any", list(range(1, n_plants + 1))
+    if _ALL_PLANTS.search(question):
+        return what, key, "all", list(range(1, n_plants + 1))
+    return None
+
+
 def _class_key(what: str, text: str):
     """The class key an option text denotes (its earliest, then longest, class word)."""
     if what == "boolean":
