@@ -126,6 +126,10 @@ def test_a_read_rank_is_copied():
     assert g.forced(OPEN + "the threshold read ranks ") == "False first"
     g2 = Grammar.from_prompt(TWO)
     assert g2.forced(g2.opening() + ".\nReasoning: the comparison read ranks ") == "plant 1 first"
+    # "ranks" goes on with a space and the words: "the class read ranksplant_plant_..." came out before
+    assert g.forced(OPEN + "the threshold read ranks") == " False first"
+    assert not g.valid(OPEN + "the threshold read ranksplant_") and not g.valid(OPEN + "the threshold read ranksiles")
+    assert g.valid(OPEN + "the threshold read ranks")
 
 
 def test_a_stated_comparison_holds():

@@ -56,6 +56,7 @@ SAMPLE = {
         ("Which one is tap-rooted?", ("system", "tap")),
         ("Which of the two plants is a lupin?", ("species", "lupinus_albus")),
         ("Which of the two plants would cope better with drought?", None),  # about the roots
+        ("Which plant is more drought-tolerant?", None),
         ("Are both plants tap-rooted?", None),
         ("Which plant has the most roots?", None),
     ],

@@ -76,7 +76,10 @@ _ENTRY = re.compile(r"\A(?:\(([A-E])\) )?(.+?) (\d+\.\d\d)\Z")
 _VALUE = re.compile(r"= (-?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?)")
 _LENGTH_UNIT = re.compile(r"(?m)^- (?:plant_\d+\.)?depth = \S+ (mm|cm|m)\b")
 _COMPARISON = re.compile(rf"\[\[({_NAME})\]\]\s*(>=|<=|>|<|=)\s*(?:\[\[([a-z0-9_.]*)(\]\][^\[\n]*)?)?\Z")
-_RANKS = re.compile(r"\bthe (" + "|".join(map(re.escape, READ_LABELS.values())) + r") ranks ([^;\n]*)\Z")
+_READ_LABEL_RE = "|".join(map(re.escape, READ_LABELS.values()))
+_RANKS = re.compile(r"\bthe (" + _READ_LABEL_RE + r") ranks ([^;\n]*)\Z")
+_RANKS_END = re.compile(r"\bthe (" + _READ_LABEL_RE + r") ranks\Z")  # the words it ranks come next
+_RANKS_GLUED = re.compile(r"\bthe (?:" + _READ_LABEL_RE + r") ranks[^ ;\n][^;\n]*\Z")  # "ranksplant_"
 _ANY_REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")  # group 1: the name
 _EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
 _PLANT_PREFIX = re.compile(r"\bplant_(\d+)\.")
@@ -315,6 +318,8 @@ class Grammar:
         return sides
 
     def _rank_valid(self, text: str) -> bool:
+        if _RANKS_GLUED.search(text):
+            return False
         m = _RANKS.search(text)
         if not m:
             return True
@@ -429,6 +434,10 @@ class Grammar:
                 if len(ways) == 1:
                     return ways[0][len(tail) :]
                 return None
+        m = _RANKS_END.search(text)
+        if m:
+            said = self.rank_words(_READ_OF_LABEL[m.group(1)])
+            return " " + said if said else None
         m = _RANKS.search(text)
         if m:
             said = self.rank_words(_READ_OF_LABEL[m.group(1)])

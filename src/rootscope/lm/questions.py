@@ -1078,13 +1078,17 @@ _WHICH_IS = re.compile(
 )
 
 
+#: words that ask how well a plant would do, not what it is or what it got
+_HOW_WELL = re.compile(r"\b(?:toleran\w*|resist\w*|cope|coping|suited|better|worse|handle|survive)\b", re.IGNORECASE)
+
+
 def asked_class(question: str, topic: str | None) -> tuple | None:
     """(what, class key) of a question that asks which plant is of a class ("Which plant
     was drought-stressed?" -> ("condition", "drought"); "Which one is tap-rooted?" ->
     ("system", "tap")); None for any other question ("Which plant would cope better with
     drought?" asks about the roots, not the treatment)."""
     what = {"species": "species", "system_type": "system", "condition": "condition"}.get(topic or "")
-    if what is None or not _WHICH_IS.search(question or ""):
+    if what is None or not _WHICH_IS.search(question or "") or _HOW_WELL.search(question):
         return None
     key = _class_key(what, question)
     return None if key is None else (what, key)
