@@ -75,7 +75,8 @@ R = "Evidence: root count [[root_count]] (typical).\nReasoning: "
     ],
 )
 def test_valid(text, ok):
-    assert Grammar.from_prompt(ONE).valid(text) is ok
+    open_question = ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nSummarize the evidence.\n")
+    assert Grammar.from_prompt(open_question).valid(text) is ok
 
 
 def test_several_plants_need_their_prefix():
@@ -114,9 +115,22 @@ def test_the_question_read_is_cited_first():
     g = Grammar.from_prompt(JUDGE)
     assert g.key_read == "threshold_read" and Grammar.from_prompt(TWO).key_read == "compare_read"
     assert Grammar.from_prompt(ONE).key_read is None  # no read of this question: nothing enforced
-    assert g.forced("") == "Evidence: threshold read [[threshold_read]]"
+    # the read first, then the field the question names, as every corpus answer opens
+    assert g.forced("") == "Evidence: threshold read [[threshold_read]], root count [[root_count]] (typical)"
     assert g.valid("Evidence: thr") and not g.valid("Evidence: root count")
+    assert not g.valid("Evidence: threshold read [[threshold_read]], hierarchical depth")
     assert g.valid(OPEN)
+    asked = "Would you say the root count of this plant stays below 35?"
+    deep = Grammar.from_prompt(JUDGE.replace(asked, "Is it deep?"))
+    assert deep.asked == "max_depth" and deep.opening() == "Evidence: threshold read [[threshold_read]]"  # not here
+    two = TWO.replace("Which plant is deeper?", "Which plant has the greatest hierarchical depth?")
+    assert Grammar.from_prompt(two).opening() == (
+        "Evidence: comparison read [[compare_read]], hierarchical depth of plant 1 [[plant_1.depth]] (high)"
+    )
+    named = Grammar.from_prompt(two.replace("Which plant", "Is plant 2 the one that"))
+    assert named.asked_plant == 2 and "of plant 2 [[plant_2.depth]] (typical)" in named.opening()
+    value = Grammar.from_prompt(ONE.replace(ONE[ONE.index("[Question]") :], "[Question]\nHow thick are the roots?\n"))
+    assert value.opening() == "Evidence: mean root radius [[mean_radius]] (very low)"  # no read: the field alone
 
 
 def test_a_read_rank_is_copied():

@@ -112,8 +112,10 @@ class Grammar:
     kind: str | None = None
     #: the question's threshold test: (field, comparator), its value in ``values["threshold"]``
     test: tuple | None = None
-    #: the field the question names (``questions.field_mention``), None if none
+    #: the field the question names (``questions.field_mention``), None if none, and the
+    #: plant it names ("of plant 2"; None: none)
     asked: str | None = None
+    asked_plant: int | None = None
     names: list = field(init=False)
     plants: list = field(init=False)  # the plant numbers the prompt has ([1] for one plant)
 
@@ -148,7 +150,9 @@ class Grammar:
                 values["threshold"] = float(t["value"])
                 test = (t["field"], t["op"])
         kind, asked = _question_kind(question, levels)
-        return cls(levels, values, reads, _key_read(reads, question), kind, test, asked)
+        plant = _PLANT_NAME.search(question)
+        key = _key_read(reads, question)
+        return cls(levels, values, reads, key, kind, test, asked, int(plant.group(1)) if plant else None)
 
     # ------------------------------------------------------------------ validity
     def valid(self, text: str) -> bool:
@@ -339,11 +343,28 @@ class Grammar:
         return (f"({letter}) " if letter else "") + label + " first"
 
     def opening(self) -> str | None:
-        """The start every answer has: the key read cited first (None: no key read, or the
-        value read, which a value answer cites after the field)."""
-        if self.key_read is None or self.key_read == "value_read" or self.key_read not in READ_LABELS:
+        """The start every answer has, as every corpus answer has it: the key read cited
+        first (the value read comes after the field), then the field the question names,
+        where the prompt has it ("Is this root system deep?": ``Evidence: threshold read
+        [[threshold_read]], maximum depth [[max_depth]] (low)``); None: neither."""
+        read = self.key_read
+        head = f"{READ_LABELS[read]} [[{read}]]" if read in READ_LABELS and read != "value_read" else None
+        field = self._asked_part()
+        if head is None and field is None:
             return None
-        return f"Evidence: {READ_LABELS[self.key_read]} [[{self.key_read}]]"
+        return EVIDENCE_MARKER + ", ".join(p for p in (head, field) if p)
+
+    def _asked_part(self) -> str | None:
+        """The Evidence part that cites the field the question names (of the plant it names,
+        else of plant 1 in a several-plant prompt); None when the prompt has no such field."""
+        if not self.asked:
+            return None
+        name = self.asked if len(self.plants) == 1 and self.asked in self.values else None
+        if name is None and len(self.plants) > 1:
+            k = self.asked_plant if self.asked_plant in self.plants else self.plants[0]
+            name = f"plant_{k}.{self.asked}" if f"plant_{k}.{self.asked}" in self.values else None
+        ways = forms(name, self.levels.get(name), plain=False) if name else []
+        return ways[0] if ways else None
 
     def answers(self, before: str = "") -> list | None:
         """The answer forms the ``Answer:`` line may take after the text ``before`` (None:
