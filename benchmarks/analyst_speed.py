@@ -52,21 +52,24 @@ def main() -> None:
         prompt = chat_prompt(analyst.item(q))
         start = time.perf_counter()
         first = None
-        for _ in backend.generate(prompt, max_new_tokens=args.tokens, min_new_tokens=args.tokens):
+        pieces = []
+        for piece in backend.generate(prompt, max_new_tokens=args.tokens, min_new_tokens=args.tokens):
             if first is None:
                 first = time.perf_counter() - start
+            pieces.append(piece)
         total = time.perf_counter() - start
         n_prompt = len(backend.tokenizer(backend.format(prompt))["input_ids"])
+        n_new = len(backend.tokenizer("".join(pieces), add_special_tokens=False)["input_ids"])
         rows.append(
             {
                 "question": q,
                 "prompt_tokens": n_prompt,
-                "new_tokens": args.tokens,
+                "new_tokens": n_new,  # the text re-tokenized: within a token or two of those generated
                 "first_piece_s": round(first or 0.0, 3),
                 "total_s": round(total, 3),
             }
         )
-        print(f"{q!r}: prompt {n_prompt} tokens, first piece {first:.3f} s, {args.tokens} tokens in {total:.2f} s")
+        print(f"{q!r}: prompt {n_prompt} tokens, first piece {first:.3f} s, {n_new} tokens in {total:.2f} s")
     med = statistics.median(r["total_s"] for r in rows)
     first = statistics.median(r["first_piece_s"] for r in rows)
     print(

@@ -296,6 +296,14 @@ def test_a_loop_is_ended_with_the_answer(tokenizer):
     assert len(out) < len(start + loop)
 
 
+def test_a_reasoning_that_runs_into_the_budget_still_concludes(tokenizer):
+    names = "alpha beta gamma delta epsilon zeta eta theta iota kappa".split()
+    words = " ".join(f"{a} meets {b}," for a in names for b in names if a != b)  # no run repeats: no loop
+    script = "Evidence: root count [[root_count]] (typical).\nReasoning: " + words  # far past 80 tokens
+    out = _answer(tokenizer, script, grounded=True, max_new_tokens=80)
+    assert out.rstrip().endswith("Answer: False")  # 60 roots do not stay below 35: the one form
+
+
 def test_batch_processor_masks_all_but_the_grounded_token(tokenizer):
     g = Grammar.from_prompt(ONE)
     text = "Evidence: root count [[root_count]] ("

@@ -175,7 +175,7 @@ class LocalBackend(Backend):
         """
         torch = self.torch
         grammar = _grammar if _formatted else self.grammar(prompt)
-        grounding = Grounding(grammar, self.tokenizer) if grammar is not None else None
+        grounding = Grounding(grammar, self.tokenizer, max_new_tokens) if grammar is not None else None
         text = prompt if _formatted else self.format(prompt)
         ids = self._ids(text)
         eos = self.tokenizer.eos_token_id
@@ -204,6 +204,8 @@ class LocalBackend(Backend):
                     ranked = [nxt] + [t for t in ranked if t != nxt]
                     pick = grounding.pick(so_far, gen, ranked)
                     nxt = nxt if pick is None else pick
+                    if nxt == eos and len(gen) < min_new_tokens:
+                        nxt = int(torch.argmax(logits))  # held back for timing, as the model's own end is
                 if nxt == eos:
                     break
                 gen.append(nxt)
@@ -274,7 +276,7 @@ class LocalBackend(Backend):
         processors: list = [recorder]
         grammars = [self.grammar(p) for p in prompts]
         if any(g is not None for g in grammars):
-            processors.append(_GroundingProcessor(tok, width, grammars))
+            processors.append(_GroundingProcessor(tok, width, grammars, max_new_tokens))
         with torch.inference_mode():
             out = self.model.generate(
                 **enc,
@@ -339,9 +341,9 @@ class _GroundingProcessor:
     prompt's grammar (``Grounding.pick``): where the likeliest token would misquote the
     prompt, every other token is masked so that the valid one is taken."""
 
-    def __init__(self, tokenizer, width: int, grammars: list):
+    def __init__(self, tokenizer, width: int, grammars: list, budget: int | None = None):
         self.tokenizer, self.width = tokenizer, width
-        self.states = [None if g is None else Grounding(g, tokenizer) for g in grammars]
+        self.states = [None if g is None else Grounding(g, tokenizer, budget) for g in grammars]
 
     def __call__(self, input_ids, scores):
         import torch  # the [lm] extra, as in LocalBackend

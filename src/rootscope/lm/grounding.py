@@ -21,7 +21,8 @@ constrained decoding keeps a model's JSON valid:
   items the shipped analyst had misnamed what it cited in 64 answers (``maximum root
   radius`` before the maximum depth), which the verifier did not check then;
 - a loop (the same run of tokens written twice) ends the reasoning: the decoder writes
-  ``Answer:`` so that the model concludes instead of repeating itself to the token limit.
+  ``Answer:`` so that the model concludes instead of repeating itself to the token limit;
+  so does a reasoning that comes within ``ANSWER_RESERVE`` tokens of the answer's budget.
 
 Everything else (which fields to cite, the reasoning, the conclusion) stays the model's:
 the constraint only removes continuations that would misquote the prompt. At each step
@@ -94,6 +95,8 @@ EVIDENCE_MARKER = "Evidence: "
 TOP_K = 64
 #: a run of this many tokens written a second time is a loop
 LOOP_WINDOW = 24
+#: the tokens kept for the ``Answer:`` line: with fewer left, the answer concludes
+ANSWER_RESERVE = 24
 
 
 @dataclass
@@ -593,11 +596,12 @@ def token_pieces(tokenizer) -> TokenPieces:
 class Grounding:
     """The decoding state of one answer: its grammar, and the answer text so far."""
 
-    def __init__(self, grammar: Grammar, tokenizer):
+    def __init__(self, grammar: Grammar, tokenizer, budget: int | None = None):
         self.grammar = grammar
         self.tokenizer = tokenizer
         self.pieces = token_pieces(tokenizer)
         self.eos = tokenizer.eos_token_id
+        self.budget = budget  # the answer's token budget (None: unbounded)
         self.concluding = False  # a loop was found: ``Answer:`` is being written
 
     def pick(self, text: str, ids: list, ranked) -> int | None:
@@ -607,7 +611,8 @@ class Grounding:
         ranked = [int(t) for t in ranked]
         if not self.concluding and ANSWER_MARKER not in text:
             wants_end = bool(ranked) and ranked[0] == self.eos and not self.grammar.can_end(text)
-            if wants_end or has_loop(ids):
+            running_out = self.budget is not None and len(ids) >= self.budget - ANSWER_RESERVE
+            if wants_end or has_loop(ids) or running_out:
                 self.concluding = True
         if self.concluding and text.rfind("[[") <= text.rfind("]]"):  # not inside a reference
             tail = "\n" + ANSWER_MARKER
