@@ -17,11 +17,6 @@ from rootscope.lm.default import DEFAULT_DIR
 
 pytestmark = pytest.mark.slow
 
-# issue 15 is open: with grounded decoding (2026-12-16 afternoon) four of these five pass;
-# the lupin plant's first answers still fail the verifier (docs/vqa.md). Not strict: the
-# day it passes, XPASS says so.
-_LUPIN_XFAIL = pytest.mark.xfail(reason="the lupin plant's first answers fail the verifier (issue 15)", strict=False)
-
 
 DEMO = DEFAULT_DIR.parent / "demo_root.ply"
 
@@ -105,7 +100,7 @@ def test_default_analyst_answers_the_first_questions_on_the_demo_scan():
     _ask_single(a, a.item)
 
 
-@pytest.mark.parametrize("k", [0, 1, pytest.param(2, marks=_LUPIN_XFAIL)])
+@pytest.mark.parametrize("k", [0, 1, 2])  # the lupin plant (2) passes since every answer opens with the asked field
 def test_default_analyst_answers_the_first_questions_on_simulated_plants(plants, k):
     a = _analyst()
     a.add(plants[k])
