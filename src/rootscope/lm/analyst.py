@@ -47,7 +47,7 @@ from ..units import Units
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import asked_class, class_test, corpus_kind, parse_threshold, read_question
+from .questions import TOPIC_CLASSES, asked_class, class_test, corpus_kind, parse_threshold, read_question
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -139,7 +139,7 @@ def _unique(name: str, taken: set) -> str:
 
 
 #: the read a question about each topic is answered from
-_TOPIC_READ = {"species": "species", "system_type": "system", "condition": "condition"}
+_TOPIC_READ = TOPIC_CLASSES
 #: words that say a level question asks for "more than typical" (else "less than typical")
 _LOW_WORDS = re.compile(r"\b(shallow|short|narrow|small|few|low|thin|fine|sparse|straight|light|little)\b", re.I)
 

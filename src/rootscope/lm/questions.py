@@ -1070,6 +1070,8 @@ _ABBREV = {
 }
 
 
+#: a question's class topic -> what its classes are (``option_classes``' names)
+TOPIC_CLASSES = {"species": "species", "system_type": "system", "condition": "condition"}
 #: "which plant is / was / got ...": a question that asks which plant is of a class
 _WHICH_IS = re.compile(
     r"\bwhich\s+(?:(?:of\s+(?:the|these)\s+(?:\w+\s+)?)?(?:plants?|ones?|root[\s-]*systems?)\s+|one\s+)?"
@@ -1087,7 +1089,7 @@ def asked_class(question: str, topic: str | None) -> tuple | None:
     was drought-stressed?" -> ("condition", "drought"); "Which one is tap-rooted?" ->
     ("system", "tap")); None for any other question ("Which plant would cope better with
     drought?" asks about the roots, not the treatment)."""
-    what = {"species": "species", "system_type": "system", "condition": "condition"}.get(topic or "")
+    what = TOPIC_CLASSES.get(topic or "")
     if what is None or not _WHICH_IS.search(question or "") or _HOW_WELL.search(question):
         return None
     key = _class_key(what, question)
@@ -1103,7 +1105,7 @@ def class_test(question: str, topic: str | None, n_plants: int) -> tuple | None:
     several plants are of a class ("Are both plants tap-rooted?" -> ("system", "tap",
     "all", [1, 2]); "Was plant 2 drought-stressed?" -> (..., "all", [2]); "Is either of
     them a lupin?" -> "any"); None for any other question."""
-    what = {"species": "species", "system_type": "system", "condition": "condition"}.get(topic or "")
+    what = TOPIC_CLASSES.get(topic or "")
     if what is None or n_plants < 2 or not _is_yes_no(question or ""):
         return None
     key = _class_key(what, question)
