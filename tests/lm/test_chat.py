@@ -370,6 +370,17 @@ def test_a_regenerated_answer_that_passes_has_no_warning(files):
     assert reply.retried and reply.reasons == [] and reply.warning is None and reply.raw == GOOD
 
 
+def test_a_lone_field_concluding_an_open_question_is_named_for_the_reader(files):
+    a = analyst(GOOD, GOOD)
+    a.add(files["traits_json"])
+    shown = []
+    open_reply = a.ask("Summarize the evidence.", on_text=shown.append)  # names no field
+    value = format_value("total_length", files["sk"].traits.total_length, "cm")
+    assert open_reply.text.endswith(f"Answer: {value} (total root length)") and "".join(shown) == open_reply.text
+    named = a.ask("What is the total root length?")  # the question names it: the value alone
+    assert named.text.endswith(f"Answer: {value}")
+
+
 # --------------------------------------------------------------------------- the loop
 
 

@@ -110,13 +110,24 @@ class StreamRenderer:
 _LETTER_END = re.compile(r"(?im)^\s*answer\s*:\s*\(?([A-E])\)?\s*$")
 
 
+_FIELD_END = re.compile(r"(?im)^\s*answer\s*:\s*\[\[(?:plant_(\d+)\.)?([a-z][a-z0-9_]*)\]\]\s*$")
+
+
 def option_name(raw: str, item: dict) -> str:
-    """Return " (<option>)" when an answer ends in a bare option letter of the item, else ""."""
-    m = _LETTER_END.search(raw.rstrip().splitlines()[-1] if raw.strip() else "")
+    """Return what a bare conclusion names, for the reader: " (<option>)" after an option
+    letter of the item, " (<field's label>)" after a lone field of a question that names
+    none ("What makes this root system different?" -> "Answer: 1 (first-order roots)");
+    else ""."""
+    last = raw.rstrip().splitlines()[-1] if raw.strip() else ""
+    m = _LETTER_END.search(last)
     opts = item.get("options") or []
-    if not m or "ABCDE".index(m.group(1).upper()) >= len(opts):
+    if m and "ABCDE".index(m.group(1).upper()) < len(opts):
+        return f" ({opts['ABCDE'.index(m.group(1).upper())]})"
+    f = _FIELD_END.search(last)
+    if f is None or item.get("value_of") or item.get("kind") != "value" or f.group(2) not in FIELD_BY_NAME:
         return ""
-    return f" ({opts['ABCDE'.index(m.group(1).upper())]})"
+    of = f" of plant {f.group(1)}" if f.group(1) and len(item["plants"]) > 1 else ""
+    return f" ({FIELD_BY_NAME[f.group(2)].label}{of})"
 
 
 # --------------------------------------------------------------------------- the session
