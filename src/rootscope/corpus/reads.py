@@ -623,6 +623,16 @@ def _ranked(entries: list, top: int | None = None) -> list:
     return out[:top] if top else out
 
 
+def _boolean_ranked(holds: float) -> list:
+    """The entries of a True/False read that holds with probability ``holds``, likeliest first."""
+    return _ranked(
+        [
+            {"letter": None, "key": True, "label": "True", "p": holds},
+            {"letter": None, "key": False, "label": "False", "p": 1.0 - holds},
+        ]
+    )
+
+
 def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
     """Return the reads of an item (see the module docstring).
 
@@ -677,15 +687,7 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
         pa = model.errors.p_above(thr["field"], value(k, thr["field"]), float(thr["value"]), guess[k])
         if pa is not None:
             holds = pa if thr["op"] == ">" else 1.0 - pa
-            reads["threshold_read"] = {
-                "what": "boolean",
-                "ranked": _ranked(
-                    [
-                        {"letter": None, "key": True, "label": "True", "p": holds},
-                        {"letter": None, "key": False, "label": "False", "p": 1.0 - holds},
-                    ]
-                ),
-            }
+            reads["threshold_read"] = {"what": "boolean", "ranked": _boolean_ranked(holds)}
     if item.get("value_of"):
         name, plant = item["value_of"]
         k = (plant or 1) - 1
@@ -700,11 +702,16 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
                 "species": guess[k],
                 "ranked": [],
             }
+
+    def class_p(k: int, what: str, key) -> float:  # plant k's probability of a class (k from 1)
+        z = zs[k - 1]
+        return 0.0 if z is None else model.class_probabilities(z, what, named[k - 1]).get(key, 0.0)
+
+    every_plant_read = len(plants) > 1 and all(z is not None for z in zs)
     cls_ = item.get("compare_class")
-    known = [z for z in zs if z is not None]
-    if cls_ and len(plants) > 1 and len(known) == len(zs):
+    if cls_ and every_plant_read:
         what, key = cls_
-        p = [model.class_probabilities(z, what, n).get(key, 0.0) for z, n in zip(known, named, strict=True)]
+        p = [class_p(k, what, key) for k in range(1, len(plants) + 1)]
         reads["compare_read"] = {
             "what": "plant",
             "class": [what, key],
@@ -713,21 +720,16 @@ def item_reads(item: dict, model: ReadModel, letters: str = "ABCDE") -> dict:
             ),
         }
     test = item.get("class_test")
-    if test and len(plants) > 1 and len(known) == len(zs):
+    if test and every_plant_read:
         what, key, how, which = test
-        p = [model.class_probabilities(known[k - 1], what, named[k - 1]).get(key, 0.0) for k in which]
+        p = [class_p(k, what, key) for k in which]
         holds = math.prod(p) if how == "all" else 1.0 - math.prod(1.0 - x for x in p)
         reads["class_read"] = {
             "what": "boolean",
             "class": [what, key],
             "plants": list(which),
             "how": how,
-            "ranked": _ranked(
-                [
-                    {"letter": None, "key": True, "label": "True", "p": holds},
-                    {"letter": None, "key": False, "label": "False", "p": 1.0 - holds},
-                ]
-            ),
+            "ranked": _boolean_ranked(holds),
         }
     cmp_ = item.get("compare")
     if cmp_ and len(plants) > 1:
