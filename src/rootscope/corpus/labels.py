@@ -41,7 +41,8 @@ _BY_LENGTH = sorted(
     [*LABELS.items(), *((n, w) for n, words in SYNONYMS.items() for w in words)], key=lambda kv: -len(kv[1])
 )
 _PLANT = re.compile(r"\Aplant_(\d+)\.")
-_REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")
+#: any ``[[...]]`` on one line; group 1: the name inside
+ANY_REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")
 _LEVEL_TAIL = re.compile(r"\s*\([^()]*\)\s*\Z")
 
 
@@ -95,7 +96,7 @@ def mismatched(answer: str, known) -> bool:
 
     ``known`` holds the names the item defines (a reference to any other name is not this
     check's to judge: it is an ``unknown_reference``)."""
-    for m in _REF.finditer(answer):
+    for m in ANY_REF.finditer(answer):
         said = named_before(answer[: m.start()])
         if said is not None and said != base_name(m.group(1))[1]:
             return True
@@ -104,7 +105,7 @@ def mismatched(answer: str, known) -> bool:
         return False
     prev = None
     for seg in evidence_segments(ev.group(1)):
-        names = [m.group(1) for m in _REF.finditer(seg)]
+        names = [m.group(1) for m in ANY_REF.finditer(seg)]
         if len(names) != 1:
             return True  # prose, or two citations in one part
         base = base_name(names[0])[1]

@@ -47,7 +47,7 @@ from ..units import Units
 from .backend import Backend
 from .default import default_model_dir, load_backend
 from .plants import ChatPlant, read_plants
-from .questions import TOPIC_CLASSES, asked_class, class_test, corpus_kind, parse_threshold, read_question
+from .questions import TOPIC_CLASSES, asked_class, class_test, corpus_kind, parse_threshold, plant_named, read_question
 
 #: the model's answer budget (the longest corpus answers, four-plant compares, fit well)
 MAX_NEW_TOKENS = 384
@@ -150,7 +150,6 @@ def _unique(name: str, taken: set) -> str:
 
 
 #: the read a question about each topic is answered from
-_TOPIC_READ = TOPIC_CLASSES
 #: words that say a level question asks for "more than typical" (else "less than typical")
 _LOW_WORDS = re.compile(r"\b(shallow|short|narrow|small|few|low|thin|fine|sparse|straight|light|little)\b", re.I)
 
@@ -173,14 +172,6 @@ def _state_threshold(item: dict) -> None:
     parsed = parse_threshold(question, item["units"])
     if parsed is not None and parsed["field"] == t["field"] and parsed["op"] == t["op"]:
         item["question"], item["threshold"] = question, {**t, "value": float(parsed["value"])}
-
-
-def _plant_number(question: str, n_plants: int) -> int | None:
-    """Return the plant a question names ("of plant 2") when there are several, else None."""
-    m = re.search(r"\bplant\s*(\d+)\b", question, re.I)
-    if n_plants > 1 and m and 1 <= int(m.group(1)) <= n_plants:
-        return int(m.group(1))
-    return None
 
 
 def _read_options(model: ReadModel, entry: dict, what: str, k: int = 4) -> tuple:
@@ -394,14 +385,14 @@ class Analyst:
                     "field": q["field"],
                     "op": level_polarity(question),
                 }
-        if not options and q["topic"] in _TOPIC_READ and model is not None and len(plants) == 1:
-            options, option_classes = _read_options(model, plants[0], _TOPIC_READ[q["topic"]])
+        if not options and q["topic"] in TOPIC_CLASSES and model is not None and len(plants) == 1:
+            options, option_classes = _read_options(model, plants[0], TOPIC_CLASSES[q["topic"]])
             kind = f"mc_{q['topic']}"
         asked_of_all = class_test(question, q["topic"], len(plants)) if not options and model is not None else None
         if asked_of_all is not None:
             kind = "judgment"  # "Are both plants tap-rooted?": True or False, by the class read
         kind = corpus_kind(kind, question)
-        plant_k = _plant_number(question, len(plants))
+        plant_k = plant_named(question, len(plants))
         item = {
             "kind": kind,
             "question_kind": q["kind"],

@@ -64,7 +64,7 @@ import re
 from bisect import bisect_left
 from dataclasses import dataclass, field
 
-from ..corpus.labels import base_name, forms, named_before
+from ..corpus.labels import ANY_REF, base_name, forms, named_before
 from ..corpus.reads import CONDITION_NAMES
 from ..corpus.templates import READ_LABELS
 
@@ -81,7 +81,6 @@ _READ_LABEL_RE = "|".join(map(re.escape, READ_LABELS.values()))
 _RANKS = re.compile(r"\bthe (" + _READ_LABEL_RE + r") ranks ([^;\n]*)\Z")
 _RANKS_END = re.compile(r"\bthe (" + _READ_LABEL_RE + r") ranks\Z")  # the words it ranks come next
 _RANKS_GLUED = re.compile(r"\bthe (?:" + _READ_LABEL_RE + r") ranks[^ ;\n][^;\n]*\Z")  # "ranksplant_"
-_ANY_REF = re.compile(r"\[\[([^\[\]\n]*)\]\]")  # group 1: the name
 _EXCUSE = re.compile(r"\b(despite|although|even though)\b[^.]*\bread\b", re.IGNORECASE)
 _PLANT_PREFIX = re.compile(r"\bplant_(\d+)\.")
 _PLANT_NAME = re.compile(r"(?i)\bplants?\s+(\d+)")  # "plant 2": which plant the text names
@@ -152,10 +151,12 @@ class Grammar:
             if t is not None:
                 values["threshold"] = float(t["value"])
                 test = (t["field"], t["op"])
-        kind, asked = _question_kind(question, levels)
-        plant = _PLANT_NAME.search(question)
-        key = _key_read(reads, question)
-        return cls(levels, values, reads, key, kind, test, asked, int(plant.group(1)) if plant else None)
+        from .questions import plant_named
+
+        n_plants = len(_plant_numbers(levels))
+        kind, asked = _question_kind(question, n_plants)
+        plant = plant_named(question, n_plants)
+        return cls(levels, values, reads, _key_read(reads, question), kind, test, asked, plant)
 
     # ------------------------------------------------------------------ validity
     def valid(self, text: str) -> bool:
@@ -220,7 +221,7 @@ class Grammar:
         (``corpus.labels.forms``)."""
         cited, prev = set(), None
         for p in done:
-            names = _ANY_REF.findall(p)
+            names = ANY_REF.findall(p)
             cited.update(names)
             prev = base_name(names[0])[1] if len(names) == 1 else None
         part = part.removeprefix("and ")
@@ -364,7 +365,7 @@ class Grammar:
             return None
         name = self.asked if len(self.plants) == 1 and self.asked in self.values else None
         if name is None and len(self.plants) > 1:
-            k = self.asked_plant if self.asked_plant in self.plants else self.plants[0]
+            k = self.asked_plant or self.plants[0]
             name = f"plant_{k}.{self.asked}" if f"plant_{k}.{self.asked}" in self.values else None
         ways = forms(name, self.levels.get(name), plain=False) if name else []
         return ways[0] if ways else None
@@ -497,7 +498,7 @@ def _number_outside(text: str) -> bool:
     open_ref = text.rfind("[[")
     if open_ref > text.rfind("]]"):
         text = text[:open_ref]
-    text = _ANY_REF.sub(" ", text)
+    text = ANY_REF.sub(" ", text)
     return bool(re.search(r"\d", re.sub(r"(?i)\bplants?\s+\d+\b", " ", text)))
 
 
@@ -518,14 +519,14 @@ def _plant_numbers(levels: dict) -> list:
     return sorted({int(k) for k in _PLANT_PREFIX.findall(" ".join(levels))}) or [1]
 
 
-def _question_kind(question: str, levels: dict) -> tuple:
+def _question_kind(question: str, n_plants: int) -> tuple:
     """(the corpus kind of the question as ``Analyst.item`` reads it, the field it names);
     (None, None) without a question."""
     if not question:
         return None, None
     from .questions import corpus_kind, read_question
 
-    q = read_question(question, len(_plant_numbers(levels)))
+    q = read_question(question, n_plants)
     return corpus_kind(q["kind"], question), q["field"]
 
 

@@ -1070,6 +1070,14 @@ _ABBREV = {
 }
 
 
+def plant_named(question: str, n_plants: int) -> int | None:
+    """Return the plant a question names ("of plant 2") when there are several, else None."""
+    m = re.search(r"\bplant\s*(\d+)\b", question or "", re.I)
+    if n_plants > 1 and m and 1 <= int(m.group(1)) <= n_plants:
+        return int(m.group(1))
+    return None
+
+
 #: a question's class topic -> what its classes are (``option_classes``' names)
 TOPIC_CLASSES = {"species": "species", "system_type": "system", "condition": "condition"}
 #: "which plant is / was / got ...": a question that asks which plant is of a class
