@@ -167,10 +167,9 @@ class Grammar:
         opening = self.opening()
         if opening and not (opening.startswith(text) or text.startswith(opening)):
             return False
-        k = text.find(ANSWER_MARKER)
-        if k >= 0:
-            forms = self.answers(text[:k])
-            tail = text[k + len(ANSWER_MARKER) :]
+        line = self._answer_line(text)
+        if line is not None:
+            tail, forms = line
             if forms is not None:
                 if not any((" " + a).startswith(tail) for a in forms):
                     return False
@@ -419,27 +418,33 @@ class Grammar:
         """Where the ``Answer:`` line has begun and still fits several forms: the rest of
         the form the answer mentioned last before it (else the first form); None
         outside that line."""
-        k = text.find(ANSWER_MARKER)
-        forms = self.answers(text[:k]) if k >= 0 else None
-        if not forms:
+        line = self._answer_line(text)
+        if line is None or not line[1]:
             return None
-        tail = text[k + len(ANSWER_MARKER) :]
+        tail, forms = line
         ways = [a for a in forms if (" " + a).startswith(tail)]
         if not ways:
             return None
+        k = text.find(ANSWER_MARKER)
         best = max(ways, key=lambda a: (text.rfind(a, 0, k), -ways.index(a)))
         return (" " + best)[len(tail) :] or None
+
+    def _answer_line(self, text: str) -> tuple | None:
+        """(what the ``Answer:`` line holds so far, its answer forms or None for any); None
+        before that line."""
+        k = text.find(ANSWER_MARKER)
+        return None if k < 0 else (text[k + len(ANSWER_MARKER) :], self.answers(text[:k]))
 
     def can_end(self, text: str) -> bool:
         """May the answer end after ``text``? Only after its ``Answer:`` line has begun
         (a whole answer form, where the question has them), and never inside a reference."""
         if text.rfind("[[") > text.rfind("]]"):
             return False
-        k = text.find(ANSWER_MARKER)
-        if k < 0 or not text[k + len(ANSWER_MARKER) :].strip():
+        line = self._answer_line(text)
+        if line is None or not line[0].strip():
             return False  # every answer ends with its conclusion: the decoder writes "Answer:"
-        forms = self.answers(text[:k])
-        return forms is None or text[k + len(ANSWER_MARKER) :].strip() in forms
+        tail, forms = line
+        return forms is None or tail.strip() in forms
 
     def forced(self, text: str) -> str | None:
         """The text that must follow ``text`` when there is exactly one way on (the rest
@@ -448,17 +453,15 @@ class Grammar:
         opening = self.opening()
         if opening and opening.startswith(text) and opening != text:
             return opening[len(text) :]
-        k = text.find(ANSWER_MARKER)
-        if k >= 0:
-            forms = self.answers(text[:k])
-            if forms is not None:
-                tail = text[k + len(ANSWER_MARKER) :]
-                ways = [" " + a for a in forms if (" " + a).startswith(tail)]
-                if tail.strip() in forms and not any(w != tail for w in ways):
-                    return END
-                if len(ways) == 1:
-                    return ways[0][len(tail) :]
-                return None
+        line = self._answer_line(text)
+        if line is not None and line[1] is not None:
+            tail, forms = line
+            ways = [" " + a for a in forms if (" " + a).startswith(tail)]
+            if tail.strip() in forms and not any(w != tail for w in ways):
+                return END
+            if len(ways) == 1:
+                return ways[0][len(tail) :]
+            return None
         m = _RANKS_END.search(text)
         if m:
             said = self.rank_words(_READ_OF_LABEL[m.group(1)])
