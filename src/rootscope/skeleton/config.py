@@ -224,6 +224,12 @@ class Pruning:
         ... capped at this many parent radii: a junction blob is about as long as its
         parent is thick, and on thin roots a whole node spacing would hide the short
         laterals that the visibility rule counts.
+    min_spacings : float, default 2.0
+        A tip branch shorter than this many node spacings is a spur whatever its parent's
+        radius: on roots thinner than the node grid the visibility rule's floor (2 x the
+        scanner resolution) is finer than the skeleton resolves, and a branch of one or two
+        nodes there is as often a bump of the contraction as a root (issue 16: chosen on
+        the val split, 1.5 / 2 / 2.5 / 3 spacings; 0 turns it off).
     apical_zone : float, default 2.0
         A root's unbranched apical zone, in multiples of the visibility limit: of two short
         terminal siblings that end close together, the shorter is a split tip.
@@ -241,6 +247,7 @@ class Pruning:
     smooth_iterations: int = 10
     spur_margin: float = 1.0
     spur_margin_radii: float = 1.0
+    min_spacings: float = 2.0
     apical_zone: float = 2.0
     fork_spread_radii: float = 2.5
     protrusion_radii: float = 1.5

@@ -45,7 +45,7 @@ def root_tree_graph(
         radii,
         own,
         original,
-        max(vis.resolutions * resolution, vis.min_root_length),
+        max(vis.resolutions * resolution, vis.min_root_length, rule.min_spacings * spacing),
         rule,
         margin=rule.spur_margin * spacing,
         parent_radii=vis.parent_radii,
