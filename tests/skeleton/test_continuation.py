@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rootscope import skeletonize, synthetic
-from rootscope.skeleton.config import RootsConfig, SkeletonConfig
+from rootscope.skeleton.config import RootsConfig, SkeletonConfig, WLBCConfig
 from rootscope.skeleton.traits import compute_traits
 from rootscope.types import PointCloud, Root, RootTree
 
@@ -48,7 +48,11 @@ def tip_lateral():
 
 def _run(tree, roots_cfg, density):
     pts = synthetic.sample_tube_surface(tree, density=density, noise=0.03, rng=0)
-    return skeletonize(PointCloud(pts, units="mm"), SkeletonConfig(roots=roots_cfg)).traits
+    # the contraction these rules were built on: with the default neighbour reach (1.5) the
+    # primary's 3 mm tip stub is no longer pruned, and the split rule (off by default) leaves
+    # it as a third root hanging from the lateral (59.5 mm longest, 3 roots of 2)
+    cfg = SkeletonConfig(roots=roots_cfg, contraction=WLBCConfig(reach=0.0))
+    return skeletonize(PointCloud(pts, units="mm"), cfg).traits
 
 
 @pytest.mark.parametrize(

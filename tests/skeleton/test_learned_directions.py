@@ -141,10 +141,11 @@ def test_wlbc_learned_is_wlbc_with_the_learned_provider():
     assert own_config("wlbc", 0.1).provider == "geometric"
 
 
-# The shipped weights on the demo scan, recorded 2026-12-16 (geometric gives 70 roots,
-# 1634.7 mm); the truth has 73 roots.
-DEMO_LEARNED_ROOTS = 71
-DEMO_LEARNED_TOTAL_LENGTH = 1629.81
+# The shipped weights on the demo scan, recorded 2026-12-17 after the contraction's
+# neighbour reach (issue 16; geometric gives 70 roots, 1612.5 mm; before it 71 roots, 1629.81
+# mm, geometric 70, 1634.7); the truth has 73 roots, 1659.0 mm.
+DEMO_LEARNED_ROOTS = 70
+DEMO_LEARNED_TOTAL_LENGTH = 1632.34
 
 
 def test_shipped_weights_reproduce_the_recorded_demo_result():

@@ -40,9 +40,9 @@ def test_safe_name_keeps_the_last_component_only():
 def test_upload_runs_the_pipeline_and_records_the_plant(served):
     client, _, pid = served
     p = client.get(f"/api/plants/{pid}").json()
-    # the demo scan's known result (rootscope skeleton on the same file): 70 roots, 1634.7 mm
+    # the demo scan's known result (rootscope skeleton on the same file): 70 roots, 1612.5 mm
     assert p["traits"]["root_count"]["value"] == 70
-    assert abs(p["traits"]["total_length"]["value"] - 1634.69) < 0.5
+    assert abs(p["traits"]["total_length"]["value"] - 1612.52) < 0.5
     assert p["traits"]["total_length"]["unit"] == "mm" and p["traits"]["root_density"]["unit"] == "mm^-2"
     assert len(p["roots"]) == 70 and p["roots"][0]["order"] == 1
     assert set(p["downloads"]) == {"rsml", "csv", "ply", "json", "png", "cloud"}
@@ -229,7 +229,7 @@ def test_chat_streams_the_answer_with_citations_and_the_verdict(served):
     assert "".join(texts) == done["text"] and "Answer: 70" in done["text"]
     cites = {c["field"]: c for c in done["citations"]}
     assert cites["root_count"]["text"] == "70" and cites["root_count"]["plant"] == pid
-    assert cites["total_length"]["text"] == "163 cm"  # the analyst reads the mm scan in its reference's cm
+    assert cites["total_length"]["text"] == "161 cm"  # the analyst reads the mm scan (1612.5 mm) in its reference's cm
     assert "root_count = 70" in app.state.analysts._backend.prompts[-1]
 
 

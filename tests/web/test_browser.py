@@ -90,7 +90,7 @@ def test_upload_view_traits_and_chat_in_chromium(browser, live):
         r.get_attribute("data-field"): r.find_elements(By.TAG_NAME, "td")[1].text
         for r in browser.find_elements(By.CSS_SELECTOR, "#traits tbody tr")
     }
-    assert cells["root_count"] == "70" and cells["total_length"].startswith("1635")
+    assert cells["root_count"] == "70" and cells["total_length"].startswith("1613")  # 1612.5 mm
 
     browser.find_element(By.ID, "question").send_keys("What is the total root length?")
     browser.find_element(By.ID, "ask").click()

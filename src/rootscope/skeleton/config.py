@@ -105,6 +105,9 @@ class WLBCConfig:
     """
 
     k: int = 12
+    reach: float = 1.5
+    reach_rank: int = 4
+    reach_linearity: float = 0.8
     sigma_a: float = 2.0
     sigma_c: float = 4.0
     kappa: float = 2.0
@@ -353,6 +356,10 @@ class RootsConfig:
         (a lateral whose parent's tip stub was pruned). 0: off.
     split_gap, split_window : float, default 2.0, 6.0
         The windows of ``split_ratio``, in node spacings.
+    visible_tips : float, default 3.0
+        After the junctions are refined, a lateral without laterals of its own that is
+        shorter than this many parent radii at its branching node is dropped (the
+        visibility rule's ``parent_radii``: it does not protrude). 0 keeps every root.
     """
 
     straightness_slack_deg: float = 30.0
@@ -370,6 +377,7 @@ class RootsConfig:
     split_ratio: float = 0.0
     split_gap: float = 2.0
     split_window: float = 6.0
+    visible_tips: float = 3.0
 
 
 @dataclass

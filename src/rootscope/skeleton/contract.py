@@ -263,9 +263,17 @@ def contract(
     n = len(x0)
     dist, nbrs = knn(x0, cfg.k)
     h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
+    full = nbrs
+    if cfg.reach > 0 and nbrs.shape[1] > cfg.reach_rank:
+        far = dist > cfg.reach * dist[:, cfg.reach_rank - 1 : cfg.reach_rank]
+        if cfg.reach_linearity > 0:
+            far &= (pca_linearity(x0, nbrs[:, : cfg.reach_rank + 2]) >= cfg.reach_linearity)[:, None]
+        nbrs = np.where(far, np.arange(n)[:, None], nbrs)
     i, j = _pairs(nbrs)
     pattern = LaplacianPattern(n, i, j)
     t, rho = provider.estimate(x0, nbrs)
+    if nbrs is not full:
+        rho = provider.estimate(x0, full)[1]
     x = x0.copy()
     a1, a2 = cfg.alpha1, cfg.alpha2
     anchor = None
@@ -316,5 +324,5 @@ def contract(
         converged=converged,
         pairs=(i, j),
         spacing=h,
-        neighbors=nbrs,
+        neighbors=full,
     )

@@ -26,7 +26,39 @@ def decompose_and_refine(
     """Return the RootTree of a skeleton with its junctions refined (the ``roots`` stage):
     ``refine_junctions(decompose(...))``."""
     cfg = cfg or RootsConfig()
-    return refine_junctions(decompose(graph, units, up, cfg), cfg)
+    return drop_hidden_tips(refine_junctions(decompose(graph, units, up, cfg), cfg), cfg.visible_tips)
+
+
+def drop_hidden_tips(tree: RootTree, parent_radii: float) -> RootTree:
+    """Return the tree without the laterals that have no laterals of their own and are
+    shorter than ``parent_radii`` x their parent's radius at the branching node: roots
+    that do not protrude beyond their parent, by the visibility rule the truth is counted
+    with. The pruning judged the graph's branch; the junction refinement then re-attached
+    it along the parent's axis, and a branch at a thick root's junction blob can come out
+    of it shorter than the rule (second-order known answers: a 1.8 mm root beside a 1.2 mm
+    primary). 0 keeps every root."""
+    if parent_radii <= 0:
+        return tree
+    by_id = tree.by_id()
+    parents = {r.parent for r in tree.roots}
+    hidden = set()
+    for r in tree.roots:
+        if r.parent < 0 or r.id in parents or r.parent not in by_id:
+            continue
+        p = by_id[r.parent]
+        pr = float(p.radii[min(max(r.parent_node, 0), len(p.radii) - 1)]) if len(p.radii) else 0.0
+        if r.length < parent_radii * pr:
+            hidden.add(r.id)
+    if not hidden:
+        return tree
+    return RootTree(
+        roots=[r for r in tree.roots if r.id not in hidden],
+        units=tree.units,
+        up=tree.up,
+        base=tree.base,
+        source=tree.source,
+        metadata=dict(tree.metadata),
+    )
 
 
 def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: RootsConfig | None = None) -> RootTree:
