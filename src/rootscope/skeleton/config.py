@@ -57,6 +57,13 @@ class WLBCConfig:
     ----------
     k : int, default 12
         Neighbours per point in the fixed connectivity graph N(i).
+    reach, reach_rank, reach_linearity : float, int, float, default 1.5, 4, 0.8
+        Where a point's ``reach_rank + 2`` nearest neighbours lie on a line (PCA linearity
+        >= ``reach_linearity``: a root thinner than the voxel), its neighbours farther than
+        ``reach`` x the distance to its ``reach_rank``-th nearest are left out of N(i), so
+        the k neighbours of a fine lateral do not reach into its parent and average it into
+        the parent (on a line the k = 12 nearest span six spacings either way, on a surface
+        two). ``reach`` 0 keeps all k everywhere. Issue 16, chosen on the val split.
     sigma_a : float, default 2.0
         Attraction kernel width of eq. (3), in units of h.
     sigma_c : float, default 4.0

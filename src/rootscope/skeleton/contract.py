@@ -20,6 +20,11 @@ Decisions where the paper is loose:
   that touch after contraction are not merged; weights are recomputed every iteration
   from the current positions, and t_i is re-estimated from them (on the raw surface a
   small neighbourhood is a plane patch whose principal axis is arbitrary).
+- On a root thinner than the voxel the cloud is a line of points, and its k nearest
+  neighbours span k/2 spacings either way, into the parent beside a lateral's base; there
+  the neighbours beyond ``reach`` x the ``reach_rank``-th nearest distance are left out of
+  N(i) (the Laplacian's pairs and the neighbourhoods t_i is estimated on); the density
+  rho_i, and a learned provider's first t_i, are read on all k.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ import scipy.sparse as sp
 from ..types import Contraction
 from .arrays import unique_sorted
 from .config import WLBCConfig
-from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_frame, pca_linearity
+from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_frame, pca_linearity, pca_tangents
 
 # --------------------------------------------------------------------------- Laplacians
 
@@ -253,6 +258,23 @@ def _normal_part(d, t, power=0.0):
 # --------------------------------------------------------------------------- driver
 
 
+def _within_reach(x0, dist, nbrs, cfg: WLBCConfig):
+    """Return the kNN table with the neighbours out of reach replaced by the point itself.
+
+    Only where a point's ``reach_rank + 2`` nearest lie on a line (linearity >=
+    ``reach_linearity``), the neighbours farther than ``reach`` x its ``reach_rank``-th
+    nearest distance are out of reach: a replaced entry forms no pair of the Laplacian and
+    adds the point again to its neighbourhood's covariance.
+    """
+    rank = cfg.reach_rank
+    if cfg.reach <= 0 or nbrs.shape[1] <= rank:
+        return nbrs
+    far = dist > cfg.reach * dist[:, rank - 1 : rank]
+    if cfg.reach_linearity > 0:
+        far &= (pca_linearity(x0, nbrs[:, : rank + 2]) >= cfg.reach_linearity)[:, None]
+    return np.where(far, np.arange(len(x0))[:, None], nbrs)
+
+
 def contract(
     points: np.ndarray, config: WLBCConfig | None = None, provider: DirectionDensityProvider | None = None
 ) -> Contraction:
@@ -261,19 +283,14 @@ def contract(
     provider = provider or GeometricProvider()
     x0 = np.asarray(points, dtype=np.float64)
     n = len(x0)
-    dist, nbrs = knn(x0, cfg.k)
+    dist, full = knn(x0, cfg.k)
     h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
-    full = nbrs
-    if cfg.reach > 0 and nbrs.shape[1] > cfg.reach_rank:
-        far = dist > cfg.reach * dist[:, cfg.reach_rank - 1 : cfg.reach_rank]
-        if cfg.reach_linearity > 0:
-            far &= (pca_linearity(x0, nbrs[:, : cfg.reach_rank + 2]) >= cfg.reach_linearity)[:, None]
-        nbrs = np.where(far, np.arange(n)[:, None], nbrs)
+    t, rho = provider.estimate(x0, full)  # a learned provider reads the neighbourhoods it was trained on
+    nbrs = _within_reach(x0, dist, full, cfg)
+    if nbrs is not full and isinstance(provider, GeometricProvider):
+        t = pca_tangents(x0, nbrs)  # the geometric t_i: the principal axis of the N(i) the Laplacian uses
     i, j = _pairs(nbrs)
     pattern = LaplacianPattern(n, i, j)
-    t, rho = provider.estimate(x0, nbrs)
-    if nbrs is not full:
-        rho = provider.estimate(x0, full)[1]
     x = x0.copy()
     a1, a2 = cfg.alpha1, cfg.alpha2
     anchor = None
