@@ -179,12 +179,15 @@ class BaseRule:
     Every node in the top ``band`` of the height is a candidate; its thickness is the
     median radius of the nodes within ``arc`` x the height along the graph. Among the
     candidates at least ``thick`` x as thick as the thickest, the base is the one highest
-    above the system's horizontal middle.
+    above the system's horizontal middle. ``thick`` was 0.8 until the contraction kept fine
+    laterals (issue 16): the thickest stretch is then often a junction lower down, and a
+    primary's top, measured thinner, fell out (pea control-0009: the base 6 cm down); 0.6
+    chosen on val among 0.6-0.9 (LRA 0.969 / 0.946 -> 0.974 / 0.953).
     """
 
     band: float = 0.25
     arc: float = 0.05
-    thick: float = 0.8
+    thick: float = 0.6
 
 
 @dataclass
