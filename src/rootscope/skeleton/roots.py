@@ -24,7 +24,7 @@ def decompose_and_refine(
     graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: RootsConfig | None = None
 ) -> RootTree:
     """Return the RootTree of a skeleton with its junctions refined (the ``roots`` stage):
-    ``refine_junctions(decompose(...))``."""
+    ``drop_hidden_tips(refine_junctions(decompose(...)))``."""
     cfg = cfg or RootsConfig()
     return drop_hidden_tips(refine_junctions(decompose(graph, units, up, cfg), cfg), cfg.visible_tips)
 
