@@ -11,7 +11,6 @@ Prints RCA / LRA by bucket, TLA, the share of plants whose count and total lengt
 within 10 %, and per species the median count ratio, mean RCA and mean LRA.
 """
 
-import ast
 import dataclasses
 import sys
 import time
@@ -21,19 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from graph_sweep import setting
 from rootscope import load
 from rootscope.dataset import bucket, load_truth, read_manifest
 from rootscope.evaluation.skeleton import accuracy, own_config
 from rootscope.skeleton import skeletonize
 from rootscope.skeleton.config import WLBCConfig
-
-
-def setting(text):
-    kw = {}
-    for part in filter(None, (p.strip() for p in text.split(";"))):
-        k, v = part.split("=", 1)
-        kw[k.strip()] = ast.literal_eval(v.strip())
-    return kw
 
 
 def configured(res, text):
