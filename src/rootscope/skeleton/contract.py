@@ -285,10 +285,11 @@ def contract(
     n = len(x0)
     dist, full = knn(x0, cfg.k)
     h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
-    t, rho = provider.estimate(x0, full)  # a learned provider reads the neighbourhoods it was trained on
     nbrs = _within_reach(x0, dist, full, cfg)
-    if nbrs is not full and isinstance(provider, GeometricProvider):
-        t = pca_tangents(x0, nbrs)  # the geometric t_i: the principal axis of the N(i) the Laplacian uses
+    if isinstance(provider, GeometricProvider):  # t_i: the principal axis of the N(i) the Laplacian uses
+        t, rho = pca_tangents(x0, nbrs), provider.density(x0, full)
+    else:  # a learned provider reads the neighbourhoods it was trained on
+        t, rho = provider.estimate(x0, full)
     i, j = _pairs(nbrs)
     pattern = LaplacianPattern(n, i, j)
     x = x0.copy()

@@ -118,12 +118,15 @@ class GeometricProvider:
     name: str = "geometric"
 
     def estimate(self, points: np.ndarray, neighbors: np.ndarray):
-        t = pca_tangents(points, neighbors)
+        return pca_tangents(points, neighbors), self.density(points, neighbors)
+
+    def density(self, points: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+        """Return rho_i from the first ``k_density`` neighbours' mean distance, mean 1."""
         kd = min(self.k_density, neighbors.shape[1])
         d = np.linalg.norm(points[neighbors[:, :kd]] - points[:, None, :], axis=2).mean(1)
         rho = 1.0 / np.maximum(d, 1e-12) ** 2
         rho = np.clip(rho / rho.mean(), 0.05, 20.0)
-        return t, rho / rho.mean()
+        return rho / rho.mean()
 
 
 def learned_provider(folder=None) -> DirectionDensityProvider:
