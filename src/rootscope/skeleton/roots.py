@@ -6,6 +6,7 @@ import numpy as np
 
 from ..types import Root, RootTree, SkeletonGraph
 from .config import RootsConfig
+from .traits import branch_radius, with_roots
 from .tree import RootedTree, parent_distances
 
 
@@ -45,20 +46,11 @@ def drop_hidden_tips(tree: RootTree, parent_radii: float) -> RootTree:
     for r in tree.roots:
         if r.parent < 0 or r.id in parents or r.parent not in by_id:
             continue
-        p = by_id[r.parent]
-        pr = float(p.radii[min(max(r.parent_node, 0), len(p.radii) - 1)]) if len(p.radii) else 0.0
-        if r.length < parent_radii * pr:
+        if r.length < parent_radii * branch_radius(by_id[r.parent], r):
             hidden.add(r.id)
     if not hidden:
         return tree
-    return RootTree(
-        roots=[r for r in tree.roots if r.id not in hidden],
-        units=tree.units,
-        up=tree.up,
-        base=tree.base,
-        source=tree.source,
-        metadata=dict(tree.metadata),
-    )
+    return with_roots(tree, [r for r in tree.roots if r.id not in hidden])
 
 
 def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: RootsConfig | None = None) -> RootTree:

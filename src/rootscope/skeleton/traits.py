@@ -147,6 +147,25 @@ def _scan_terms(rule: Visibility, resolution: float | None, min_root_length: flo
     return float(res), float(floor)
 
 
+def branch_radius(parent: Root, root: Root) -> float:
+    """Return the parent's radius at the node where ``root`` branches from it (0 without radii)."""
+    if not len(parent.radii):
+        return 0.0
+    return float(parent.radii[min(max(root.parent_node, 0), len(parent.radii) - 1)])
+
+
+def with_roots(tree: RootTree, roots: list) -> RootTree:
+    """Return a copy of ``tree`` (units, up, base, source, metadata) holding ``roots``."""
+    return RootTree(
+        roots=list(roots),
+        units=tree.units,
+        up=tree.up,
+        base=tree.base,
+        source=tree.source,
+        metadata=dict(tree.metadata),
+    )
+
+
 def visible_tree(
     tree: RootTree,
     resolution: float | None = None,
@@ -163,20 +182,12 @@ def visible_tree(
         if r.parent >= 0:
             if r.parent not in keep:
                 continue
-            p = by_id[r.parent]
-            pr = float(p.radii[min(max(r.parent_node, 0), len(p.radii) - 1)])
+            pr = branch_radius(by_id[r.parent], r)
         else:
             pr = 0.0
         if is_visible(r.length, pr, resolution, min_root_length, rule):
             keep[r.id] = r
-    out = RootTree(
-        roots=list(keep.values()),
-        units=tree.units,
-        up=tree.up,
-        base=tree.base,
-        source=tree.source,
-        metadata=dict(tree.metadata),
-    )
+    out = with_roots(tree, list(keep.values()))
     out.metadata["visibility"] = {
         "parent_radii": rule.parent_radii,
         "resolutions": rule.resolutions,
