@@ -1,7 +1,9 @@
 """RSML: our files roundtrip exactly; SmartRoot, RootSystemTracker and CPlantBox dialects read."""
 
 import math
+import re
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -77,6 +79,55 @@ def test_written_file_is_rsml_1_with_metadata_and_nested_laterals(tmp_path, make
     assert lat.find("root[@id='3']") is not None  # second-order lateral inside its parent
     samples = [float(s.get("value")) for s in primary.find("functions/function[@name='diameter']")]
     assert samples[0] == 1.0  # diameter = 2 x radius 0.5
+
+
+def _elementtree_rsml(tree, plant_label, extra):
+    """The writer as it was, one ElementTree element per point: the bytes to match."""
+    from rootscope.io.rsml import _add_metadata, _num
+
+    rsml = ET.Element("rsml")
+    meta = ET.SubElement(rsml, "metadata")
+    for tag, text in (("version", "1"), ("unit", tree.units), ("resolution", "1"), ("last-modified", "T")):
+        ET.SubElement(meta, tag).text = text
+    ET.SubElement(meta, "software").text = "rootscope"
+    ET.SubElement(meta, "up").text = " ".join(_num(v) for v in tree.up)
+    _add_metadata(meta, extra)
+    defs = ET.SubElement(meta, "property-definitions")
+    for label, typ, unit in (("diameter", "float", tree.units), ("parent-node", "integer", "none")):
+        d = ET.SubElement(defs, "property-definition")
+        for tag, text in (("label", label), ("type", typ), ("unit", unit)):
+            ET.SubElement(d, tag).text = text
+    plant = ET.SubElement(ET.SubElement(rsml, "scene"), "plant", {"id": "1", "label": plant_label})
+    ids = {r.id for r in tree.roots}
+
+    def add(parent_el, r):
+        el = ET.SubElement(parent_el, "root", {"id": str(r.id), "label": r.label or f"root_{r.id}"})
+        if r.parent in ids:
+            ET.SubElement(ET.SubElement(el, "properties"), "parent-node", {"value": str(int(r.parent_node))})
+        poly = ET.SubElement(ET.SubElement(el, "geometry"), "polyline")
+        for p in r.points:
+            ET.SubElement(poly, "point", {"x": _num(p[0]), "y": _num(p[1]), "z": _num(p[2])})
+        fn = ET.SubElement(ET.SubElement(el, "functions"), "function", {"name": "diameter", "domain": "polyline"})
+        for rad in r.radii:
+            ET.SubElement(fn, "sample", {"value": _num(2.0 * rad)})
+        for child in sorted((c for c in tree.roots if c.parent == r.id), key=lambda c: c.id):
+            add(el, child)
+
+    for r in sorted((r for r in tree.roots if r.parent not in ids), key=lambda c: c.id):
+        add(plant, r)
+    ET.indent(rsml, space="  ")
+    return ET.tostring(rsml, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+@pytest.mark.parametrize("n_roots", [None, 0])
+def test_written_bytes_are_what_elementtree_writes(tmp_path, make_tree, n_roots):
+    tree = make_tree()
+    tree.roots = tree.roots[:n_roots]
+    tree.roots[1:2] = [replace(r, label='lat "1" <&>\tx') for r in tree.roots[1:2]]
+    extra = {"source": "a<b>&'c\"", "nested": {"list": [1, 2.5]}, "empty": None}
+    p = write_rsml(tree, tmp_path / "t.rsml", plant_label='p&"<>\n', extra_metadata=extra)
+    written = re.sub(rb"<last-modified>[^<]*<", b"<last-modified>T<", p.read_bytes())
+    assert written == _elementtree_rsml(tree, 'p&"<>\n', extra)
 
 
 def test_extra_metadata_with_an_invalid_name_is_refused(tmp_path, make_tree):

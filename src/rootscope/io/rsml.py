@@ -91,13 +91,53 @@ def _add_metadata(parent: ET.Element, data: dict) -> None:
             el.text = "" if value is None else str(value)
 
 
+def _attr(text: str) -> str:
+    """Return ``text`` escaped for a double-quoted XML attribute, as ElementTree does."""
+    for raw, entity in (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ('"', "&quot;")):
+        text = text.replace(raw, entity)
+    return text.replace("\r", "&#13;").replace("\n", "&#10;").replace("\t", "&#09;")
+
+
+def _elements(pad: str, open_tag: str, children: list, out: list) -> None:
+    """Append an element whose children are one line each, or its empty form."""
+    if not children:
+        out.append(f"{pad}{open_tag} />")
+        return
+    name = open_tag[1:].split(" ", 1)[0]
+    out.append(f"{pad}{open_tag}>")
+    out.extend(f"{pad}  {c}" for c in children)
+    out.append(f"{pad}</{name}>")
+
+
+def _root_lines(r: Root, kids: dict, ids: set, depth: int, out: list) -> None:
+    """Append the lines of ``<root>`` ``r`` and its laterals at ``depth`` (2 spaces a level).
+
+    Written as text rather than one ElementTree element per point: a scan's 9,000 points
+    and samples took ElementTree 0.04-0.07 s to build and serialize, this 0.013 s; the
+    bytes are the same as ``ET.indent`` + ``ET.tostring`` gave (``test_io_rsml``)."""
+    pad = "  " * depth
+    out.append(f'{pad}<root id="{r.id}" label="{_attr(r.label or f"root_{r.id}")}">')
+    if r.parent in ids:
+        out.append(f'{pad}  <properties>\n{pad}    <parent-node value="{int(r.parent_node)}" />\n{pad}  </properties>')
+    points = np.asarray(r.points, dtype=float).reshape(-1, 3).tolist()
+    radii = np.asarray(r.radii, dtype=float).ravel().tolist()
+    out.append(f"{pad}  <geometry>")
+    _elements(f"{pad}    ", "<polyline", [f'<point x="{x!r}" y="{y!r}" z="{z!r}" />' for x, y, z in points], out)
+    out.append(f"{pad}  </geometry>\n{pad}  <functions>")
+    samples = [f'<sample value="{2.0 * rad!r}" />' for rad in radii]
+    _elements(f"{pad}    ", '<function name="diameter" domain="polyline"', samples, out)
+    out.append(f"{pad}  </functions>")
+    for child in sorted(kids.get(r.id, []), key=lambda c: c.id):
+        _root_lines(child, kids, ids, depth + 1, out)
+    out.append(f"{pad}</root>")
+
+
 def write_rsml(
     tree: RootTree, path, *, plant_label: str = "plant", software: str = "rootscope", extra_metadata: dict | None = None
 ) -> Path:
     """Return ``path`` after writing ``tree`` as an RSML 1.0 file (one plant, nested roots)."""
     units = tree.units or "unknown"
-    rsml = ET.Element("rsml")
-    meta = ET.SubElement(rsml, "metadata")
+    meta = ET.Element("metadata")
     ET.SubElement(meta, "version").text = "1"
     ET.SubElement(meta, "unit").text = units
     ET.SubElement(meta, "resolution").text = "1"
@@ -112,32 +152,26 @@ def write_rsml(
         ET.SubElement(d, "label").text = label
         ET.SubElement(d, "type").text = typ
         ET.SubElement(d, "unit").text = unit
+    ET.indent(meta, space="  ", level=1)
+    meta.tail = None
 
-    scene = ET.SubElement(rsml, "scene")
-    plant = ET.SubElement(scene, "plant", {"id": "1", "label": plant_label})
     ids = {r.id for r in tree.roots}
     kids: dict = {}
     for r in tree.roots:
         kids.setdefault(r.parent if r.parent in ids else None, []).append(r)
-
-    def add(parent_el: ET.Element, r: Root) -> None:
-        el = ET.SubElement(parent_el, "root", {"id": str(r.id), "label": r.label or f"root_{r.id}"})
-        if r.parent in ids:
-            props = ET.SubElement(el, "properties")
-            ET.SubElement(props, "parent-node", {"value": str(int(r.parent_node))})
-        poly = ET.SubElement(ET.SubElement(el, "geometry"), "polyline")
-        for p in r.points:
-            ET.SubElement(poly, "point", {"x": _num(p[0]), "y": _num(p[1]), "z": _num(p[2])})
-        fn = ET.SubElement(ET.SubElement(el, "functions"), "function", {"name": "diameter", "domain": "polyline"})
-        for rad in r.radii:
-            ET.SubElement(fn, "sample", {"value": _num(2.0 * rad)})
-        for child in sorted(kids.get(r.id, []), key=lambda c: c.id):
-            add(el, child)
-
-    for r in sorted(kids.get(None, []), key=lambda c: c.id):
-        add(plant, r)
-    ET.indent(rsml, space="  ")
-    data = ET.tostring(rsml, encoding="UTF-8", xml_declaration=True) + b"\n"
+    head = "  " + ET.tostring(meta, encoding="unicode")
+    lines = ["<?xml version='1.0' encoding='UTF-8'?>", "<rsml>", head, "  <scene>"]
+    roots = sorted(kids.get(None, []), key=lambda c: c.id)
+    plant = f'    <plant id="1" label="{_attr(plant_label)}"'
+    if not roots:
+        lines.append(plant + " />")
+    else:
+        lines.append(plant + ">")
+        for r in roots:
+            _root_lines(r, kids, ids, 3, lines)
+        lines.append("    </plant>")
+    lines += ["  </scene>", "</rsml>", ""]
+    data = "\n".join(lines).encode("utf-8")
     return atomic_write(path, lambda f: f.write(data), mode="wb")
 
 
