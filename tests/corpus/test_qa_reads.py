@@ -11,6 +11,7 @@ from rootscope.corpus.reads import ErrorModel, ReadModel, item_reads, read_text,
 from rootscope.corpus.render import render
 from rootscope.corpus.templates import cite_read
 from rootscope.corpus.verify import verify
+from rootscope.errors import RootscopeError
 from rootscope.lm.evaluate import strip_reads
 
 SYSTEMS = {"a": "tap", "b": "tap", "c": "fibrous", "d": "fibrous", "z": "fibrous"}
@@ -228,3 +229,55 @@ def test_a_yes_no_class_question_about_several_plants_is_a_class_read(model):
 def test_no_reads_strips_the_reads_block():
     p = "[Evidence]\nPlant.\n\n[Reads]\nspecies_read: (A) x 0.90\n\n[Observation]\nobs\n\n[Question]\nq"
     assert strip_reads(p) == "[Evidence]\nPlant.\n\n[Observation]\nobs\n\n[Question]\nq"
+
+
+# --------------------------------------------------------------------------- a model's reads from a rebuilt corpus
+
+
+def _lm_run(argv):
+    import argparse
+
+    from rootscope.lm.cli import register as register_lm
+
+    p = argparse.ArgumentParser(prog="rootscope")
+    register_lm(p.add_subparsers(dest="command"))
+    args = p.parse_args([str(a) for a in argv])
+    return args.func(args)
+
+
+def _model(tmp_path):
+    d = tmp_path / "analyst"
+    d.mkdir()
+    info = {"name": "rootscope-analyst", "adapter": True, "recipe": {"rank": 8}, "metrics": {}, "data": "old"}
+    (d / "rootscope.json").write_text(json.dumps(info))
+    (d / "reads.json").write_text('{"old": 1}')
+    (d / "reference.json").write_text('{"old": 2}')
+    return d
+
+
+def test_update_reads_copies_the_corpus_reads_and_records_their_skeleton(corpus, tmp_path, capsys):
+    qa = corpus.out_dir
+    d = _model(tmp_path)
+    assert _lm_run(["lm", "update-reads", "--data", qa, "--model", d]) == 0
+    assert "reads and reference from" in capsys.readouterr().out
+    for name in ("reads.json", "reference.json"):
+        assert (d / name).read_bytes() == (qa / name).read_bytes()
+    info = json.loads((d / "rootscope.json").read_text())
+    stats = json.loads((qa / "stats.json").read_text())
+    assert info["reads"]["skeleton_fingerprint"] == stats["skeleton_fingerprint"]
+    assert info["reads"]["fit"] == stats["reads"] and info["data"] == "old"  # the adapter's own corpus stays
+    assert stats["skeleton_fingerprint"] in (d / "README.md").read_text()
+
+
+def test_update_reads_refuses_a_broken_reads_file_and_keeps_the_model_s(corpus, tmp_path):
+    import shutil
+
+    qa = tmp_path / "qa"
+    shutil.copytree(corpus.out_dir, qa)
+    (qa / "reads.json").write_text('{"version": 1}')
+    d = _model(tmp_path)
+    with pytest.raises(RootscopeError, match="not a reads.json") as e:
+        _lm_run(["lm", "update-reads", "--data", qa, "--model", d])
+    assert str(qa / "reads.json") in str(e.value)
+    assert (d / "reads.json").read_text() == '{"old": 1}' and (d / "reference.json").read_text() == '{"old": 2}'
+    assert "reads" not in (d / "rootscope.json").read_text()

@@ -27,7 +27,7 @@ from .evaluate import MC_PROTOCOLS, evaluate_vqa, markdown_report
 from .openai_backend import openai_finetune
 from .pretrained import base_model_dir
 from .prompting import FORMATS
-from .recipe import AnalystRecipe, train_analyst
+from .recipe import AnalystRecipe, train_analyst, update_reads
 from .train import Schedule, finetune, train_default
 
 
@@ -97,6 +97,18 @@ def register(sub) -> None:
     )
     d.add_argument("--install", action="store_true", help="copy OUT/analyst into the package as the default model")
     d.set_defaults(func=cmd_train_analyst)
+
+    u = lsub.add_parser(
+        "update-reads",
+        help="give a trained analyst the reads and reference of a rebuilt corpus",
+        description="Copy QA_DIR's reads.json and reference.json (fitted on the extracted traits of its "
+        "training split) into a trained analyst, recording where they came from in its rootscope.json and card. "
+        "After a skeleton change: rebuild the corpus with `rootscope qa build`, then update the model's reads; "
+        "the adapter is not trained again.",
+    )
+    u.add_argument("--data", required=True, metavar="QA_DIR", help="folder made by `rootscope qa build`")
+    u.add_argument("--model", metavar="DIR", help="the model folder (default: the shipped analyst)")
+    u.set_defaults(func=cmd_update_reads)
 
     t = lsub.add_parser(
         "train-tiny",
@@ -255,6 +267,14 @@ def cmd_train_analyst(args) -> int:
     if args.install:
         _install(out)
     print(f"model card: {out / 'README.md'}")
+    return 0
+
+
+def cmd_update_reads(args) -> int:
+    model = Path(args.model) if args.model else DEFAULT_DIR
+    info = update_reads(model, args.data, command=_command())
+    fit = (info["reads"].get("fit") or {}).items()
+    print(f"{model}: reads and reference from {args.data}" + "".join(f", {k} {v}" for k, v in fit if "accuracy" in k))
     return 0
 
 

@@ -35,8 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..corpus.evidence import ReferenceSet
+from ..corpus.reads import ReadModel
 from ..errors import RootscopeError
-from ..io.writers import check_writable_dir
+from ..io.writers import atomic_write, check_writable_dir
 from .backend import MODEL_INFO
 from .pretrained import NAME as BASE_NAME
 from .pretrained import WHEEL, base_model_dir, fix_tokenizer
@@ -241,6 +243,65 @@ def train_analyst(
     return info
 
 
+def _reads_lines(reads: dict | None) -> list:
+    """The card's lines on reads taken from a rebuilt corpus (``update_reads``), if any."""
+    if not reads:
+        return []
+    fit = reads.get("fit") or {}
+    acc = ", ".join(f"{k.removesuffix('_cv_accuracy')} {v}" for k, v in fit.items() if k.endswith("_cv_accuracy"))
+    return [
+        f"- The reads and reference populations in this folder were fitted on `{reads.get('data')}`, rebuilt",
+        f"  with the skeleton of {reads.get('updated')} (fingerprint {reads.get('skeleton_fingerprint')}), after the",
+        "  adapter was trained; the adapter reads them as it reads any evidence"
+        + (f" (cross-validated accuracy on the training plants: {acc})." if acc else "."),
+    ]
+
+
+def update_reads(model_dir, qa_dir, command: str = "") -> dict:
+    """Copy a corpus's ``reads.json`` and ``reference.json`` into a trained analyst; return
+    its updated ``rootscope.json``.
+
+    The reads and the reference populations are fitted on the *extracted* traits of the
+    corpus's training split, so they belong to the skeleton that extracted them. After a
+    skeleton change the corpus is rebuilt (``rootscope qa build``) and its reads go into
+    the model without training the adapter again: the adapter reads them as it reads any
+    evidence. ``rootscope.json`` records where they came from (``reads``: the corpus, its
+    skeleton fingerprint, the reads' cross-validated accuracies) and an adapter's card
+    says so. Both files are read first: a broken one is an error naming it, and the model
+    keeps its own.
+    """
+    model_dir, qa_dir = Path(model_dir), Path(qa_dir)
+    info_path = model_dir / MODEL_INFO
+    if not info_path.is_file():
+        raise RootscopeError(f"not a rootscope model folder (no {MODEL_INFO})", model_dir)
+    texts = {}
+    for name, parse in (("reads.json", ReadModel.from_dict), ("reference.json", ReferenceSet.from_dict)):
+        path = qa_dir / name
+        try:
+            texts[name] = path.read_text(encoding="utf-8")
+            parse(json.loads(texts[name]))
+        except FileNotFoundError:
+            raise RootscopeError(f"no {name}: not a folder made by `rootscope qa build`", qa_dir) from None
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise RootscopeError(f"not a {name} of a corpus ({type(e).__name__}: {e})", path) from None
+    stats_path = qa_dir / "stats.json"
+    stats = json.loads(stats_path.read_text(encoding="utf-8")) if stats_path.is_file() else {}
+    info = json.loads(info_path.read_text(encoding="utf-8"))
+    info["reads"] = {
+        "data": str(qa_dir),
+        "skeleton_fingerprint": stats.get("skeleton_fingerprint"),
+        "fit": stats.get("reads"),
+        "updated": time.strftime("%Y-%m-%d", time.gmtime()),
+        "command": command,
+    }
+    for name, text in texts.items():
+        atomic_write(model_dir / name, lambda f, t=text: f.write(t))
+    atomic_write(info_path, lambda f: f.write(json.dumps(info, indent=2) + "\n"))
+    if info.get("adapter"):
+        atomic_write(model_dir / "README.md", lambda f: f.write(analyst_card(info)))
+    return info
+
+
 def analyst_card(info: dict) -> str:
     """Return the model card (Markdown) of the default analyst's adapter."""
     m, r = info.get("metrics", {}), info.get("recipe", {})
@@ -264,6 +325,7 @@ def analyst_card(info: dict) -> str:
         "  novelty probability (how far the plant lies from every training species, calibrated by holding",
         "  training species out), shared by root-system type; a species' system type is botanical knowledge",
         "  from rootscope's species table, not learned from any plant of it. Nothing comes from test plants.",
+        *_reads_lines(info.get("reads")),
         "",
         "## Training",
         "",
