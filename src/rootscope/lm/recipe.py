@@ -249,12 +249,14 @@ def _reads_lines(reads: dict | None) -> list:
         return []
     fit = reads.get("fit") or {}
     acc = ", ".join(f"{k.removesuffix('_cv_accuracy')} {v}" for k, v in fit.items() if k.endswith("_cv_accuracy"))
-    return [
+    lines = [
         f"- The reads and reference populations in this folder were fitted on `{reads.get('data')}`, rebuilt",
-        f"  with the skeleton of {reads.get('updated')} (fingerprint {reads.get('skeleton_fingerprint')}), after the",
-        "  adapter was trained; the adapter reads them as it reads any evidence"
-        + (f" (cross-validated accuracy on the training plants: {acc})." if acc else "."),
+        f"  with the skeleton of {reads.get('updated')} (fingerprint {reads.get('skeleton_fingerprint')}) after the",
+        "  adapter was trained; the adapter reads them as it reads any evidence.",
     ]
+    if acc:
+        lines.append(f"  Cross-validated accuracy of the reads on the training plants: {acc}.")
+    return lines
 
 
 def update_reads(model_dir, qa_dir, command: str = "") -> dict:
