@@ -281,3 +281,13 @@ def test_update_reads_refuses_a_broken_reads_file_and_keeps_the_model_s(corpus, 
     assert str(qa / "reads.json") in str(e.value)
     assert (d / "reads.json").read_text() == '{"old": 1}' and (d / "reference.json").read_text() == '{"old": 2}'
     assert "reads" not in (d / "rootscope.json").read_text()
+
+
+def test_update_reads_names_a_folder_that_is_no_model_and_a_broken_model_record(corpus, tmp_path):
+    with pytest.raises(RootscopeError, match="not a rootscope model folder"):
+        _lm_run(["lm", "update-reads", "--data", corpus.out_dir, "--model", tmp_path])
+    d = _model(tmp_path)
+    (d / "rootscope.json").write_text("{not json")
+    with pytest.raises(RootscopeError, match="cannot read it as JSON") as e:
+        _lm_run(["lm", "update-reads", "--data", corpus.out_dir, "--model", d])
+    assert "rootscope.json" in str(e.value) and (d / "reads.json").read_text() == '{"old": 1}'

@@ -250,13 +250,23 @@ def _reads_lines(reads: dict | None) -> list:
     fit = reads.get("fit") or {}
     acc = ", ".join(f"{k.removesuffix('_cv_accuracy')} {v}" for k, v in fit.items() if k.endswith("_cv_accuracy"))
     lines = [
-        f"- The reads and reference populations in this folder were fitted on `{reads.get('data')}`, rebuilt",
-        f"  with the skeleton of {reads.get('updated')} (fingerprint {reads.get('skeleton_fingerprint')}) after the",
-        "  adapter was trained; the adapter reads them as it reads any evidence.",
+        f"- The reads and reference populations in this folder were fitted on `{reads.get('data')}` (extracted",
+        f"  by the skeleton whose code fingerprint is {reads.get('skeleton_fingerprint')}) and taken in on",
+        f"  {reads.get('updated')}, after the adapter was trained; the adapter reads them as it reads any evidence.",
     ]
     if acc:
         lines.append(f"  Cross-validated accuracy of the reads on the training plants: {acc}.")
     return lines
+
+
+def _json(path: Path, missing: dict | None = None) -> dict:
+    """Return a JSON file's object (``missing`` when the file is absent and that is allowed)."""
+    if missing is not None and not path.is_file():
+        return missing
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise RootscopeError(f"cannot read it as JSON ({type(e).__name__}: {e})", path) from None
 
 
 def update_reads(model_dir, qa_dir, command: str = "") -> dict:
@@ -286,9 +296,7 @@ def update_reads(model_dir, qa_dir, command: str = "") -> dict:
             raise RootscopeError(f"no {name}: not a folder made by `rootscope qa build`", qa_dir) from None
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise RootscopeError(f"not a {name} of a corpus ({type(e).__name__}: {e})", path) from None
-    stats_path = qa_dir / "stats.json"
-    stats = json.loads(stats_path.read_text(encoding="utf-8")) if stats_path.is_file() else {}
-    info = json.loads(info_path.read_text(encoding="utf-8"))
+    stats, info = _json(qa_dir / "stats.json", missing={}), _json(info_path)
     info["reads"] = {
         "data": str(qa_dir),
         "skeleton_fingerprint": stats.get("skeleton_fingerprint"),
