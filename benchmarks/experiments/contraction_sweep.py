@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graph_sweep import setting
+from graph_sweep import pop_workers, setting
 from rootscope import load
 from rootscope.dataset import bucket, load_truth, read_manifest
 from rootscope.evaluation.skeleton import accuracy, own_config
@@ -88,11 +88,7 @@ def report(name, rows):
 
 
 def main(args):
-    workers = 2
-    if "--workers" in args:
-        i = args.index("--workers")
-        workers = int(args[i + 1])
-        del args[i : i + 2]
+    workers = pop_workers(args)
     dataset, split, settings = args[0], args[1], args[2:] or [""]
     rows = [r for r in read_manifest(Path(dataset)) if split == "all" or r["split"] == split]
     with ProcessPoolExecutor(workers) as ex:

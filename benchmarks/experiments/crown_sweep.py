@@ -24,11 +24,8 @@ import numpy as np
 
 import graph_sweep as GS
 from rootscope.dataset import load_truth, read_manifest
-from rootscope.evaluation.skeleton import accuracy, own_config, within_tolerance
+from rootscope.evaluation.skeleton import within_tolerance
 from rootscope.skeleton import compute_traits
-from rootscope.skeleton.config import with_settings
-from rootscope.skeleton.graph import build_skeleton_graph
-from rootscope.skeleton.roots import decompose_and_refine
 from rootscope.skeleton.traits import branch_radius, with_roots
 from rootscope.types import Root
 
@@ -74,20 +71,10 @@ def _score(args):
     it = GS._ITEMS[i]
     kw = dict(kw)
     d, q = kw.pop("crown_d", 0.0), kw.pop("crown_ratio", 0.8)
-    cfg = with_settings(own_config("wlbc", it["resolution"]), **kw).resolved()
-    up = np.asarray(cfg.up, float)
-    up = up / np.linalg.norm(up)
-    graph = build_skeleton_graph(
-        it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"]
-    )
-    tree = share_crown(decompose_and_refine(graph, it["units"], up, cfg.roots), d, q)
-    p, t = compute_traits(tree, cfg.traits).to_dict(), it["truth"]
+    cfg, _, tree = GS.item_tree(it, kw)
+    p, t = compute_traits(share_crown(tree, d, q), cfg.traits).to_dict(), it["truth"]
     return (
-        it["container"],
-        it["bucket"],
-        accuracy(p["root_count"], t["root_count"]),
-        accuracy(p["longest_root_length"], t["longest_root_length"]),
-        accuracy(p["total_length"], t["total_length"]),
+        *GS.scores(it, p),
         it["plant_id"].rsplit("-", 2)[0],
         within_tolerance("total_length", p["total_length"], t["total_length"]),
     )

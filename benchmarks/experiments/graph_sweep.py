@@ -141,14 +141,24 @@ def _score(args):
         G.candidate_edges = _filtered_candidates(it["contraction"].tangents, kw.pop("all_d"), kw.pop("all_cos", 0.5))
     if "cross_d" in kw:
         stages = Stages(spanning_tree=_across_tree(kw.pop("cross_d"), kw.pop("cross_cos", 0.5), kw.pop("penalty", 0.0)))
+    cfg, _, tree = item_tree(it, kw, stages)
+    return scores(it, compute_traits(tree, cfg.traits).to_dict())
+
+
+def item_tree(it, kw, stages=None):
+    """Return (the resolved settings, the graph, the root tree) of a cached item under the
+    ``with_settings`` names ``kw``: the graph and roots stages on its cached contraction."""
     cfg = with_settings(own_config("wlbc", it["resolution"]), **kw).resolved()
     up = np.asarray(cfg.up, float)
     up = up / np.linalg.norm(up)
     graph = build_skeleton_graph(
         it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"], stages=stages
     )
-    tree = decompose_and_refine(graph, it["units"], up, cfg.roots)
-    p = compute_traits(tree, cfg.traits).to_dict()
+    return cfg, graph, decompose_and_refine(graph, it["units"], up, cfg.roots)
+
+
+def scores(it, p):
+    """Return (container, bucket, RCA, LRA, TLA) of predicted traits ``p`` against the item's truth."""
     t = it["truth"]
     return (
         it["container"],
@@ -182,13 +192,19 @@ def sweep(path, settings, workers=2):
                     print(f"    {b:10s} {score_line([s for s in sc if s[0] == b])}", flush=True)
 
 
+def pop_workers(args: list, default: int = 2) -> int:
+    """Remove ``--workers N`` from the command-line ``args`` and return N (``default`` without it)."""
+    if "--workers" not in args:
+        return default
+    i = args.index("--workers")
+    workers = int(args[i + 1])
+    del args[i : i + 2]
+    return workers
+
+
 if __name__ == "__main__":
     args = sys.argv[1:]
-    workers = 2
-    if "--workers" in args:
-        i = args.index("--workers")
-        workers = int(args[i + 1])
-        del args[i : i + 2]
+    workers = pop_workers(args)
     if args[0] == "cache":
         cache(*args[1:])
     else:

@@ -27,11 +27,8 @@ from scipy.spatial import cKDTree
 
 import graph_sweep as GS
 from rootscope.dataset import load_truth
-from rootscope.evaluation.skeleton import accuracy, own_config, within_tolerance
+from rootscope.evaluation.skeleton import within_tolerance
 from rootscope.skeleton import compute_traits
-from rootscope.skeleton.config import with_settings
-from rootscope.skeleton.graph import build_skeleton_graph
-from rootscope.skeleton.roots import decompose_and_refine
 from rootscope.skeleton.traits import with_roots
 from rootscope.types import Root
 
@@ -119,23 +116,13 @@ def _score(args):
     it = GS._ITEMS[i]
     kw = dict(kw)
     gap, cos_min, rmax = kw.pop("gap", 0.0), kw.pop("cos", 0.8), kw.pop("rmax", float("inf"))
-    cfg = with_settings(own_config("wlbc", it["resolution"]), **kw).resolved()
-    up = np.asarray(cfg.up, float)
-    up = up / np.linalg.norm(up)
-    graph = build_skeleton_graph(
-        it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"]
-    )
+    cfg, graph, tree = GS.item_tree(it, kw)
     spacing = float(np.median(graph.edge_lengths()))
     rule = {"cos_min": cos_min, "rmax": rmax * it["resolution"]}
-    tree = join_at_tips(decompose_and_refine(graph, it["units"], up, cfg.roots), gap * spacing, **rule)
-    p, t = compute_traits(tree, cfg.traits).to_dict(), it["truth"]
+    p, t = compute_traits(join_at_tips(tree, gap * spacing, **rule), cfg.traits).to_dict(), it["truth"]
     _, truth, _ = load_truth(DATASET / it["plant_id"])
     return (
-        it["container"],
-        it["bucket"],
-        accuracy(p["root_count"], t["root_count"]),
-        accuracy(p["longest_root_length"], t["longest_root_length"]),
-        accuracy(p["total_length"], t["total_length"]),
+        *GS.scores(it, p),
         it["plant_id"].rsplit("-", 2)[0],
         within_tolerance("root_count", p["root_count"], t["root_count"]),
         within_tolerance("total_length", p["total_length"], t["total_length"]),
@@ -165,9 +152,5 @@ def sweep(path, dataset, settings, workers=2):
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    workers = 2
-    if "--workers" in args:
-        i = args.index("--workers")
-        workers = int(args[i + 1])
-        del args[i : i + 2]
+    workers = GS.pop_workers(args)
     sweep(args[0], args[1], args[2:] or [""], workers)

@@ -22,10 +22,7 @@ from scipy.spatial import cKDTree
 import graph_sweep as GS
 from rootscope import load
 from rootscope.dataset import load_truth
-from rootscope.evaluation.skeleton import own_config
 from rootscope.skeleton.config import WLBCConfig
-from rootscope.skeleton.graph import build_skeleton_graph
-from rootscope.skeleton.roots import decompose_and_refine
 from rootscope.skeleton.traits import branch_radius
 
 
@@ -46,13 +43,7 @@ def main(path, dataset, pid):
     plant = Path(dataset) / pid
     GS._load(path)
     it = next(x for x in GS._ITEMS if x["plant_id"] == pid)
-    cfg = own_config("wlbc", it["resolution"]).resolved()
-    up = np.asarray(cfg.up, float)
-    up = up / np.linalg.norm(up)
-    graph = build_skeleton_graph(
-        it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"]
-    )
-    tree = decompose_and_refine(graph, it["units"], up, cfg.roots)
+    _, _, tree = GS.item_tree(it, {})
     _, truth, res = load_truth(plant)
     P, ids, arc, rad = samples(truth, res / 4)
     kd = cKDTree(P)
