@@ -55,13 +55,15 @@ class Contraction:
 class SkeletonGraph:
     """A loop-free skeleton: node positions, undirected edges, per-node radius.
 
-    ``base`` is the index of the node at the top of the root system.
+    ``base`` is the index of the node at the top of the root system; ``resolution`` the
+    scanner resolution the graph was judged at (the visibility rule's; 0: none known).
     """
 
     nodes: np.ndarray  # (K, 3)
     edges: np.ndarray  # (E, 2) int
     radii: np.ndarray  # (K,)
     base: int = 0
+    resolution: float = 0.0
 
     def degrees(self) -> np.ndarray:
         return np.bincount(self.edges.ravel(), minlength=len(self.nodes))

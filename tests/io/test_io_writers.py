@@ -78,12 +78,13 @@ def _graph():
 
 def test_skeleton_ply_roundtrip_is_exact(tmp_path):
     g = _graph()
-    g.base = 2
+    g.base, g.resolution = 2, 0.1 + 0.2  # the resolution the roots stage joins at, to the last digit
     back = read_skeleton_ply(write_skeleton_ply(g, tmp_path / "skel.ply", "mm"))
     np.testing.assert_array_equal(back.nodes, g.nodes)
     np.testing.assert_array_equal(back.edges, g.edges)
     np.testing.assert_array_equal(back.radii, g.radii)
     assert back.base == 2
+    assert back.resolution == g.resolution
 
 
 def test_skeleton_ply_is_binary_little_endian_with_vertex_and_edge_elements(tmp_path):
@@ -99,6 +100,16 @@ def test_skeleton_with_an_edge_to_a_missing_vertex_is_rejected_on_read(tmp_path)
     g.edges = np.array([[0, 9]])
     with pytest.raises(RootscopeError, match="vertex that does not exist"):
         read_skeleton_ply(write_skeleton_ply(g, tmp_path / "bad.ply", "mm"))
+
+
+def test_skeleton_ply_with_a_resolution_that_is_no_number_is_rejected_naming_the_file(tmp_path):
+    path = write_skeleton_ply(_graph(), tmp_path / "skel.ply", "mm")
+    data = path.read_bytes()
+    i = data.index(b"comment resolution ")
+    j = data.index(b"\n", i)
+    path.write_bytes(data[:i] + b"comment resolution fine" + data[j:])
+    with pytest.raises(RootscopeError, match=r"skel\.ply.*resolution comment is not a number: 'fine'"):
+        read_skeleton_ply(path)
 
 
 def test_point_cloud_ply_roundtrip_keeps_points_and_units(tmp_path, cloud):

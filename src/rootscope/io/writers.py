@@ -96,7 +96,7 @@ def write_skeleton_ply(graph: SkeletonGraph, path, units: str = "unknown") -> Pa
     """Return ``path`` after writing the skeleton as binary little-endian PLY.
 
     ``vertex`` holds x, y, z, radius (float64) and ``edge`` holds vertex1, vertex2 (int32);
-    comments carry the units and the base node index, for ``read_skeleton_ply``.
+    comments carry the units, the base node index and the resolution, for ``read_skeleton_ply``.
     """
 
     nodes = np.asarray(graph.nodes, dtype=np.float64).reshape(-1, 3)
@@ -113,7 +113,12 @@ def write_skeleton_ply(graph: SkeletonGraph, path, units: str = "unknown") -> Pa
         [PlyElement.describe(vertex, "vertex"), PlyElement.describe(edge, "edge")],
         text=False,
         byte_order="<",
-        comments=[f"units {units}", f"base {int(graph.base)}", "rootscope skeleton"],
+        comments=[
+            f"units {units}",
+            f"base {int(graph.base)}",
+            f"resolution {float(graph.resolution)!r}",
+            "rootscope skeleton",
+        ],
     )
     return atomic_write(path, ply.write, mode="wb")
 
@@ -143,12 +148,20 @@ def read_skeleton_ply(path) -> SkeletonGraph:
     edges = edges.reshape(-1, 2)
     if len(edges) and (edges.min() < 0 or edges.max() >= len(nodes)):
         raise RootscopeError("skeleton PLY has an edge to a vertex that does not exist", path)
-    base = 0
+    base, resolution = 0, 0.0
     for line in ply.comments:
         m = re.match(r"\s*base\s+(-?\d+)\s*$", line)
         if m:
             base = int(m.group(1))
-    return SkeletonGraph(nodes=nodes, edges=edges, radii=radii, base=base)
+        m = re.match(r"\s*resolution\s+(\S+)\s*$", line)
+        if m:
+            try:
+                resolution = float(m.group(1))
+            except ValueError:
+                raise RootscopeError(
+                    f"skeleton PLY's resolution comment is not a number: {m.group(1)!r}", path
+                ) from None
+    return SkeletonGraph(nodes=nodes, edges=edges, radii=radii, base=base, resolution=resolution)
 
 
 # --------------------------------------------------------------------------- JSON / CSV

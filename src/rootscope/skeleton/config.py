@@ -370,6 +370,19 @@ class RootsConfig:
         After the junctions are refined, a lateral without laterals of its own that is
         shorter than this many parent radii at its branching node is dropped (the
         visibility rule's ``parent_radii``: it does not protrude). 0 keeps every root.
+    join_gap : float, default 8.0
+        A root the skeleton broke is joined back (``join_broken_roots``): a lateral whose
+        first half passes within ``join_gap`` node spacings of the tip of another root,
+        going on in its direction, becomes that root's continuation. 0: off.
+    join_cos : float, default 0.8
+        The lateral must go on within arccos(``join_cos``) of the tip's direction, both
+        read over ``join_span`` nodes (the gap itself within 60 degrees of it).
+    join_span : int, default 4
+        Nodes over which the two directions are read.
+    join_radii : float, default 1.0
+        Only roots thinner than ``join_radii`` x the scanner resolution are joined (their
+        cloud is a string of points, which the contraction breaks); 0 or a graph without a
+        resolution: off.
     """
 
     straightness_slack_deg: float = 30.0
@@ -388,6 +401,10 @@ class RootsConfig:
     split_gap: float = 2.0
     split_window: float = 6.0
     visible_tips: float = 3.0
+    join_gap: float = 8.0
+    join_cos: float = 0.8
+    join_span: int = 4
+    join_radii: float = 1.0
 
 
 @dataclass

@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..errors import RootscopeError
@@ -67,4 +69,4 @@ def build_skeleton_graph(
     base = st.base(nodes, tree, labels, original, up, base_point, radii, cfg)
     tree = st.loops(nodes, tree, candidates, base, up, spacing, radii, cfg)
     graph = st.prune(nodes, tree, labels, original, up, cfg, spacing, res, base, debug)
-    return st.crossings(graph, cfg)
+    return dataclasses.replace(st.crossings(graph, cfg), resolution=float(res))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..types import Root, RootTree, SkeletonGraph
 from .config import RootsConfig
@@ -25,9 +26,109 @@ def decompose_and_refine(
     graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: RootsConfig | None = None
 ) -> RootTree:
     """Return the RootTree of a skeleton with its junctions refined (the ``roots`` stage):
-    ``drop_hidden_tips(refine_junctions(decompose(...)))``."""
+    ``join_broken_roots(drop_hidden_tips(refine_junctions(decompose(...))))``, the join at
+    the graph's node spacing (its median edge) and resolution."""
     cfg = cfg or RootsConfig()
-    return drop_hidden_tips(refine_junctions(decompose(graph, units, up, cfg), cfg), cfg.visible_tips)
+    tree = drop_hidden_tips(refine_junctions(decompose(graph, units, up, cfg), cfg), cfg.visible_tips)
+    spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
+    return join_broken_roots(tree, spacing, graph.resolution, cfg)
+
+
+def join_broken_roots(tree: RootTree, spacing: float, resolution: float, cfg: RootsConfig | None = None) -> RootTree:
+    """Return the tree with the roots the skeleton broke joined back (a new tree).
+
+    Where the contraction loses a stretch of a thin root (its cloud a string of points
+    the scanner resolution apart), the root's tip ends and the rest of it hangs from a
+    neighbour as a lateral: one true root counted twice, its length split. A lateral B
+    whose first half passes within ``cfg.join_gap`` x ``spacing`` of the tip of another
+    root A, B going on in A's direction (cos >= ``cfg.join_cos`` over ``cfg.join_span``
+    nodes, the gap itself within 60 degrees of it), both thinner than ``cfg.join_radii``
+    x ``resolution``, becomes A's continuation from its point nearest A's tip: A + B[j:],
+    B's laterals move to A, B's stub before j is dropped. Candidates are taken nearest
+    first, each root joins at most once, never onto its own ancestor
+    (benchmarks/experiments/join_sweep.py and docs/benchmarks.md, "Joining a root the
+    skeleton broke", measure it).
+    """
+    cfg = cfg or RootsConfig()
+    gap, rmax = cfg.join_gap * spacing, cfg.join_radii * resolution
+    if gap <= 0 or rmax <= 0 or len(tree.roots) < 2:
+        return tree
+    roots = [Root(r.id, r.points.copy(), r.radii.copy(), r.parent, r.parent_node, r.order, r.label) for r in tree.roots]
+    by = {r.id: r for r in roots}
+
+    def ancestors(x):
+        out = set()
+        while x in by:
+            out.add(x)
+            x = by[x].parent
+        return out
+
+    done: set = set()
+    joined = False
+    for _, aid, bid, j in sorted(_join_candidates(roots, gap, cfg.join_cos, cfg.join_span, rmax)):
+        if {aid, bid} & done or bid in ancestors(aid):
+            continue
+        a, b = by[aid], by[bid]
+        n0 = len(a.points)
+        a.points = np.vstack([a.points, b.points[j:]])
+        a.radii = np.concatenate([a.radii, b.radii[j:]])
+        for c in roots:
+            if c.parent == bid:
+                c.parent, c.parent_node = aid, n0 + max(c.parent_node - j, 0)
+        done |= {aid, bid}
+        by.pop(bid)
+        joined = True
+    if not joined:
+        return tree
+    kept: list = []
+    seen: set = set()
+
+    def visit(r):  # parents before children, orders renewed
+        if r.id in seen:
+            return
+        if r.parent in by:
+            visit(by[r.parent])
+        seen.add(r.id)
+        r.order = by[r.parent].order + 1 if r.parent in by else 1
+        kept.append(r)
+
+    for r in roots:
+        if r.id in by:
+            visit(r)
+    return with_roots(tree, kept)
+
+
+def _join_candidates(roots, gap, cos_min, span, rmax):
+    """Yield (distance, A id, B id, j) for each tip of a root A that a lateral B's first
+    half passes within ``gap`` of at B's node j, B going on in A's direction."""
+    tips = [r for r in roots if len(r.points) > span and np.median(r.radii[-span:]) <= rmax]
+    if not tips:
+        return
+    kd = cKDTree(np.array([r.points[-1] for r in tips]))
+    for b in roots:
+        if b.parent < 0 or len(b.points) < span + 2 or np.median(b.radii) > rmax:
+            continue
+        early = b.points[: max(2, len(b.points) // 2)]
+        for ia in sorted({x for near in kd.query_ball_point(early, gap) for x in near}):
+            a = tips[ia]
+            if a.id in (b.id, b.parent):
+                continue
+            d = np.linalg.norm(early - a.points[-1], axis=1)
+            j = int(np.argmin(d))
+            if j + span >= len(b.points):
+                continue
+            da = _unit(a.points[-1] - a.points[-1 - span])
+            if da @ _unit(b.points[j + span] - b.points[j]) < cos_min:
+                continue
+            g = b.points[j] - a.points[-1]
+            if np.linalg.norm(g) > 1e-9 and _unit(g) @ da < 0.5:
+                continue
+            yield float(d[j]), a.id, b.id, j
+
+
+def _unit(v):
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v
 
 
 def drop_hidden_tips(tree: RootTree, parent_radii: float) -> RootTree:
