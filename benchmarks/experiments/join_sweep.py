@@ -24,7 +24,7 @@ import graph_sweep as GS
 from rootscope.dataset import load_truth
 from rootscope.evaluation.skeleton import within_tolerance
 from rootscope.skeleton import compute_traits
-from rootscope.skeleton.roots import join_broken_roots
+from rootscope.skeleton.roots import join_broken_roots, node_spacing
 
 DATASET = Path("data/benchmark")
 
@@ -33,7 +33,7 @@ def _score(args):
     i, kw = args
     it = GS._ITEMS[i]
     cfg, graph, tree = GS.item_tree(it, kw)
-    spacing = float(np.median(graph.edge_lengths()))
+    spacing = node_spacing(graph)
     p, t = compute_traits(tree, cfg.traits).to_dict(), it["truth"]
     _, truth, _ = load_truth(DATASET / it["plant_id"])
     return (

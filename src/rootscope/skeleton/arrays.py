@@ -19,3 +19,9 @@ def unique_sorted(keys: np.ndarray) -> np.ndarray:
     first[0] = True
     np.not_equal(s[1:], s[:-1], out=first[1:])
     return s[first]
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    """Return ``v`` scaled to length 1 (``v`` itself when it has none)."""
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v

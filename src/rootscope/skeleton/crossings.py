@@ -12,6 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..types import SkeletonGraph
+from .arrays import unit
 from .config import Crossings, GraphConfig
 from .tree import RootedTree, up_path
 
@@ -57,7 +58,7 @@ def continue_crossings(graph: SkeletonGraph, rule: Crossings | None = None) -> S
             if not children[u]:
                 break
             u = children[u][0] if len(children[u]) == 1 else max(children[u], key=lambda w: len(children[w]))
-        return _unit(nodes[u] - nodes[x])
+        return unit(nodes[u] - nodes[x])
 
     kj = cKDTree(nodes[juncs])
     used, moves = set(), []
@@ -65,12 +66,12 @@ def continue_crossings(graph: SkeletonGraph, rule: Crossings | None = None) -> S
         a = back(t, rule.arc_nodes)
         if a == t:
             continue
-        dt = _unit(nodes[t] - nodes[a])
+        dt = unit(nodes[t] - nodes[a])
         anc = set(up_path(parent, t, k))
         best = None
         for i in kj.query_ball_point(nodes[t], rule.reach * (2 * float(radii[t]) + spacing) + 3 * float(radii[t])):
             x = juncs[i]
-            dx = _unit(nodes[x] - nodes[back(x, rule.arc_nodes)])
+            dx = unit(nodes[x] - nodes[back(x, rule.arc_nodes)])
             for c in children[x]:
                 if c in anc or c in used:
                     continue
@@ -95,8 +96,3 @@ def continue_crossings(graph: SkeletonGraph, rule: Crossings | None = None) -> S
     return SkeletonGraph(
         nodes=nodes, edges=np.array(sorted(edges), dtype=np.int64).reshape(-1, 2), radii=radii, base=graph.base
     )
-
-
-def _unit(x):
-    n = np.linalg.norm(x)
-    return x / n if n > 0 else x

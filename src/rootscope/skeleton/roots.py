@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from ..types import Root, RootTree, SkeletonGraph
+from .arrays import unit
 from .config import RootsConfig
 from .traits import branch_radius, with_roots
 from .tree import RootedTree, parent_distances
@@ -30,8 +33,12 @@ def decompose_and_refine(
     the graph's node spacing (its median edge) and resolution."""
     cfg = cfg or RootsConfig()
     tree = drop_hidden_tips(refine_junctions(decompose(graph, units, up, cfg), cfg), cfg.visible_tips)
-    spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
-    return join_broken_roots(tree, spacing, graph.resolution, cfg)
+    return join_broken_roots(tree, node_spacing(graph), graph.resolution, cfg)
+
+
+def node_spacing(graph: SkeletonGraph) -> float:
+    """Return the graph's node spacing: its median edge length (0 without edges)."""
+    return float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
 
 
 def join_broken_roots(tree: RootTree, spacing: float, resolution: float, cfg: RootsConfig | None = None) -> RootTree:
@@ -53,7 +60,10 @@ def join_broken_roots(tree: RootTree, spacing: float, resolution: float, cfg: Ro
     gap, rmax = cfg.join_gap * spacing, cfg.join_radii * resolution
     if gap <= 0 or rmax <= 0 or len(tree.roots) < 2:
         return tree
-    roots = [Root(r.id, r.points.copy(), r.radii.copy(), r.parent, r.parent_node, r.order, r.label) for r in tree.roots]
+    candidates = sorted(_join_candidates(tree.roots, gap, cfg.join_cos, cfg.join_span, rmax))
+    if not candidates:
+        return tree
+    roots = [dataclasses.replace(r) for r in tree.roots]  # joining rebinds arrays, never writes into them
     by = {r.id: r for r in roots}
 
     def ancestors(x):
@@ -64,8 +74,7 @@ def join_broken_roots(tree: RootTree, spacing: float, resolution: float, cfg: Ro
         return out
 
     done: set = set()
-    joined = False
-    for _, aid, bid, j in sorted(_join_candidates(roots, gap, cfg.join_cos, cfg.join_span, rmax)):
+    for _, aid, bid, j in candidates:
         if {aid, bid} & done or bid in ancestors(aid):
             continue
         a, b = by[aid], by[bid]
@@ -77,8 +86,7 @@ def join_broken_roots(tree: RootTree, spacing: float, resolution: float, cfg: Ro
                 c.parent, c.parent_node = aid, n0 + max(c.parent_node - j, 0)
         done |= {aid, bid}
         by.pop(bid)
-        joined = True
-    if not joined:
+    if len(by) == len(roots):
         return tree
     kept: list = []
     seen: set = set()
@@ -117,18 +125,13 @@ def _join_candidates(roots, gap, cos_min, span, rmax):
             j = int(np.argmin(d))
             if j + span >= len(b.points):
                 continue
-            da = _unit(a.points[-1] - a.points[-1 - span])
-            if da @ _unit(b.points[j + span] - b.points[j]) < cos_min:
+            da = unit(a.points[-1] - a.points[-1 - span])
+            if da @ unit(b.points[j + span] - b.points[j]) < cos_min:
                 continue
             g = b.points[j] - a.points[-1]
-            if np.linalg.norm(g) > 1e-9 and _unit(g) @ da < 0.5:
+            if np.linalg.norm(g) > 1e-9 and unit(g) @ da < 0.5:
                 continue
             yield float(d[j]), a.id, b.id, j
-
-
-def _unit(v):
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else v
 
 
 def drop_hidden_tips(tree: RootTree, parent_radii: float) -> RootTree:
@@ -167,7 +170,7 @@ def decompose(graph: SkeletonGraph, units: str = "unknown", up=(0, 0, 1), cfg: R
     nodes, radii = graph.nodes, graph.radii
     T = RootedTree(len(nodes), graph.edges, graph.base)
     parent, children, order = T.parents, T.children, T.order
-    spacing = float(np.median(graph.edge_lengths())) if len(graph.edges) else 0.0
+    spacing = node_spacing(graph)
     k = len(nodes)
     elen = parent_distances(nodes, parent)
     down = [0.0] * k  # longest path length below each node
