@@ -84,3 +84,16 @@ def test_the_reach_trims_neighbours_on_a_line_only():
     assert (kept[5:35] == 6).all()  # mid-line: the 4th nearest is 2 away, so 3 spacings either way
     assert (kept[40:] == 12).all()  # the sheet is no line: every neighbour stays
     assert (_within_reach(pts, dist, nbrs, WLBCConfig(reach=0.0)) == nbrs).all()
+
+
+def test_the_debug_record_of_a_spur_holds_its_junction_points_and_parent_axis():
+    nodes, edges, labels, original = _comb([1.5, 2.5, 4.0])
+    cfg = GraphConfig()
+    cfg = dataclasses.replace(cfg, prune=dataclasses.replace(cfg.prune, min_spacings=2.0, smooth_iterations=0))
+    debug: dict = {}
+    root_tree_graph(nodes, edges, labels, original, np.array([0.0, 0.0, 1.0]), cfg, SPACING, 0.01, 0, debug)
+    (spur,) = debug["pruned"]  # the branch of 1.5 spacings at node 5
+    np.testing.assert_array_equal(spur["junction"], (0.0, 0.0, -5.0))
+    np.testing.assert_array_equal(spur["points"], [(1.0, 0.0, -5.0), (1.5, 0.0, -5.0)][::-1])
+    np.testing.assert_array_equal(spur["upstream"][:, 2], [-4.0, -3.0, -2.0, -1.0, 0.0])
+    np.testing.assert_array_equal(np.array(spur["children"]), [(0.0, 0.0, -6.0)])

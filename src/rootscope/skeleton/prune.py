@@ -49,6 +49,7 @@ def root_tree_graph(
         rule,
         margin=rule.spur_margin * spacing,
         parent_radii=vis.parent_radii,
+        detail=debug is not None,
     )
     if debug is not None:
         debug["pruned"] = pruned
@@ -224,7 +225,7 @@ def _edge_lengths(T: RootedTree, nodes) -> tuple:
 
 
 def _prune_spurs(
-    T: RootedTree, nodes, radii, own, original, floor, rule: Pruning, margin=0.0, parent_radii=3.0
+    T: RootedTree, nodes, radii, own, original, floor, rule: Pruning, margin=0.0, parent_radii=3.0, detail=False
 ) -> list:
     """Remove tip branches that are not visible roots, shortest first, until none is left;
     return what was removed (tip position, nodes, length, parent radius per branch).
@@ -236,6 +237,8 @@ def _prune_spurs(
     A removed branch's points join the junction, so the parent's tip can still reach them.
     ``margin`` (one node spacing: the resolution of a skeleton length) is added to the
     radius rule, since a junction blob measures up to that much longer than it is.
+    With ``detail`` each record also holds the junction's position, the branch's own input
+    points and the positions of the junction's upstream nodes (what a diagnosis reads).
     """
     removed = []
     edges = _edge_lengths(T, nodes)
@@ -263,9 +266,19 @@ def _prune_spurs(
             if j in seen_junctions:
                 continue  # re-evaluate the others once this junction has changed
             seen_junctions.add(j)
-            removed.append(
-                {"tip": nodes[path[0]].copy(), "nodes": nodes[path].copy(), "length": length, "parent_radius": pr}
-            )
+            rec = {"tip": nodes[path[0]].copy(), "nodes": nodes[path].copy(), "length": length, "parent_radius": pr}
+            if detail:
+                ups, u = [], j
+                for _ in range(8):
+                    u = T.parents[u]
+                    if u < 0:
+                        break
+                    ups.append(u)
+                rec["junction"] = nodes[j].copy()
+                rec["points"] = original[np.concatenate([own[u] for u in path])]
+                rec["upstream"] = nodes[ups].copy()
+                rec["children"] = [nodes[c].copy() for c in T.children[j] if c != path[-1]]
+            removed.append(rec)
             for u in path:
                 T.alive[u] = False
             own[j] = np.concatenate([own[j]] + [own[u] for u in path])
