@@ -15,7 +15,12 @@ unnamed). The held-out rows are what decides: on 2026-12-17 boosting read the co
 0.900 against 0.854 in the five folds, but 0.833 against 0.833 on val and 0.817 against
 0.833 on test, so the reads stayed logistic.
 
-Usage: python benchmarks/experiments/reads_cv.py [DATASET]   (default data/benchmark)
+With ``--unseen``, also two condition models for plants of a species without training
+plants, scored on the val and test plants of such species: each training plant read
+against its nearest *other* training species (as an unseen species is read) and the plain
+features without any species reference.
+
+Usage: python benchmarks/experiments/reads_cv.py [DATASET] [--unseen]   (default data/benchmark)
 """
 
 import dataclasses
@@ -74,7 +79,9 @@ def fit_boosted(Z, labels, seed=0):
     return Boosted(model, best[1], {"cv_accuracy": round(best[2], 4), "cv_log_loss": round(best[0], 4)})
 
 
-ds = Path(sys.argv[1] if len(sys.argv) > 1 else "data/benchmark")
+UNSEEN = "--unseen" in sys.argv
+args = [a for a in sys.argv[1:] if a != "--unseen"]
+ds = Path(args[0] if args else "data/benchmark")
 rows = [r for r in read_manifest(ds) if r["split"] == "train" and r["species"] not in ZERO_SHOT]
 feats, base, ys = [], [], {"species": [], "system": [], "condition": []}
 for r in rows:
@@ -171,3 +178,35 @@ for split in ("val", "test"):
             f"held out, {split} ({len(rows)} plants), {name}: condition {np.mean(hit['condition']):.3f}, "
             f"system {np.mean(hit['system']):.3f}"
         )
+
+        grp = np.array([p["species"] in model.species_medians for p in rows])
+        hc = np.array(hit["condition"])
+        print(
+            f"    condition on training species {hc[grp].mean():.3f} ({grp.sum()} plants), others "
+            f"{hc[~grp].mean() if (~grp).any() else float('nan'):.3f} ({(~grp).sum()})"
+        )
+
+if UNSEEN:
+    names_m = sorted(medians)
+    Mm = np.array([medians[k] for k in names_m])
+
+    def nearest(z, other_than=None):
+        for k in np.argsort(((Mm - z) ** 2).sum(1)):
+            if names_m[k] != other_than:
+                return Mm[k]
+
+    cond_tr = [p["condition"] for p in train]
+    rel_other = np.array([z - nearest(z, p["species"]) for z, p in zip(Zt, train, strict=True)])
+    unseen = {
+        "nearest other species": fit_logistic(np.hstack([rel_other, Zt]), cond_tr),
+        "plain": fit_logistic(Zt, cond_tr),
+    }
+    for split in ("val", "test"):
+        rows = [p for p in plant_rows(split) if p["species"] not in shipped.species_medians]
+        for name, m in unseen.items():
+            hits = []
+            for p in rows:
+                z = shipped.standardise(p["features"])
+                x = np.hstack([z - nearest(z), z]) if name != "plain" else z
+                hits.append(m.classes[int(m.proba(x[None])[0].argmax())] == p["condition"])
+            print(f"unseen species, {split} ({len(rows)} plants), {name}: condition {np.mean(hits):.3f}")
