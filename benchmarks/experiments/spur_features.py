@@ -16,7 +16,11 @@ within 4 parent radii of the junction. Features, each in parent radii where it i
 - ``outside``: the share of its own points farther than 1.5 parent radii from that axis;
 - ``reach``: the farthest projection of its own points on the junction-to-tip direction;
 - ``own_radius``: the median distance of its own points from the junction-to-tip line;
-- ``points``: how many input points it holds; ``res``: the resolution in parent radii.
+- ``points``: how many input points it holds; ``res``: the resolution in parent radii;
+- ``cone_reach``, ``cone_points``: the whole scan's input points within 12 parent radii of
+  the junction, within 30 degrees of the branch's direction and outside the parent's tube,
+  followed out from the parent while no gap exceeds 2 x the resolution: how far they reach
+  along the branch, and how many they are (``cone``).
 
 Saves the table (one row per pruned branch, with species and label) and prints per species
 how many pruned branches are real, and the feature quantiles of real and spur branches.

@@ -94,6 +94,6 @@ def test_the_debug_record_of_a_spur_holds_its_junction_points_and_parent_axis():
     root_tree_graph(nodes, edges, labels, original, np.array([0.0, 0.0, 1.0]), cfg, SPACING, 0.01, 0, debug)
     (spur,) = debug["pruned"]  # the branch of 1.5 spacings at node 5
     np.testing.assert_array_equal(spur["junction"], (0.0, 0.0, -5.0))
-    np.testing.assert_array_equal(spur["points"], [(1.0, 0.0, -5.0), (1.5, 0.0, -5.0)][::-1])
+    np.testing.assert_array_equal(spur["points"], [(1.5, 0.0, -5.0), (1.0, 0.0, -5.0)])  # tip first
     np.testing.assert_array_equal(spur["upstream"][:, 2], [-4.0, -3.0, -2.0, -1.0, 0.0])
     np.testing.assert_array_equal(np.array(spur["children"]), [(0.0, 0.0, -6.0)])

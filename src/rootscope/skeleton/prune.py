@@ -29,7 +29,10 @@ def root_tree_graph(
 ) -> SkeletonGraph:
     """Return the pruned, tip-extended skeleton tree of the piece that holds ``base`` (the
     ``prune`` stage). ``debug`` (a dict) receives ``pruned``: each removed branch's tip
-    position, its nodes, its length and its parent's radius as the spur rule measured them."""
+    position, its nodes, its length and its parent's radius as the spur rule measured them,
+    and what a diagnosis of the rule reads: its junction, its own input points, the
+    junction's upstream nodes and its other children's first nodes
+    (``benchmarks/experiments/spur_features.py``)."""
     rule = cfg.prune
     k = len(nodes)
     T = RootedTree(k, edges, base)
@@ -238,7 +241,8 @@ def _prune_spurs(
     ``margin`` (one node spacing: the resolution of a skeleton length) is added to the
     radius rule, since a junction blob measures up to that much longer than it is.
     With ``detail`` each record also holds the junction's position, the branch's own input
-    points and the positions of the junction's upstream nodes (what a diagnosis reads).
+    points, and the positions of the junction's (up to 8) upstream nodes and of its other
+    children.
     """
     removed = []
     edges = _edge_lengths(T, nodes)
