@@ -29,6 +29,13 @@ ENV = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH
 OUTPUT_SUFFIXES = (".rsml", ".skeleton.ply", ".traits.json", ".roots.csv", ".png")
 
 
+def _as_a_foreground_job() -> None:
+    # A job a terminal runs takes Ctrl-C; a test run started in the background of a
+    # non-interactive shell (``nohup make test &``) ignores SIGINT, and a child inherits
+    # an ignored signal across exec, so without this the Ctrl-C below would never arrive.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args, cwd):
     return subprocess.Popen(
         [sys.executable, "-m", "rootscope", *map(str, args)],
@@ -37,6 +44,7 @@ def _start(args, cwd):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         start_new_session=True,  # its own process group, as a shell job is
+        preexec_fn=_as_a_foreground_job,  # the test starts it from its one thread
     )
 
 
