@@ -30,11 +30,12 @@ from rootscope.skeleton.graph import build_skeleton_graph
 from rootscope.skeleton.roots import decompose_and_refine
 
 
-def skeleton_record(dataset, row):
-    """Return (the default wlbc skeleton of a manifest row's scan, the data set's resolution,
-    the fields every cache keeps: plant id, container, bucket, truth, units)."""
+def skeleton_record(dataset, row, **kw):
+    """Return (the wlbc skeleton of a manifest row's scan, the default or under the
+    ``with_settings`` names ``kw``, the data set's resolution, the fields every cache keeps:
+    plant id, container, bucket, truth, units)."""
     truth, _, res = load_truth(Path(dataset) / row["plant_id"])
-    sk = skeletonize(load(Path(dataset) / row["scan"]), own_config("wlbc", res))
+    sk = skeletonize(load(Path(dataset) / row["scan"]), with_settings(own_config("wlbc", res), **kw))
     rec = {
         "plant_id": row["plant_id"],
         "container": row.get("container") or "none",
@@ -145,14 +146,21 @@ def _score(args):
     return scores(it, compute_traits(tree, cfg.traits).to_dict())
 
 
-def item_tree(it, kw, stages=None):
+def item_tree(it, kw, stages=None, debug=None):
     """Return (the resolved settings, the graph, the root tree) of a cached item under the
-    ``with_settings`` names ``kw``: the graph and roots stages on its cached contraction."""
+    ``with_settings`` names ``kw``: the graph and roots stages on its cached contraction
+    (``debug``, a dict, gets the graph stage's debug record)."""
     cfg = with_settings(own_config("wlbc", it["resolution"]), **kw).resolved()
     up = np.asarray(cfg.up, float)
     up = up / np.linalg.norm(up)
     graph = build_skeleton_graph(
-        it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"], stages=stages
+        it["contraction"],
+        up,
+        cfg.graph,
+        base_point=cfg.base_point,
+        resolution=it["voxel_size"],
+        stages=stages,
+        debug=debug,
     )
     return cfg, graph, decompose_and_refine(graph, it["units"], up, cfg.roots)
 

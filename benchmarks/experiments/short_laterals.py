@@ -31,12 +31,10 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from diag_count import dense
+from graph_sweep import item_tree
 from rootscope.dataset import load_truth
-from rootscope.evaluation.skeleton import own_config
-from rootscope.skeleton.config import with_settings
-from rootscope.skeleton.graph import build_skeleton_graph
 from rootscope.skeleton.traits import branching_angle
-from spur_features import dense
 
 COLUMNS = (
     "length",
@@ -63,11 +61,8 @@ def _outside_gap(line, k_par, pr, out):
 def plant(it, dataset):
     _, truth, res = load_truth(Path(dataset) / it["plant_id"])
     con = it["contraction"]
-    cfg = with_settings(own_config("wlbc", it["resolution"])).resolved()
-    up = np.asarray(cfg.up, float)
-    up /= np.linalg.norm(up)
     dbg: dict = {}
-    g = build_skeleton_graph(con, up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"], debug=dbg)
+    _, g, _ = item_tree(it, {}, debug=dbg)
     k_nodes, k_final = cKDTree(dbg["mst"].nodes), cKDTree(g.nodes)
     k_con, k_in = cKDTree(con.points), cKDTree(con.original)
     lines = {r.id: dense(r.points, 0.005) for r in truth.roots}

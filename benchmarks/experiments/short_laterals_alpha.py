@@ -24,12 +24,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import rootscope.skeleton.contract as C
-from rootscope import load
-from rootscope.dataset import bucket, load_truth, read_manifest
-from rootscope.evaluation.skeleton import accuracy, own_config
-from rootscope.skeleton import compute_traits, skeletonize
+from diag_count import dense
+from graph_sweep import score_line, scores, skeleton_record
+from rootscope.dataset import load_truth, read_manifest
+from rootscope.evaluation.skeleton import own_config
 from rootscope.skeleton.config import with_settings
-from spur_features import dense
 
 
 def short_laterals(truth, res):
@@ -76,19 +75,11 @@ def trace(cache, dataset, species, n, settings="{}"):
 
 
 def _one(args):
+    """(species, graph_sweep's scores, predicted / true count) of a manifest row's scan."""
     dataset, row, kw = args
-    truth, _, res = load_truth(Path(dataset) / row["plant_id"])
-    cfg = with_settings(own_config("wlbc", res), **kw)
-    sk = skeletonize(load(Path(dataset) / row["scan"]), cfg)
-    p = compute_traits(sk.tree, cfg.resolved().traits).to_dict()
-    return (
-        row["species"],
-        bucket(int(truth["root_count"])),
-        accuracy(p["root_count"], truth["root_count"]),
-        accuracy(p["longest_root_length"], truth["longest_root_length"]),
-        accuracy(p["total_length"], truth["total_length"]),
-        p["root_count"] / truth["root_count"],
-    )
+    sk, _, rec = skeleton_record(dataset, row, **kw)
+    p = sk.traits.to_dict()
+    return row["species"], scores(rec, p), p["root_count"] / rec["truth"]["root_count"]
 
 
 def score(dataset, per_species, *settings):
@@ -103,16 +94,12 @@ def score(dataset, per_species, *settings):
         with ProcessPoolExecutor(2) as ex:
             got = list(ex.map(_one, [(dataset, r, kw) for r in rows]))
 
-        def m(i, b=None, got=got):
-            v = [g[i] for g in got if b is None or g[1] == b]
-            return f"{np.mean(v):.3f}" if v else "-"
-
         sp: dict = {}
-        for g in got:
-            sp.setdefault(g[0], []).append(g[5])
+        for species, _, ratio in got:
+            sp.setdefault(species, []).append(ratio)
         print(
-            f"{text}: RCA {m(2, 'lt100')} / {m(2, '100to500')} LRA {m(3, 'lt100')} / {m(3, '100to500')} TLA {m(4)} "
-            f"n={len(got)} | count " + " ".join(f"{k[:8]} {np.median(v):.2f}" for k, v in sorted(sp.items())),
+            f"{text}: {score_line([g[1] for g in got])} | count "
+            + " ".join(f"{k[:8]} {np.median(v):.2f}" for k, v in sorted(sp.items())),
             flush=True,
         )
 

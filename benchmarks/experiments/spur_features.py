@@ -40,22 +40,12 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from graph_sweep import pop_workers
+from diag_count import dense
+from graph_sweep import item_tree, pop_workers
 from rootscope.dataset import load_truth
-from rootscope.evaluation.skeleton import own_config
-from rootscope.skeleton.config import with_settings
-from rootscope.skeleton.graph import build_skeleton_graph
-from rootscope.skeleton.roots import decompose_and_refine
+from rootscope.evaluation.skeleton import accuracy
 
 FEATURES = ("length", "protrusion", "outside", "reach", "own_radius", "points", "res", "cone_reach", "cone_points")
-
-
-def dense(points, step=0.01):
-    out = [points[:1]]
-    for a, b in pairwise(points):
-        n = max(int(np.linalg.norm(b - a) / step), 1)
-        out.append(a + np.outer(np.linspace(0, 1, n + 1)[1:], b - a))
-    return np.vstack(out)
 
 
 def segment_distance(p, a, b):
@@ -128,14 +118,8 @@ def features(rec, res, original=None, kd=None):
 
 def _one(args):
     it, dataset = args
-    cfg = with_settings(own_config("wlbc", it["resolution"])).resolved()
-    up = np.asarray(cfg.up, float)
-    up /= np.linalg.norm(up)
     dbg: dict = {}
-    graph = build_skeleton_graph(
-        it["contraction"], up, cfg.graph, base_point=cfg.base_point, resolution=it["voxel_size"], debug=dbg
-    )
-    tree = decompose_and_refine(graph, it["units"], up, cfg.roots)
+    _, _, tree = item_tree(it, {}, debug=dbg)
     _, ttree, res = load_truth(Path(dataset) / it["plant_id"])
     kd = cKDTree(np.vstack([dense(r.points) for r in tree.roots]))
     missed = []
@@ -222,7 +206,7 @@ def simulate(path):
         by_species: dict = {}
         for k, pid in enumerate(d["plants"]):
             n, true = d["counts"][k]
-            a = max(0.0, 1 - abs(n + int(kept[pl == pid].sum()) - true) / true)
+            a = accuracy(n + int(kept[pl == pid].sum()), true)
             by_bucket.setdefault(str(d["buckets"][k]), []).append(a)
             by_species.setdefault(str(pid).split("-")[0], []).append(a)
         print(

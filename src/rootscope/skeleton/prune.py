@@ -12,7 +12,7 @@ import numpy as np
 from ..types import SkeletonGraph
 from .config import GraphConfig, Pruning
 from .nodes import estimate_radii, members, node_tangents
-from .tree import RootedTree, parent_distances
+from .tree import RootedTree, parent_distances, up_path
 
 
 def root_tree_graph(
@@ -272,12 +272,7 @@ def _prune_spurs(
             seen_junctions.add(j)
             rec = {"tip": nodes[path[0]].copy(), "nodes": nodes[path].copy(), "length": length, "parent_radius": pr}
             if detail:
-                ups, u = [], j
-                for _ in range(8):
-                    u = T.parents[u]
-                    if u < 0:
-                        break
-                    ups.append(u)
+                ups = up_path(T.parents, j, 8)[1:]
                 rec["junction"] = nodes[j].copy()
                 rec["points"] = original[np.concatenate([own[u] for u in path])]
                 rec["upstream"] = nodes[ups].copy()
