@@ -137,3 +137,28 @@ def test_plausibility_reuses_the_contractions_neighbours(tube):
     con = contract(pts)
     assert con.neighbors is not None and con.neighbors.shape[1] >= LINEARITY_K
     assert _linearity(con) == _linearity(dataclasses.replace(con, neighbors=None))
+
+
+def test_alpha_held_per_point_keeps_a_short_lateral_that_the_full_schedule_pulls_into_its_parent():
+    # five laterals 3 parent radii long and half as thick: the growing alpha that the parent
+    # needs averages them into it; holding alpha where a neighbourhood is already a thin
+    # tube (freeze_spread) leaves a contracted point along more of them
+    tree = synthetic.comb(5, length=60.0, lateral_length=3.0, radius=1.0, lateral_radius=0.5, angle=80.0, step=0.25)
+    pts = synthetic.sample_tube_surface(tree, density=6.0, noise=0.02, rng=0)
+    parent = cKDTree(tree.roots[0].points)
+    lateral = np.concatenate([r.points for r in tree.roots[1:]])
+    beyond = lateral[parent.query(lateral)[0] > 2.0]
+
+    def kept(cfg):
+        return np.mean(cKDTree(contract(pts, cfg).points).query(beyond)[0] < 0.5)
+
+    assert WLBCConfig().freeze_spread == 0.0  # off by default: measured, not adopted (docs/benchmarks.md)
+    assert kept(WLBCConfig(freeze_spread=0.5)) >= kept(WLBCConfig()) + 0.15
+
+
+def test_alpha_held_per_point_changes_nothing_in_the_first_step(tube):
+    _, pts = tube
+    # the weights that hold alpha are set after a step, so the first step is the default one
+    a = contract(pts, WLBCConfig(max_iter=1))
+    b = contract(pts, WLBCConfig(max_iter=1, freeze_spread=0.5, alpha_radius=2.0))
+    np.testing.assert_array_equal(a.points, b.points)

@@ -107,6 +107,20 @@ class WLBCConfig:
         below anchor_spread x h) is held by an attraction weight up to 1 + anchor_weight,
         so the large alphas that thick roots need do not drag finished thin ones into
         their parents. anchor_weight = 0 gives eq. (6) exactly.
+    freeze_spread : float, default 0.0
+        Alpha stops growing, point by point, once a point's neighbourhood is a thin tube
+        (spread across its axis below freeze_spread x h): from then on its attraction
+        weight grows with alpha (alpha / its alpha then), so its effective alpha stays
+        where it was while thick roots go on collapsing. 0 turns it off. Issue 16.
+    freeze_to : {"h", "first"}, default "h"
+        What freeze_spread multiplies: the point spacing h, or the point's own spread
+        after the first step (a neighbourhood that has shrunk to that share of it).
+    alpha_radius : float, default 0.0
+        Cap alpha per point at (alpha_radius x r_i / h)^2, r_i the point's local radius
+        read from its first neighbourhood (spread / 0.7), by the same weights: about
+        sqrt(alpha) neighbour spacings are averaged in a step, so a root of radius r
+        collapses by alpha ~ (r / h)^2 and a larger one diffuses short laterals into
+        their parent. 0 turns it off. Issue 16.
     cg_tol, cg_maxiter : float, int, default 0.01, 200
         Relative tolerance and iteration cap of the block conjugate gradient.
     """
@@ -135,6 +149,9 @@ class WLBCConfig:
     beta2: float = 0.1
     anchor_weight: float = 10.0
     anchor_spread: float = 0.15
+    freeze_spread: float = 0.0
+    freeze_to: str = "h"
+    alpha_radius: float = 0.0
     cg_tol: float = 1e-2
     cg_maxiter: int = 200
 

@@ -241,6 +241,30 @@ def _anchor(spread, h, cfg: WLBCConfig):
     return 1.0 + cfg.anchor_weight * done
 
 
+def _radius_cap(x0, nbrs, h, cfg: WLBCConfig):
+    """Return each point's alpha cap (``WLBCConfig.alpha_radius``), or None when it is off."""
+    if cfg.alpha_radius <= 0:
+        return None
+    r = pca_frame(x0, nbrs)[1] / 0.7
+    return np.maximum((cfg.alpha_radius * r / h) ** 2, cfg.alpha1)
+
+
+def _freeze(anchor, frozen_at, spread, unit, a_now, a_next, cfg: WLBCConfig):
+    """Return the attraction weights with alpha held per point (``WLBCConfig.freeze_spread``).
+
+    ``frozen_at`` (updated in place) keeps the alpha at which each point's neighbourhood
+    first became a tube thinner than freeze_spread x ``unit`` (h, or per point its spread
+    after the first step; inf: not yet); such a point's weight is at least a_next / that
+    alpha, so a step moves it as one at its own alpha would.
+    """
+    if cfg.freeze_spread <= 0:
+        return anchor
+    thin = (spread < cfg.freeze_spread * unit) & np.isinf(frozen_at)
+    frozen_at[thin] = a_now
+    hold = np.maximum(a_next / frozen_at, 1.0)  # 1 where not frozen (a_next / inf = 0)
+    return hold if anchor is None else np.maximum(anchor, hold)
+
+
 def _normal_part(d, t, power=0.0):
     """Return the part of displacements d normal to t_i, damped where d is mostly along t_i.
 
@@ -295,6 +319,9 @@ def contract(
     x = x0.copy()
     a1, a2 = cfg.alpha1, cfg.alpha2
     anchor = None
+    frozen_at = np.full(n, np.inf)
+    unit: np.ndarray | float = h
+    cap = _radius_cap(x0, nbrs, h, cfg)
     energy: list = []
     converged = False
     it = 0
@@ -326,7 +353,12 @@ def contract(
         t_new, spread = pca_frame(x, nbrs, init=t)  # warm start: neighbourhoods change little
         if cfg.weights != "uniform" or cfg.project_tangent:
             t = t_new
-        anchor = _anchor(spread, h, cfg)
+        a_next = min(a1 * cfg.growth, cfg.alpha_max)
+        if it == 1 and cfg.freeze_to == "first":
+            unit = spread.copy()
+        anchor = _freeze(_anchor(spread, h, cfg), frozen_at, spread, unit, a1, a_next, cfg)
+        if cap is not None:
+            anchor = np.maximum(a_next / cap, 1.0) if anchor is None else np.maximum(anchor, a_next / cap)
         if saturated and len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break
