@@ -1,7 +1,8 @@
 """When the contraction loses short laterals, and what a smaller alpha_max does (issue 16).
 
     python benchmarks/experiments/short_laterals_alpha.py trace CACHE.pkl DATASET SPECIES N ['SETTINGS']
-    python benchmarks/experiments/short_laterals_alpha.py score DATASET PER_SPECIES 'SETTINGS' ...
+    python benchmarks/experiments/short_laterals_alpha.py score DATASET PER_SPECIES 'SETTINGS' ... \
+        [--split test] [--per-plant OUT.json]
 
 ``trace`` contracts again the first N plants of SPECIES in CACHE.pkl (``graph_sweep.py
 cache``; its ``original`` is what the contraction got) and prints, after every iteration,
@@ -9,12 +10,15 @@ the share of the true laterals of 3-7 parent radii (their part beyond 1.5 parent
 from the parent's centre line) that has a contracted point within max(their radius, the
 resolution).
 
-``score`` runs the whole skeleton on the first PER_SPECIES val plants of every species of
+``score`` runs the whole skeleton on the first PER_SPECIES val (or ``--split``) plants of every species of
 DATASET under each setting (``with_settings`` names as a Python dict, ``{}`` the default)
-and prints RCA and LRA by bucket, TLA, and the median predicted / true count per species.
+and prints RCA and LRA by bucket, TLA, and the median predicted / true count per species;
+``--per-plant`` also writes, per setting, each plant's (id, bucket, RCA, LRA, TLA, predicted /
+true count).
 """
 
 import ast
+import json
 import pickle
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -79,14 +83,26 @@ def _one(args):
     dataset, row, kw = args
     sk, _, rec = skeleton_record(dataset, row, **kw)
     p = sk.traits.to_dict()
-    return row["species"], scores(rec, p), p["root_count"] / rec["truth"]["root_count"]
+    return row["species"], scores(rec, p), p["root_count"] / rec["truth"]["root_count"], row["plant_id"]
+
+
+def _pop(args: list, flag: str, default=None):
+    if flag not in args:
+        return default
+    k = args.index(flag)
+    value = args[k + 1]
+    del args[k : k + 2]
+    return value
 
 
 def score(dataset, per_species, *settings):
+    settings = list(settings)
+    split, per_plant = _pop(settings, "--split", "val"), _pop(settings, "--per-plant")
+    plants: dict = {}
     seen: dict = {}
     rows = []
     for r in read_manifest(Path(dataset)):
-        if r["split"] == "val" and seen.get(r["species"], 0) < int(per_species):
+        if r["split"] == split and seen.get(r["species"], 0) < int(per_species):
             rows.append(r)
             seen[r["species"]] = seen.get(r["species"], 0) + 1
     for text in settings:
@@ -95,13 +111,16 @@ def score(dataset, per_species, *settings):
             got = list(ex.map(_one, [(dataset, r, kw) for r in rows]))
 
         sp: dict = {}
-        for species, _, ratio in got:
+        for species, _, ratio, _ in got:
             sp.setdefault(species, []).append(ratio)
+        plants[text] = [(pid, sc[1], sc[2], sc[3], sc[4], ratio) for _, sc, ratio, pid in got]
         print(
             f"{text}: {score_line([g[1] for g in got])} | count "
             + " ".join(f"{k[:8]} {np.median(v):.2f}" for k, v in sorted(sp.items())),
             flush=True,
         )
+    if per_plant:
+        Path(per_plant).write_text(json.dumps(plants, indent=1))
 
 
 if __name__ == "__main__":
