@@ -3,6 +3,7 @@
     python benchmarks/experiments/short_laterals_alpha.py trace CACHE.pkl DATASET SPECIES N ['SETTINGS']
     python benchmarks/experiments/short_laterals_alpha.py score DATASET PER_SPECIES 'SETTINGS' ... \
         [--split test] [--per-plant OUT.json]
+    python benchmarks/experiments/short_laterals_alpha.py plant DATASET PLANT_ID 'SETTINGS' ...
 
 ``trace`` contracts again the first N plants of SPECIES in CACHE.pkl (``graph_sweep.py
 cache``; its ``original`` is what the contraction got) and prints, after every iteration,
@@ -15,6 +16,9 @@ DATASET under each setting (``with_settings`` names as a Python dict, ``{}`` the
 and prints RCA and LRA by bucket, TLA, and the median predicted / true count per species;
 ``--per-plant`` also writes, per setting, each plant's (id, bucket, RCA, LRA, TLA, predicted /
 true count).
+
+``plant`` runs one plant under each setting and prints its count against the truth, the
+skeleton's roots per order, its longest root against the truth and its five shortest roots.
 """
 
 import ast
@@ -123,5 +127,18 @@ def score(dataset, per_species, *settings):
         Path(per_plant).write_text(json.dumps(plants, indent=1))
 
 
+def plant(dataset, plant_id, *settings):
+    row = next(r for r in read_manifest(Path(dataset)) if r["plant_id"] == plant_id)
+    for text in settings:
+        sk, _, rec = skeleton_record(dataset, row, **ast.literal_eval(text))
+        p, t = sk.traits.to_dict(), rec["truth"]
+        orders = np.bincount([r.order for r in sk.tree.roots]).tolist()
+        shortest = np.round(sorted(r.length for r in sk.tree.roots)[:5], 2).tolist()
+        print(
+            f"{text}: count {p['root_count']} (true {t['root_count']}), roots per order {orders}, longest "
+            f"{p['longest_root_length']:.1f} (true {t['longest_root_length']:.1f}), shortest {shortest}"
+        )
+
+
 if __name__ == "__main__":
-    {"trace": trace, "score": score}[sys.argv[1]](*sys.argv[2:])
+    {"trace": trace, "score": score, "plant": plant}[sys.argv[1]](*sys.argv[2:])
