@@ -8,6 +8,7 @@ from rootscope import synthetic
 from rootscope.skeleton.contract import (
     LaplacianPattern,
     WLBCConfig,
+    _freeze,
     _pairs,
     contract,
     explicit_step,
@@ -156,9 +157,17 @@ def test_alpha_held_per_point_keeps_a_short_lateral_that_the_full_schedule_pulls
     assert kept(WLBCConfig(freeze_spread=0.5)) >= kept(WLBCConfig()) + 0.15
 
 
-def test_alpha_held_per_point_changes_nothing_in_the_first_step(tube):
-    _, pts = tube
-    # the weights that hold alpha are set after a step, so the first step is the default one
-    a = contract(pts, WLBCConfig(max_iter=1))
-    b = contract(pts, WLBCConfig(max_iter=1, freeze_spread=0.5, alpha_radius=2.0))
-    np.testing.assert_array_equal(a.points, b.points)
+def test_a_point_is_held_at_the_alpha_where_its_neighbourhood_first_became_thin():
+    cfg = WLBCConfig(freeze_spread=0.5)
+    frozen_at = np.full(3, np.inf)
+    # h = 1: the first point is thin at alpha 2, the others not yet
+    w = _freeze(None, frozen_at, np.array([0.2, 0.8, 0.9]), 1.0, 2.0, 4.0, cfg)
+    np.testing.assert_allclose(w, [2.0, 1.0, 1.0])  # alpha 4 against its 2: weight 2
+    # later the second becomes thin at alpha 8; the first keeps its alpha 2 even if it thickens
+    w = _freeze(None, frozen_at, np.array([0.9, 0.1, 0.9]), 1.0, 8.0, 16.0, cfg)
+    np.testing.assert_allclose(frozen_at, [2.0, 8.0, np.inf])
+    np.testing.assert_allclose(w, [8.0, 2.0, 1.0])
+    # an anchor above the hold wins; off (0) returns the anchor as it is
+    anchor = np.array([11.0, 1.0, 1.0])
+    np.testing.assert_allclose(_freeze(anchor, frozen_at, np.zeros(3), 1.0, 8.0, 16.0, cfg), [11.0, 2.0, 2.0])
+    assert _freeze(anchor, frozen_at, np.zeros(3), 1.0, 8.0, 16.0, WLBCConfig()) is anchor

@@ -117,10 +117,10 @@ class WLBCConfig:
         after the first step (a neighbourhood that has shrunk to that share of it).
     alpha_radius : float, default 0.0
         Cap alpha per point at (alpha_radius x r_i / h)^2, r_i the point's local radius
-        read from its first neighbourhood (spread / 0.7), by the same weights: about
-        sqrt(alpha) neighbour spacings are averaged in a step, so a root of radius r
-        collapses by alpha ~ (r / h)^2 and a larger one diffuses short laterals into
-        their parent. 0 turns it off. Issue 16.
+        read from its first neighbourhood (spread / 0.7), held by the attraction weights
+        as freeze_spread holds it: a step averages over about sqrt(alpha) neighbour
+        spacings, so a root of radius r collapses by alpha ~ (r / h)^2 and a larger alpha
+        diffuses short laterals into their parent. 0 turns it off. Issue 16.
     cg_tol, cg_maxiter : float, int, default 0.01, 200
         Relative tolerance and iteration cap of the block conjugate gradient.
     """
