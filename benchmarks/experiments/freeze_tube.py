@@ -16,7 +16,14 @@ from scipy.spatial import cKDTree
 from rootscope import synthetic
 from rootscope.skeleton.contract import WLBCConfig, contract
 
-SETTINGS = ({}, {"freeze_spread": 0.5}, {"freeze_spread": 0.3}, {"freeze_spread": 0.6, "freeze_to": "first"})
+SETTINGS = (
+    {},
+    {"freeze_spread": 0.5},
+    {"freeze_spread": 0.3},
+    {"freeze_spread": 0.6, "freeze_to": "first"},
+    {"freeze_spread": 0.5, "freeze_k": 32},
+    {"freeze_spread": 0.6, "freeze_to": "first", "freeze_k": 32},
+)
 
 if __name__ == "__main__":
     for radius, length, density in ((0.8, 4.0, 6.0), (0.5, 3.0, 6.0), (0.5, 4.0, 10.0)):

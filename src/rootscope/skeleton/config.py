@@ -115,6 +115,10 @@ class WLBCConfig:
     freeze_to : {"h", "first"}, default "h"
         What freeze_spread multiplies: the point spacing h, or the point's own spread
         after the first step (a neighbourhood that has shrunk to that share of it).
+    freeze_k : int, default 0
+        Neighbours of the spread that freeze_spread reads (0: the Laplacian's k). A wider
+        neighbourhood spans a thick root's circumference, so its surface's streaks do not
+        read as thin.
     alpha_radius : float, default 0.0
         Cap alpha per point at (alpha_radius x r_i / h)^2, r_i the point's local radius
         read from its first neighbourhood (spread / 0.7), held by the attraction weights
@@ -151,6 +155,7 @@ class WLBCConfig:
     anchor_spread: float = 0.15
     freeze_spread: float = 0.0
     freeze_to: str = "h"
+    freeze_k: int = 0
     alpha_radius: float = 0.0
     cg_tol: float = 1e-2
     cg_maxiter: int = 200

@@ -322,6 +322,7 @@ def contract(
     frozen_at = np.full(n, np.inf)
     unit: np.ndarray | float = h
     cap = _radius_cap(x0, nbrs, h, cfg)
+    wide = knn(x0, cfg.freeze_k)[1] if cfg.freeze_spread > 0 and cfg.freeze_k > 0 else None
     energy: list = []
     converged = False
     it = 0
@@ -354,9 +355,10 @@ def contract(
         if cfg.weights != "uniform" or cfg.project_tangent:
             t = t_new
         a_next = min(a1 * cfg.growth, cfg.alpha_max)
+        held = spread if wide is None else pca_frame(x, wide)[1]
         if it == 1 and cfg.freeze_to == "first":
-            unit = spread.copy()
-        anchor = _freeze(_anchor(spread, h, cfg), frozen_at, spread, unit, a1, a_next, cfg)
+            unit = held.copy()
+        anchor = _freeze(_anchor(spread, h, cfg), frozen_at, held, unit, a1, a_next, cfg)
         if cap is not None:
             anchor = np.maximum(a_next / cap, 1.0) if anchor is None else np.maximum(anchor, a_next / cap)
         if saturated and len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
