@@ -151,10 +151,17 @@ def test_alpha_held_per_point_keeps_a_short_lateral_that_the_full_schedule_pulls
     beyond = lateral[parent.query(lateral)[0] > 2.0]
 
     def kept(cfg):
-        return np.mean(cKDTree(contract(pts, cfg).points).query(beyond)[0] < 0.5)
+        c = contract(pts, cfg).points
+        return np.mean(cKDTree(c).query(beyond)[0] < 0.5), np.median(parent.query(c)[0])
 
     assert WLBCConfig().freeze_spread == 0.0  # off by default: measured, not adopted (docs/benchmarks.md)
-    assert kept(WLBCConfig(freeze_spread=0.5)) >= kept(WLBCConfig()) + 0.15
+    default, held = kept(WLBCConfig()), kept(WLBCConfig(freeze_spread=0.5))
+    assert held[0] >= default[0] + 0.15
+    # read on the Laplacian's 12 neighbours the hold also stops the thick parent collapsing;
+    # read on 32 (a span of its circumference) it keeps the laterals and the parent collapses
+    wide = kept(WLBCConfig(freeze_spread=0.6, freeze_to="first", freeze_k=32))
+    assert held[1] > default[1] + 0.1
+    assert wide[0] >= default[0] + 0.15 and wide[1] < default[1] + 0.05
 
 
 def test_a_point_is_held_at_the_alpha_where_its_neighbourhood_first_became_thin():
