@@ -1,9 +1,9 @@
-"""When the contraction loses short laterals, and what a smaller alpha_max does (issue 16).
+"""When the contraction loses short laterals, and what a smaller alpha_max or alpha held per point does (issue 16).
 
     python benchmarks/experiments/short_laterals_alpha.py trace CACHE.pkl DATASET SPECIES N ['SETTINGS']
     python benchmarks/experiments/short_laterals_alpha.py score DATASET PER_SPECIES 'SETTINGS' ... \
         [--split test] [--per-plant OUT.json]
-    python benchmarks/experiments/short_laterals_alpha.py plant DATASET PLANT_ID 'SETTINGS' ...
+    python benchmarks/experiments/short_laterals_alpha.py plant DATASET PLANT_ID 'SETTINGS' ... [--out DIR]
 
 ``trace`` contracts again the first N plants of SPECIES in CACHE.pkl (``graph_sweep.py
 cache``; its ``original`` is what the contraction got) and prints, after every iteration,
@@ -11,14 +11,16 @@ the share of the true laterals of 3-7 parent radii (their part beyond 1.5 parent
 from the parent's centre line) that has a contracted point within max(their radius, the
 resolution).
 
-``score`` runs the whole skeleton on the first PER_SPECIES val (or ``--split``) plants of every species of
-DATASET under each setting (``with_settings`` names as a Python dict, ``{}`` the default)
+``score`` runs the whole skeleton on the first PER_SPECIES val (or ``--split``) plants of
+every species of DATASET under each setting (``with_settings`` names as a Python dict, ``{}`` the default)
 and prints RCA and LRA by bucket, TLA, and the median predicted / true count per species;
 ``--per-plant`` also writes, per setting, each plant's (id, bucket, RCA, LRA, TLA, predicted /
 true count).
 
 ``plant`` runs one plant under each setting and prints its count against the truth, the
-skeleton's roots per order, its longest root against the truth and its five shortest roots.
+skeleton's roots per order, its longest root and total length against the truth and its five
+shortest roots; ``--out DIR`` also writes each setting's outputs and pictures (those of
+``rootscope skeleton --debug``) under DIR/1, DIR/2, ...
 """
 
 import ast
@@ -34,6 +36,7 @@ from scipy.spatial import cKDTree
 import rootscope.skeleton.contract as C
 from diag_count import dense
 from graph_sweep import score_line, scores, skeleton_record
+from rootscope.api import write_outputs
 from rootscope.dataset import load_truth, read_manifest
 from rootscope.evaluation.skeleton import own_config
 from rootscope.skeleton.config import with_settings
@@ -128,15 +131,20 @@ def score(dataset, per_species, *settings):
 
 
 def plant(dataset, plant_id, *settings):
+    settings_list = list(settings)
+    out = _pop(settings_list, "--out")
     row = next(r for r in read_manifest(Path(dataset)) if r["plant_id"] == plant_id)
-    for text in settings:
+    for k, text in enumerate(settings_list, 1):
         sk, _, rec = skeleton_record(dataset, row, **ast.literal_eval(text))
+        if out:
+            write_outputs(sk, Path(out) / str(k), stem=plant_id, debug=True)
         p, t = sk.traits.to_dict(), rec["truth"]
         orders = np.bincount([r.order for r in sk.tree.roots]).tolist()
         shortest = np.round(sorted(r.length for r in sk.tree.roots)[:5], 2).tolist()
         print(
             f"{text}: count {p['root_count']} (true {t['root_count']}), roots per order {orders}, longest "
-            f"{p['longest_root_length']:.1f} (true {t['longest_root_length']:.1f}), shortest {shortest}"
+            f"{p['longest_root_length']:.1f} (true {t['longest_root_length']:.1f}), total "
+            f"{p['total_length']:.1f} (true {t['total_length']:.1f}), shortest {shortest}"
         )
 
 
