@@ -249,19 +249,22 @@ def _radius_cap(x0, nbrs, h, cfg: WLBCConfig):
     return np.maximum((cfg.alpha_radius * r / h) ** 2, cfg.alpha1)
 
 
-def _freeze(anchor, frozen_at, spread, unit, a_now, a_next, cfg: WLBCConfig):
-    """Return the attraction weights with alpha held per point (``WLBCConfig.freeze_spread``).
+def _freeze(anchor, ceiling, spread, unit, a_now, a_next, cfg: WLBCConfig):
+    """Return the attraction weights with alpha held per point (``WLBCConfig.freeze_spread``
+    and ``alpha_radius``).
 
-    ``frozen_at`` (updated in place) keeps the alpha at which each point's neighbourhood
-    first became a tube thinner than freeze_spread x ``unit`` (h, or per point its spread
-    after the first step; inf: not yet); such a point's weight is at least a_next / that
-    alpha, so a step moves it as one at its own alpha would.
+    ``ceiling`` (updated in place) is the alpha each point is held at, inf where it is not
+    held: the lower of its radius cap and the alpha at which its neighbourhood first became
+    a tube thinner than freeze_spread x ``unit`` (h, or per point its spread after the
+    first step); alpha only grows, so keeping the minimum keeps the first. A held point's
+    weight is at least a_next / its ceiling, so a step moves it as one at its own alpha would.
     """
-    if cfg.freeze_spread <= 0:
+    if cfg.freeze_spread <= 0 and cfg.alpha_radius <= 0:
         return anchor
-    thin = (spread < cfg.freeze_spread * unit) & np.isinf(frozen_at)
-    frozen_at[thin] = a_now
-    hold = np.maximum(a_next / frozen_at, 1.0)  # 1 where not frozen (a_next / inf = 0)
+    if cfg.freeze_spread > 0:
+        thin = spread < cfg.freeze_spread * unit
+        ceiling[thin] = np.minimum(ceiling[thin], a_now)
+    hold = np.maximum(a_next / ceiling, 1.0)  # 1 where not held (a_next / inf = 0)
     return hold if anchor is None else np.maximum(anchor, hold)
 
 
@@ -319,9 +322,9 @@ def contract(
     x = x0.copy()
     a1, a2 = cfg.alpha1, cfg.alpha2
     anchor = None
-    frozen_at = np.full(n, np.inf)
-    unit: np.ndarray | float = h
     cap = _radius_cap(x0, nbrs, h, cfg)
+    ceiling = np.full(n, np.inf) if cap is None else cap
+    unit: np.ndarray | float = h
     wide = knn(x0, cfg.freeze_k)[1] if cfg.freeze_spread > 0 and cfg.freeze_k > 0 else None
     energy: list = []
     converged = False
@@ -358,9 +361,7 @@ def contract(
         held = spread if wide is None else pca_frame(x, wide)[1]
         if it == 1 and cfg.freeze_to == "first":
             unit = held.copy()
-        anchor = _freeze(_anchor(spread, h, cfg), frozen_at, held, unit, a1, a_next, cfg)
-        if cap is not None:
-            anchor = np.maximum(a_next / cap, 1.0) if anchor is None else np.maximum(anchor, a_next / cap)
+        anchor = _freeze(_anchor(spread, h, cfg), ceiling, held, unit, a1, a_next, cfg)
         if saturated and len(energy) > 1 and abs(energy[-1] - energy[-2]) < cfg.epsilon * abs(energy[-2]):
             converged = True
             break
