@@ -200,14 +200,19 @@ def sweep(path, settings, workers=2):
                     print(f"    {b:10s} {score_line([s for s in sc if s[0] == b])}", flush=True)
 
 
+def pop_option(args: list, flag: str, default=None):
+    """Remove ``FLAG VALUE`` from the command-line ``args`` and return VALUE (``default`` without it)."""
+    if flag not in args:
+        return default
+    i = args.index(flag)
+    value = args[i + 1]
+    del args[i : i + 2]
+    return value
+
+
 def pop_workers(args: list, default: int = 2) -> int:
     """Remove ``--workers N`` from the command-line ``args`` and return N (``default`` without it)."""
-    if "--workers" not in args:
-        return default
-    i = args.index("--workers")
-    workers = int(args[i + 1])
-    del args[i : i + 2]
-    return workers
+    return int(pop_option(args, "--workers", default))
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 
 import rootscope.skeleton.contract as C
 from diag_count import dense
-from graph_sweep import score_line, scores, skeleton_record
+from graph_sweep import pop_option, score_line, scores, skeleton_record
 from rootscope.api import write_outputs
 from rootscope.dataset import load_truth, read_manifest
 from rootscope.evaluation.skeleton import own_config
@@ -93,18 +93,9 @@ def _one(args):
     return row["species"], scores(rec, p), p["root_count"] / rec["truth"]["root_count"], row["plant_id"]
 
 
-def _pop(args: list, flag: str, default=None):
-    if flag not in args:
-        return default
-    k = args.index(flag)
-    value = args[k + 1]
-    del args[k : k + 2]
-    return value
-
-
 def score(dataset, per_species, *settings):
     settings = list(settings)
-    split, per_plant = _pop(settings, "--split", "val"), _pop(settings, "--per-plant")
+    split, per_plant = pop_option(settings, "--split", "val"), pop_option(settings, "--per-plant")
     plants: dict = {}
     seen: dict = {}
     rows = []
@@ -132,7 +123,7 @@ def score(dataset, per_species, *settings):
 
 def plant(dataset, plant_id, *settings):
     settings_list = list(settings)
-    out = _pop(settings_list, "--out")
+    out = pop_option(settings_list, "--out")
     row = next(r for r in read_manifest(Path(dataset)) if r["plant_id"] == plant_id)
     for k, text in enumerate(settings_list, 1):
         sk, _, rec = skeleton_record(dataset, row, **ast.literal_eval(text))
