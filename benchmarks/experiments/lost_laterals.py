@@ -14,7 +14,7 @@ start, where half or more lies near (the same tolerance) the first of these, it 
   parent's`` counts those where that root is matched to the lateral's own parent;
 - ``pruned or cut``: the unpruned spanning tree (the spur rule or the loop cut removed it);
 - ``lost in the graph``: the contracted points;
-- ``lost in the contraction``: none of them (the raw scan covers nearly every root).
+- ``lost in the contraction``: none of them.
 
 It also prints the share of the species' true laterals that *hug their parent* (the median
 distance of their centre line from the parent's is under 2 parent radii) and quantiles of
@@ -195,7 +195,7 @@ def diagnose(dataset, species, *rest):
     )
 
 
-def picture(dataset, plant_id, out, *rest):
+def picture(dataset, plant_id, out):
     """Draw (x-z view) windows around up to 6 of one plant's lost laterals, those that went
     ``along another root`` first: the scan's points (grey), the true roots (wide, green; the
     lost lateral yellow) and the predicted roots (thin, one colour each)."""
