@@ -1,6 +1,6 @@
 """Where the true laterals that no predicted root follows went (issue 16), and four rules tried.
 
-    python benchmarks/experiments/lost_laterals.py diagnose DATASET SPECIES [--split test]
+    python benchmarks/experiments/lost_laterals.py diagnose DATASET SPECIES [--split test] [--tight FRAC]
     python benchmarks/experiments/lost_laterals.py sweep CONTRACTIONS.pkl RULE ... [--workers N]
     python benchmarks/experiments/lost_laterals.py picture DATASET PLANT_ID OUT.png
 
@@ -19,7 +19,10 @@ start, where half or more lies near (the same tolerance) the first of these, it 
 It also prints the share of the species' true laterals that *hug their parent* (the median
 distance of their centre line from the parent's is under 2 parent radii) and quantiles of
 the laterals' insertion angle (their first 0.2 against the parent's axis) and their median
-radius over their parent's.
+radius over their parent's. With ``--tight FRAC``, per where the laterals went ("found" for
+those matched), the median share of their centre line within FRAC x their own radius of the
+contracted points, of the graph's nodes and of the final skeleton: how close each stage
+came to their own axis.
 
 ``picture`` draws windows around up to six of one plant's lost laterals (``picture``'s doc).
 
@@ -166,17 +169,47 @@ def lost(sk, ttree, res, where: dict | None = None) -> Counter:
     return c
 
 
+def tightness(sk, ttree, where: dict, frac: float) -> dict:
+    """Return {where a lateral went ("found" for the matched): [(share of its centre line
+    beyond 1.5 parent radii within ``frac`` x its own radius of the contracted points, of
+    the graph's nodes, of the final skeleton)]} for every true lateral."""
+    by = ttree.by_id()
+    layers = [
+        cKDTree(sk.contraction.points),
+        cKDTree(sk.debug["mst"].nodes),
+        cKDTree(np.vstack([dense(r.points, 0.01) for r in sk.tree.roots])),
+    ]
+    out: dict = {}
+    for r in ttree.roots:
+        if r.parent < 0:
+            continue
+        q = dense(r.points, 0.01)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+        q = q[s > 1.5 * float(np.median(by[r.parent].radii))]
+        if len(q):
+            tol = frac * float(np.median(r.radii))
+            row = tuple(float((kd.query(q)[0] <= tol).mean()) for kd in layers)
+            out.setdefault(where.get(r.id, "found"), []).append(row)
+    return out
+
+
 def diagnose(dataset, species, *rest):
     rest = list(rest)
     split = pop_option(rest, "--split", "test")
+    frac = pop_option(rest, "--tight")
     rows = [r for r in read_manifest(Path(dataset)) if r["species"] == species and r["split"] == split]
     tot: Counter = Counter()
     n_hug, angles, thick = 0, [], []
+    tight: dict = {}
     for row in rows:
         folder = Path(dataset) / row["plant_id"]
         truth, ttree, res = load_truth(folder)
         sk = skeletonize(load(folder / "scan.ply"), own_config("wlbc", res), debug=True)
-        c = lost(sk, ttree, res)
+        where: dict = {}
+        c = lost(sk, ttree, res, where)
+        if frac is not None:
+            for k, v in tightness(sk, ttree, where, float(frac)).items():
+                tight.setdefault(k, []).extend(v)
         c["count"], c["true count"] = sk.traits.root_count, truth["root_count"]
         hug, ang, th = hugging(ttree)
         n_hug += len(hug)
@@ -193,6 +226,12 @@ def diagnose(dataset, species, *rest):
         f"quantiles 0.1 / 0.25 / 0.5: {' / '.join(f'{a:.0f}' for a in np.quantile(angles, [0.1, 0.25, 0.5]))} degrees; "
         f"lateral / parent radius median {np.median(thick):.2f}"
     )
+    for k, v in tight.items():
+        m = np.median(np.array(v), axis=0)
+        print(
+            f"  {k} ({len(v)}): median share of the centre line within {frac} x its radius of the contracted "
+            f"points {m[0]:.2f}, the graph's nodes {m[1]:.2f}, the final skeleton {m[2]:.2f}"
+        )
 
 
 def picture(dataset, plant_id, out):
