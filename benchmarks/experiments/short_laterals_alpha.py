@@ -2,7 +2,7 @@
 
     python benchmarks/experiments/short_laterals_alpha.py trace CACHE.pkl DATASET SPECIES N ['SETTINGS']
     python benchmarks/experiments/short_laterals_alpha.py score DATASET PER_SPECIES 'SETTINGS' ... \
-        [--split test] [--per-plant OUT.json]
+        [--split test] [--per-plant OUT.json] [--thin-kappa KAPPA:SPREAD]
     python benchmarks/experiments/short_laterals_alpha.py plant DATASET PLANT_ID 'SETTINGS' ... [--out DIR]
 
 ``trace`` contracts again the first N plants of SPECIES in CACHE.pkl (``graph_sweep.py
@@ -16,6 +16,12 @@ every species of DATASET under each setting (``with_settings`` names as a Python
 and prints RCA and LRA by bucket, TLA, and the median predicted / true count per species;
 ``--per-plant`` also writes, per setting, each plant's (id, bucket, RCA, LRA, TLA, predicted /
 true count).
+
+``--thin-kappa KAPPA:SPREAD`` replaces eq. (3)'s direction term for the run: between two
+points whose neighbourhoods are both thinner than SPREAD x h after the iteration before
+(``pca_frame``'s spread across the axis), kappa is KAPPA instead of ``WLBCConfig.kappa``,
+as exp(kappa + KAPPA (|t_i . t_j| - 1)), so an aligned pair weighs what it weighs at the
+default and only the misaligned ones weigh less.
 
 ``plant`` runs one plant under each setting and prints its count against the truth, the
 skeleton's roots per order, its longest root and total length against the truth and its five
@@ -93,9 +99,43 @@ def _one(args):
     return row["species"], scores(rec, p), p["root_count"] / rec["truth"]["root_count"], row["plant_id"]
 
 
+def _thin_kappa(text):
+    """Install ``--thin-kappa KAPPA:SPREAD`` (see the module doc) in ``contract``'s module."""
+    kappa_thin, spread_max = (float(v) for v in text.split(":"))
+    state: dict = {"pattern": None, "spread": None}
+    frame = C.pca_frame
+
+    def pca_frame(points, neighbors, init=None):
+        t, spread = frame(points, neighbors, init=init)
+        if init is not None:  # the call after each iteration (the first one has no init)
+            state["spread"] = spread
+        return t, spread
+
+    def weighted_laplacian(x, pattern, t, rho, h, cfg):
+        if state["pattern"] is not pattern:  # a new contraction: no spread yet
+            state["pattern"], state["spread"] = pattern, None
+        i, j = pattern.i, pattern.j
+        kappa = np.full(len(i), cfg.kappa)
+        if state["spread"] is not None:
+            thin = state["spread"] < spread_max * h
+            kappa[thin[i] & thin[j]] = kappa_thin
+        d2 = C._pair_dot(x, i, j, difference=True)
+        dens = 0.5 * (rho[i] + rho[j])
+        align = np.exp(cfg.kappa + kappa * (np.abs(C._pair_dot(t, i, j)) - 1))
+        wa = np.exp(-d2 / (cfg.sigma_a * h) ** 2) * dens * align
+        wc = np.exp(-d2 / (cfg.sigma_c * h) ** 2) * dens
+        w = wa + cfg.mu * wc
+        return pattern.laplacian(w * C._unit_degree_scale(pattern, w))
+
+    C.pca_frame, C.weighted_laplacian = pca_frame, weighted_laplacian
+
+
 def score(dataset, per_species, *settings):
     settings = list(settings)
     split, per_plant = pop_option(settings, "--split", "val"), pop_option(settings, "--per-plant")
+    thin = pop_option(settings, "--thin-kappa")
+    if thin:
+        _thin_kappa(thin)  # the workers fork with it installed
     plants: dict = {}
     seen: dict = {}
     rows = []
