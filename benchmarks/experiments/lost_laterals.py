@@ -66,6 +66,7 @@ from rootscope import load
 from rootscope.dataset import load_truth, read_manifest
 from rootscope.evaluation.skeleton import own_config
 from rootscope.skeleton import compute_traits, skeletonize
+from rootscope.skeleton.arrays import unit
 from rootscope.skeleton.tree import up_path
 
 # --------------------------------------------------------------------------- diagnose
@@ -101,20 +102,30 @@ def hugging(ttree) -> tuple:
     parent's)."""
     by = ttree.by_id()
     out, angles, thick = [], [], []
+    parents: dict = {}  # parent id -> its dense centre line and tree, built once per parent
     for r in ttree.roots:
         if r.parent < 0:
             continue
         parent = by[r.parent]
-        pq, q = dense(parent.points, 0.005), dense(r.points, 0.005)
-        kd = cKDTree(pq)
+        if r.parent not in parents:
+            pts = dense(parent.points, 0.005)
+            parents[r.parent] = (pts, cKDTree(pts))
+        (pq, kd), q = parents[r.parent], dense(r.points, 0.005)
         if np.median(kd.query(q)[0]) < 2 * float(np.median(parent.radii)):
             out.append(r.id)
         k = int(kd.query(q[0])[1])
-        axis = _unit(pq[min(k + 20, len(pq) - 1)] - pq[max(k - 20, 0)])
-        first = _unit(q[min(40, len(q) - 1)] - q[0])
+        axis = unit(pq[min(k + 20, len(pq) - 1)] - pq[max(k - 20, 0)])
+        first = unit(q[min(40, len(q) - 1)] - q[0])
         angles.append(float(np.degrees(np.arccos(min(abs(float(axis @ first)), 1.0)))))
         thick.append(float(np.median(r.radii)) / float(np.median(parent.radii)))
     return out, angles, thick
+
+
+def _beyond_parent(r, by):
+    """Return points every 0.01 along true lateral r's centre line past 1.5 parent radii."""
+    q = dense(r.points, 0.01)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    return q[s > 1.5 * float(np.median(by[r.parent].radii))]
 
 
 def lost(sk, ttree, res, where: dict | None = None) -> Counter:
@@ -142,9 +153,7 @@ def lost(sk, ttree, res, where: dict | None = None) -> Counter:
         c["laterals"] += 1
         if r.id in found:
             continue
-        q = dense(r.points, 0.01)
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
-        q = q[s > 1.5 * float(np.median(by[r.parent].radii))]
+        q = _beyond_parent(r, by)
         if not len(q):
             c["inside the parent"] += 1
             if where is not None:
@@ -183,9 +192,7 @@ def tightness(sk, ttree, where: dict, frac: float) -> dict:
     for r in ttree.roots:
         if r.parent < 0:
             continue
-        q = dense(r.points, 0.01)
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
-        q = q[s > 1.5 * float(np.median(by[r.parent].radii))]
+        q = _beyond_parent(r, by)
         if len(q):
             tol = frac * float(np.median(r.radii))
             row = tuple(float((kd.query(q)[0] <= tol).mean()) for kd in layers)
@@ -293,25 +300,25 @@ def _patched(func, changes, **names):
     return ns[func.__name__]
 
 
-def _goes_straight(cos_min, m):
-    def far(T, child):
-        w = child
-        for _ in range(m - 1):
-            if len(T.children[w]) != 1:
-                break
-            w = T.children[w][0]
-        return w
+def _down(T, child, m):
+    """Return the node m - 1 steps down from ``child`` along its chain (fewer at a junction or tip)."""
+    w = child
+    for _ in range(m - 1):
+        if len(T.children[w]) != 1:
+            break
+        w = T.children[w][0]
+    return w
 
+
+def _goes_straight(cos_min, m):
     def goes_straight(T, nodes, path, j) -> bool:
-        arms = [far(T, c) for c in T.children[j] if c != path[-1]]
+        arms = [_down(T, c, m) for c in T.children[j] if c != path[-1]]
         if T.parents[j] >= 0:
             arms.append(up_path(T.parents, j, m)[-1])
         if len(arms) < 2:
             return False
-        out = [nodes[a] - nodes[j] for a in arms]
-        out = [d / max(float(np.linalg.norm(d)), 1e-300) for d in out]
-        own = nodes[path[-min(m, len(path))]] - nodes[j]
-        own = own / max(float(np.linalg.norm(own)), 1e-300)
+        out = [unit(nodes[a] - nodes[j]) for a in arms]
+        own = unit(nodes[path[-min(m, len(path))]] - nodes[j])
         for k, d in enumerate(out):
             c = -float(d @ own)  # arm k comes into j along -d
             if c >= cos_min and all(-float(d @ e) < c for i, e in enumerate(out) if i != k):
@@ -343,17 +350,9 @@ _RADII: list = [None]
 def _offset(m, thick):
     length_of = P._branch_length
 
-    def far(T, child):
-        w = child
-        for _ in range(m - 1):
-            if len(T.children[w]) != 1:
-                break
-            w = T.children[w][0]
-        return w
-
     def branch_length(T, nodes, own, original, path, j, cap, radii=None):
         got = length_of(T, nodes, own, original, path, j, cap, radii)
-        others = [far(T, c) for c in T.children[j] if c != path[-1]]
+        others = [_down(T, c, m) for c in T.children[j] if c != path[-1]]
         if T.parents[j] < 0 or not others:
             return got
         if thick > 0:
@@ -361,18 +360,13 @@ def _offset(m, thick):
             if P._median([float(r[u]) for u in path]) < thick * P._upstream_radius(T, r, j):
                 return got
         a = nodes[up_path(T.parents, j, m)[-1]]
-        up = nodes[j] - a
-        up = up / max(float(np.linalg.norm(up)), 1e-300)
-        b = nodes[max(others, key=lambda w: float(_unit(nodes[w] - nodes[j]) @ up))]
+        up = unit(nodes[j] - a)
+        b = nodes[max(others, key=lambda w: float(unit(nodes[w] - nodes[j]) @ up))]
         ab = b - a
         t = float(np.clip((nodes[j] - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0))
         return got + float(np.linalg.norm(nodes[j] - (a + t * ab)))
 
     return branch_length
-
-
-def _unit(v):
-    return v / max(float(np.linalg.norm(v)), 1e-300)
 
 
 def _main_children(T, nodes) -> set:
