@@ -8,7 +8,7 @@ Each setting skeletonizes every plant of a split again (about 1.3 s a scan), so 
 A setting names ``WLBCConfig`` fields (``k=8``, ``reach=0``, ``reach_linearity=0.6``) and,
 prefixed ``c.``, ``CleanConfig`` fields (``c.target_points=30000``); "" is the default.
 Prints RCA / LRA by bucket, TLA, the share of plants whose count and total length are
-within 10 %, and per species the median count ratio, mean RCA and mean LRA.
+within 10 %, and per species the median count ratio, mean RCA, mean LRA and the median total-length ratio.
 """
 
 import dataclasses
@@ -80,7 +80,7 @@ def report(name, rows):
         "   "
         + "  ".join(
             f"{s[:6]} {np.median([r['count_ratio'] for r in v]):.2f}/{np.mean([r['rca'] for r in v]):.2f}"
-            f"/{np.mean([r['lra'] for r in v]):.2f}"
+            f"/{np.mean([r['lra'] for r in v]):.2f}/{np.median([r['length_ratio'] for r in v]):.2f}"
             for s, v in sorted(species.items())
         ),
         flush=True,
