@@ -25,3 +25,9 @@ def unit(v: np.ndarray) -> np.ndarray:
     """Return ``v`` scaled to length 1 (``v`` itself when it has none)."""
     n = np.linalg.norm(v)
     return v / n if n > 0 else v
+
+
+def spacing(dist: np.ndarray) -> float:
+    """Return h, the median nearest-neighbour distance of a kNN table ``dist`` (n, k)
+    (its mean distance where that is 0, and 1 where both are)."""
+    return float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0

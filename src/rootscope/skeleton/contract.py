@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..types import Contraction
-from .arrays import unique_sorted
+from .arrays import spacing, unique_sorted
 from .config import WLBCConfig
 from .directions import DirectionDensityProvider, GeometricProvider, knn, pca_frame, pca_linearity, pca_tangents
 
@@ -311,7 +311,7 @@ def contract(
     x0 = np.asarray(points, dtype=np.float64)
     n = len(x0)
     dist, full = knn(x0, cfg.k)
-    h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
+    h = spacing(dist)
     nbrs = _within_reach(x0, dist, full, cfg)
     if isinstance(provider, GeometricProvider):  # t_i: the principal axis of the N(i) the Laplacian uses
         t, rho = pca_tangents(x0, nbrs), provider.density(x0, full)

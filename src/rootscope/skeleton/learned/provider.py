@@ -12,6 +12,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from ...errors import RootscopeError
+from ..arrays import spacing
 from ..directions import knn
 from .config import NetConfig
 from .model import K_DENSITY, DirectionNet
@@ -31,7 +32,7 @@ def network_input(points: np.ndarray, k: int, device="cpu"):
     """Return (x, nbrs, h): centred float32 positions in units of the median kNN spacing h."""
     p = np.asarray(points, dtype=np.float64)
     dist, nb = knn(p, k)
-    h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
+    h = spacing(dist)
     x = torch.as_tensor((p - p.mean(axis=0)) / h, dtype=torch.float32, device=device)
     return x, torch.as_tensor(nb, dtype=torch.long, device=device), h
 
