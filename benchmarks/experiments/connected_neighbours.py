@@ -37,9 +37,11 @@ import numpy as np
 
 import contraction_sweep as CS
 import rootscope.skeleton.contract as C
+from graph_sweep import setting
 from rootscope import load
 from rootscope.dataset import load_truth
 from rootscope.skeleton import skeletonize
+from rootscope.skeleton.arrays import spacing
 
 _STATE = {"hop": 0.0, "hopl": 0.0, "seed": 0, "t0k": 0}
 _within = C._within_reach
@@ -51,7 +53,7 @@ def connected(x0, nbrs, hop_length, steps=6, seed=0):
     ``hop_length`` (a number, or one per point) inside the point's own neighbourhood
     replaced by the point itself. The chain may also start from the point's ``seed``
     nearest neighbours, which are always kept."""
-    n, k = nbrs.shape
+    n = len(nbrs)
     own = np.concatenate([np.arange(n)[:, None], nbrs], axis=1)  # column 0: the point itself
     p = x0[own]  # (n, k + 1, 3)
     d2 = ((p[:, :, None, :] - p[:, None, :, :]) ** 2).sum(-1)
@@ -63,16 +65,16 @@ def connected(x0, nbrs, hop_length, steps=6, seed=0):
         if (grown == joined).all():
             break
         joined = grown
-    return np.where(joined[:, 1:], nbrs, np.arange(n)[:, None])
+    return np.where(joined[:, 1:], nbrs, own[:, :1])
 
 
 def within_reach(x0, dist, nbrs, cfg):
     out = _within(x0, dist, nbrs, cfg)
+    seed = _STATE["seed"]
     if _STATE["hop"] > 0:
-        h = float(np.median(dist[:, 0])) or float(dist.mean()) or 1.0
-        out = connected(x0, out, _STATE["hop"] * h, seed=int(_STATE["seed"]))
+        out = connected(x0, out, _STATE["hop"] * spacing(dist), seed=seed)
     if _STATE["hopl"] > 0:
-        out = connected(x0, out, _STATE["hopl"] * np.maximum(dist[:, 0], 1e-12), seed=int(_STATE["seed"]))
+        out = connected(x0, out, _STATE["hopl"] * np.maximum(dist[:, 0], 1e-12), seed=seed)
     return out
 
 
@@ -90,12 +92,10 @@ _score = CS.score
 
 def score(args):
     dataset, row, text = args
-    parts = [p for p in text.split(";") if p.strip()]
-    ours = {p.split("=", 1)[0].strip(): float(p.split("=", 1)[1]) for p in parts if p.split("=")[0].strip() in _STATE}
-    _STATE["hop"], _STATE["hopl"] = ours.get("hop", 0.0), ours.get("hopl", 0.0)
-    _STATE["t0k"], _STATE["seed"] = int(ours.get("t0k", 0)), int(ours.get("seed", 0))
-    rest = ";".join(p for p in parts if p.split("=")[0].strip() not in _STATE)
-    return _score((dataset, row, rest))
+    kw = setting(text)
+    _STATE["hop"], _STATE["hopl"] = float(kw.pop("hop", 0.0)), float(kw.pop("hopl", 0.0))
+    _STATE["t0k"], _STATE["seed"] = int(kw.pop("t0k", 0)), int(kw.pop("seed", 0))
+    return _score((dataset, row, ";".join(f"{k}={v!r}" for k, v in kw.items())))
 
 
 CS.score = score
@@ -107,7 +107,7 @@ def pairs(dataset, plants):
     def report(x0, dist, nbrs, cfg):
         out = _within(x0, dist, nbrs, cfg)
         own = np.arange(len(x0))[:, None]
-        h = float(np.median(dist[:, 0]))
+        h = spacing(dist)
         before = (out != own).sum(1)
         for hop in (2.0, 3.0, 4.0):
             for seed in (0, 2):
